@@ -1,0 +1,79 @@
+"""Command line: ``python -m ilc_control simulate`` (and, later, ``reproduce``)."""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _simulate(args):
+    from . import DirectILCLoop, ILCLoop, cases
+
+    proc = cases.injection_molding(tau=args.tau)
+    disturbance = {1: None, 2: "repetitive", 3: "nonrepetitive"}[args.case]
+    common = dict(trials=args.trials, uncertainty=args.uncertainty, seed=args.seed,
+                  disturbance=disturbance)
+    if args.uncertainty == "fixed":
+        common["kappa"] = args.kappa
+    ind = ILCLoop(proc, cases.paper_gains(args.case, "indirect")).run(**common)
+    dirr = DirectILCLoop(proc, cases.paper_gains(args.case, "direct")).run(**common)
+    thr = 1e-3 * proc.reference_level
+    print(f"Case {args.case} with the paper's gains, tau={args.tau}, uncertainty={ind.uncertainty},"
+          f" disturbance={ind.disturbance}")
+    print(f"{'trial':>5} {'RMS indirect':>14} {'RMS direct':>14}")
+    for k in range(args.trials):
+        print(f"{k:>5} {ind.rms[k]:>14.6g} {dirr.rms[k]:>14.6g}")
+    for res in (ind, dirr):
+        k = res.trials_to(thr)
+        print(f"{res.law}: first trial with RMS < 0.1 % of the reference level ({thr:g}):"
+              f" {'never' if k is None else k}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    from .plot import plot_result, plot_rms
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(11, 7), layout="constrained")
+    top, bottom = fig.subfigures(2, 1)
+    plot_result(ind, figure=top)
+    ax = bottom.subplots()
+    plot_rms([ind, dirr], ax=ax, threshold=thr)
+    ax.set_title(f"Case {args.case}: indirect vs direct (paper's gains)", fontsize="medium")
+    path = out / f"case{args.case}_tau{args.tau}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"figure saved to {path}")
+    if not np.all(np.isfinite(ind.rms)) or not np.all(np.isfinite(dirr.rms)):
+        print("warning: an RMS is not finite: the loop diverged", file=sys.stderr)
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="python -m ilc_control",
+                                     description="ilc-control: ILC for batch processes with input delay")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="simulate a case of the paper with its published gains")
+    sim.add_argument("--case", type=int, choices=(1, 2, 3), default=1)
+    sim.add_argument("--tau", type=int, default=4, help="input delay in samples (default 4)")
+    sim.add_argument("--trials", type=int, default=30)
+    sim.add_argument("--uncertainty", choices=("none", "fixed", "repeated", "fresh"), default="none")
+    sim.add_argument("--kappa", type=float, default=0.5, help="kappa for --uncertainty fixed")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--out", default="ilc-output", help="folder for the figure (default ilc-output)")
+    sim.set_defaults(func=_simulate)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, TypeError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""Checks on user input, shared by the model classes.
+
+Every check names the argument, what was expected and what came, so that a
+user sees ``B: expected shape (2, 1), got (1, 2)`` rather than a numpy
+broadcasting error three calls deeper.
+"""
+
+import numbers
+
+import numpy as np
+
+from .exceptions import DimensionError
+
+
+def as_matrix(name, value, shape=None, *, allow_empty=False):
+    """Return ``value`` as a finite, read-only 2-D float array.
+
+    Scalars become 1x1 matrices and 1-D arrays become columns only when
+    ``shape`` asks for a single column; otherwise a 1-D array is a row.
+    ``shape`` entries may be ``None`` (any size).
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if shape is not None and shape[1] == 1 and (shape[0] is None or shape[0] == arr.size):
+            arr = arr.reshape(-1, 1)
+        else:
+            arr = arr.reshape(1, -1)
+    elif arr.ndim > 2:
+        raise DimensionError(f"{name}: expected a matrix (2-D), got an array of shape {arr.shape}")
+    if shape is not None:
+        want = tuple(shape)
+        if any(w is not None and w != g for w, g in zip(want, arr.shape)):
+            shown = tuple("any" if w is None else w for w in want)
+            raise DimensionError(f"{name}: expected shape {shown}, got {arr.shape}")
+    if arr.size == 0 and not allow_empty:
+        raise DimensionError(f"{name}: expected a non-empty matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite values, got NaN or infinity")
+    arr.setflags(write=False)
+    return arr
+
+
+def as_signal(name, value, length, channels=None):
+    """Return a finite signal as a read-only ``(channels, length)`` array.
+
+    A 1-D array is one channel.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2:
+        raise DimensionError(
+            f"{name}: expected shape (samples,) or (channels, samples), got {arr.shape}")
+    if arr.shape[1] != length or (channels is not None and arr.shape[0] != channels):
+        want = (channels if channels is not None else "channels", length)
+        raise DimensionError(f"{name}: expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite values, got NaN or infinity")
+    arr.setflags(write=False)
+    return arr
+
+
+def as_int(name, value, *, minimum=None):
+    """Return ``value`` as a Python int, refusing floats, bools and strings."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value}")
+    return value
+
+
+def as_positive_float(name, value, *, allow_zero=False):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a real number, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name}: expected a finite number {bound}, got {value}")
+    return value
+
+
+def choice(name, value, options):
+    """Check that ``value`` is one of ``options`` (strings)."""
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")
+    return value

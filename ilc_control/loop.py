@@ -1,0 +1,184 @@
+"""ILC loops: the indirect scheme (inner H-infinity loop + PD set-point law) and the direct law (60).
+
+Both run on the causal delayed plant of ERRATA B2-B3 by default; ``model="delay_free"``
+runs the paper's delay-free models (11) / (61) instead, for comparison.
+"""
+
+import numbers
+
+import numpy as np
+
+from ._validation import as_int, choice
+from .closedloop import feedback_closed_loop, inner_closed_loop
+from .gains import DirectGains, IndirectGains
+from .plant import BatchProcess
+from .results import TrialResult
+from .signals import DISTURBANCE_KINDS, Disturbance, make_disturbance
+from .simulate import simulate_direct, simulate_indirect
+from .uncertainty import UNCERTAINTY_MODES
+
+__all__ = ["ILCLoop", "DirectILCLoop"]
+
+MODELS = ("causal", "delay_free")
+
+
+def _gains_of(gains, kind):
+    # Accept a design result (anything with a .gains attribute) as well as the gains.
+    g = getattr(gains, "gains", gains)
+    if not isinstance(g, kind):
+        raise TypeError(f"gains: expected {kind.__name__} (or a design result carrying one),"
+                        f" got {type(gains).__name__}")
+    return g
+
+
+def _disturbance(process, disturbance):
+    T, nd = process.samples, process.n_disturbances
+    if disturbance is None:
+        return make_disturbance("none", samples=T, channels=nd)
+    if isinstance(disturbance, str):
+        choice("disturbance", disturbance, DISTURBANCE_KINDS)
+        return make_disturbance(disturbance, samples=T, channels=nd)
+    if isinstance(disturbance, Disturbance):
+        d = disturbance
+    else:
+        d = Disturbance(disturbance, label="custom repetitive")
+    if d.signal.shape != (nd, T):
+        raise ValueError(f"disturbance: expected a signal of shape ({nd}, {T}) for this process,"
+                         f" got {d.signal.shape}")
+    return d
+
+
+class _Loop:
+    law = ""
+    _gain_type = object
+
+    def __init__(self, process, gains):
+        if not isinstance(process, BatchProcess):
+            raise TypeError(f"process: expected a BatchProcess, got {type(process).__name__}")
+        self.process = process
+        self.gains = _gains_of(gains, self._gain_type).check(process)
+
+    def __repr__(self):
+        return f"{type(self).__name__}(process={self.process.name or 'BatchProcess'!r}, tau={self.process.tau})"
+
+    def run(self, trials, *, uncertainty="none", kappa=None, disturbance=None,
+            realisations=None, seed=None, model="causal"):
+        """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
+
+        Parameters
+        ----------
+        trials : int
+        uncertainty : {"none", "fixed", "repeated", "fresh"}
+            How ``Delta(t) = kappa(t) I`` varies (ERRATA C5); see
+            :mod:`ilc_control.uncertainty`.
+        kappa : float, optional
+            The constant kappa for ``uncertainty="fixed"``.
+        disturbance : None, {"none", "repetitive", "nonrepetitive"}, array_like or Disturbance
+            A name gives the paper's ``10 sin(t)`` (Case 2) or ``10 sin(t) + w_k(t)``,
+            ``w`` uniform on [-5, 5] and new every trial (Case 3); an array is a
+            repetitive disturbance of shape ``(alpha + 1,)`` or ``(nd, alpha + 1)``.
+        realisations : int, optional
+            Run M independent realisations of the random parts in one call; every
+            array of the result gains a leading axis of length M. Default: one run,
+            no extra axis.
+        seed : int or numpy.random.Generator, optional
+            The same seed gives the same trials.
+        model : {"causal", "delay_free"}
+            The implementable loop with a true input delay (default), or the paper's
+            delay-free model (11) / (61).
+
+        Returns
+        -------
+        TrialResult
+        """
+        trials = as_int("trials", trials, minimum=1)
+        choice("uncertainty", uncertainty, UNCERTAINTY_MODES)
+        choice("model", model, MODELS)
+        multiple = realisations is not None
+        M = 1 if realisations is None else as_int("realisations", realisations, minimum=1)
+        if seed is not None and not isinstance(seed, (numbers.Integral, np.random.Generator)):
+            raise TypeError(f"seed: expected an int or numpy.random.Generator, got {type(seed).__name__}")
+        proc = self.process
+        if uncertainty != "none" and proc.uncertainty is None:
+            raise ValueError(f"uncertainty={uncertainty!r}: this process has no uncertainty description")
+        dist = _disturbance(proc, disturbance)
+        rng = np.random.default_rng(seed)
+        if proc.uncertainty is None:
+            kap = np.zeros((M, 1, proc.samples))
+        else:
+            kap = proc.uncertainty.realise(uncertainty, trials=trials, samples=proc.samples,
+                                           realisations=M, kappa=kappa, rng=rng)
+        d = dist.realise(trials=trials, realisations=M, rng=rng)
+        y, u, s = self._simulate(kap, d, trials, model == "delay_free")
+        label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"
+        kap.setflags(write=False)
+        return TrialResult.from_kernel(
+            process=proc, y=y, u=u, s=s, multiple=multiple, law=self.law, model=model,
+            uncertainty=label, disturbance=dist.label, kappa=kap,
+            seed=seed if isinstance(seed, numbers.Integral) else None)
+
+
+class ILCLoop(_Loop):
+    """The indirect scheme of Fig. 1: observer + predictor + inner law (K1, K2), PD set-point law (K3, K4).
+
+    Inner law (causal form of (9), ERRATA B2):
+    ``u(t) = K1 (y_r(t + tau) - C x_p(t)) + K2 x_p(t)``; outer law (23):
+    ``y_r,k+1(t) = y_r,k(t) + K3 e_k(t) + K4 (e_k(t+1) - e_k(t))``, ``y_r,0 = 0``.
+
+    Parameters
+    ----------
+    process : BatchProcess
+    gains : IndirectGains, or a design result with a ``.gains`` attribute
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> res = ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "indirect")).run(trials=5)
+    >>> res.rms.shape, res.trials_to(1e-3, relative=True)
+    ((5,), 3)
+    """
+
+    law = "indirect"
+    _gain_type = IndirectGains
+
+    def _simulate(self, kap, d, trials, delay_free):
+        return simulate_indirect(self.process, self.gains, kap, d, trials, delay_free=delay_free)
+
+    def closed_loop(self, model="causal"):
+        """The nominal inner loop as a ``control.StateSpace`` (see :func:`ilc_control.inner_closed_loop`)."""
+        return inner_closed_loop(self.process, self.gains, model=model)
+
+
+class DirectILCLoop(_Loop):
+    """The direct-type law (60), on the causal delayed plant:
+
+    ``u_k+1(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t)) + Kd2 e_k(t + tau) + Kd3 (e_k(t+tau+1) - e_k(t+tau))``,
+    ``u_0 = 0``, with ``x_p`` the tau-step prediction from the observer with gain ``Ld``
+    (ERRATA A8: the difference is between trials at the same time).
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> res = ilc.DirectILCLoop(proc, ilc.cases.paper_gains(1, "direct")).run(trials=8)
+    >>> res.trials_to(1e-3, relative=True)
+    6
+    """
+
+    law = "direct"
+    _gain_type = DirectGains
+
+    def _simulate(self, kap, d, trials, delay_free):
+        y, u = simulate_direct(self.process, self.gains, kap, d, trials, delay_free=delay_free)
+        return y, u, None
+
+    def closed_loop(self):
+        """The nominal loop within one trial ``k >= 1`` as a ``control.StateSpace``.
+
+        Input ``w`` is the law's feed-forward part,
+        ``u_k(t) - Kd1 x_p,k(t) + Kd2 e_k(t+tau) + Kd3 (...)``, so that
+        ``u_k+1(t) = w(t) + Kd1 x_p,k+1(t)``.
+        """
+        m = self.process.n_inputs
+        return feedback_closed_loop(self.process, self.gains.Ld, np.eye(m), self.gains.Kd1)

@@ -1,0 +1,276 @@
+"""Batch-process models: P(z^-1) -> StateSpace, input delay, BatchProcess.
+
+The paper's gains are only meaningful in one realisation of the plant, the
+observable canonical form (58) (ERRATA C1); ``ct.ss(ct.tf(...))`` gives a
+different one, so :func:`plant_from_tf` builds that form explicitly.
+"""
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from ._validation import as_int, as_matrix, as_signal
+from .exceptions import DimensionError, NotDiscreteTimeError
+from .uncertainty import NormBoundedUncertainty
+
+__all__ = ["plant_from_tf", "add_input_delay", "BatchProcess", "require_discrete"]
+
+
+def require_discrete(name, sys):
+    """Raise :class:`NotDiscreteTimeError` unless ``sys`` is a discrete-time LTI system."""
+    if not isinstance(sys, ct.LTI):
+        raise TypeError(f"{name}: expected a control.StateSpace, got {type(sys).__name__}")
+    if not ct.isdtime(sys, strict=True):
+        raise NotDiscreteTimeError(
+            f"{name}: expected a discrete-time system, got dt={sys.dt!r}"
+            " (continuous-time or unspecified)")
+
+
+def _coefficients(name, value):
+    arr = np.atleast_1d(np.array(value, dtype=float))
+    if arr.ndim != 1 or arr.size == 0:
+        raise DimensionError(f"{name}: expected a 1-D coefficient sequence, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite coefficients, got NaN or infinity")
+    return arr
+
+
+def plant_from_tf(num, den=None, dt=1):
+    """Observable canonical StateSpace of a SISO discrete transfer function P(z^-1).
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Coefficients in ascending powers of z^-1:
+        ``P(z^-1) = (num[0] + num[1] z^-1 + ...) / (den[0] + den[1] z^-1 + ...)``.
+        ``den[0]`` must be non-zero (otherwise P is not proper). Alternatively
+        pass a discrete SISO ``control.TransferFunction`` as ``num`` alone.
+    dt : float or True, optional
+        Sampling period of the result (default 1).
+
+    Returns
+    -------
+    control.StateSpace
+        ``A`` has ``-a_i`` in its first column and ones on the super-diagonal,
+        ``C = [1, 0, ..., 0]``; for the paper's case study these are exactly
+        the matrices of (58).
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> sys = ilc.plant_from_tf([0, 1.2390, -0.9282], [1, -1.607, 0.6086])
+    >>> sys.A
+    array([[ 1.607 ,  1.    ],
+           [-0.6086,  0.    ]])
+    >>> sys.B.ravel()
+    array([ 1.239 , -0.9282])
+    """
+    if isinstance(num, ct.TransferFunction):
+        if den is not None:
+            raise TypeError("plant_from_tf: give either a TransferFunction or num and den, not both")
+        tf = num
+        require_discrete("plant_from_tf", tf)
+        if tf.ninputs != 1 or tf.noutputs != 1:
+            raise DimensionError(
+                f"plant_from_tf: expected a SISO transfer function, got {tf.noutputs}x{tf.ninputs}")
+        # Coefficients in z (descending powers) -> ascending powers of z^-1.
+        n_z = np.trim_zeros(np.atleast_1d(tf.num[0][0]), "f")
+        d_z = np.trim_zeros(np.atleast_1d(tf.den[0][0]), "f")
+        if n_z.size > d_z.size:
+            raise ValueError(
+                f"plant_from_tf: transfer function is not proper (numerator degree {n_z.size - 1}"
+                f" > denominator degree {d_z.size - 1})")
+        num = np.concatenate([np.zeros(d_z.size - n_z.size), n_z])
+        den = d_z
+        dt = tf.dt
+    elif den is None:
+        raise TypeError("plant_from_tf: missing den (or pass a control.TransferFunction)")
+    num = _coefficients("num", num)
+    den = _coefficients("den", den)
+    if den[0] == 0:
+        raise ValueError(
+            "plant_from_tf: den[0] (the z^0 coefficient) is 0, so P(z^-1) is not proper"
+            " (it would need future inputs)")
+    if dt is not True and (isinstance(dt, bool) or not np.isscalar(dt) or not dt > 0):
+        raise NotDiscreteTimeError(f"plant_from_tf: expected dt > 0 or True, got {dt!r}")
+    num = num / den[0]
+    den = den / den[0]
+    order = max(den.size, num.size) - 1
+    if order == 0:
+        raise ValueError("plant_from_tf: P(z^-1) is a static gain; it has no dynamics to control")
+    a = np.zeros(order + 1)
+    a[:den.size] = den
+    b = np.zeros(order + 1)
+    b[:num.size] = num
+    A = np.zeros((order, order))
+    A[:, 0] = -a[1:]
+    A[:-1, 1:] = np.eye(order - 1)
+    B = (b[1:] - a[1:] * b[0]).reshape(-1, 1)
+    C = np.zeros((1, order))
+    C[0, 0] = 1.0
+    D = np.array([[b[0]]])
+    return ct.ss(A, B, C, D, dt)
+
+
+def add_input_delay(sys, tau):
+    """Append a tau-sample input delay to a discrete StateSpace by state augmentation.
+
+    The new state is ``[x; u(t - tau); ...; u(t - 1)]``; its transfer function
+    is ``z^-tau`` times that of ``sys``.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Discrete-time system.
+    tau : int
+        Delay in samples, ``tau >= 0``.
+
+    Returns
+    -------
+    control.StateSpace
+        With ``sys.nstates + tau * sys.ninputs`` states.
+
+    Examples
+    --------
+    >>> import control as ct, ilc_control as ilc
+    >>> g = ilc.add_input_delay(ct.ss([[0.5]], [[1]], [[1]], [[0]], 1), 3)
+    >>> g.nstates
+    4
+    """
+    require_discrete("add_input_delay: sys", sys)
+    if not isinstance(sys, ct.StateSpace):
+        raise TypeError(f"add_input_delay: sys: expected a control.StateSpace, got {type(sys).__name__}")
+    tau = as_int("tau", tau, minimum=0)
+    if tau == 0:
+        return ct.ss(sys.A, sys.B, sys.C, sys.D, sys.dt)
+    n, m = sys.nstates, sys.ninputs
+    N = n + tau * m
+    A = np.zeros((N, N))
+    A[:n, :n] = sys.A
+    A[:n, n:n + m] = sys.B          # the oldest register entry, u(t - tau), drives x
+    A[n:N - m, n + m:] = np.eye((tau - 1) * m)  # shift register
+    B = np.zeros((N, m))
+    B[N - m:, :] = np.eye(m)
+    C = np.zeros((sys.noutputs, N))
+    C[:, :n] = sys.C
+    C[:, n:n + m] = sys.D
+    D = np.zeros((sys.noutputs, m))
+    return ct.ss(A, B, C, D, sys.dt)
+
+
+@dataclass(frozen=True)
+class BatchProcess:
+    """A batch process with input delay: the data every design and simulation starts from.
+
+    ``x(t+1) = (A + dA(t)) x(t) + (B + dB(t)) u(t - tau) + Bd d(t)``, ``y = C x``,
+    run for trials of ``alpha + 1`` samples ``t = 0..alpha`` from rest.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Nominal delay-free plant, discrete time, strictly proper (``D = 0``).
+    Bd : array_like, shape (n, nd)
+        Disturbance input matrix.
+    tau : int
+        Input delay in samples (``>= 0``).
+    alpha : int
+        Trial length: samples run ``t = 0..alpha``.
+    reference : array_like, shape (alpha + 1,) or (p, alpha + 1)
+        Reference trajectory ``r_d(t)`` (already prefiltered, if a prefilter is used).
+    uncertainty : NormBoundedUncertainty or None
+        The model uncertainty description (4), or None for a nominal process.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc, dataclasses
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> proc.A.shape, proc.tau, proc.alpha
+    ((2, 2), 4, 200)
+    >>> dataclasses.replace(proc, tau=10).tau
+    10
+    """
+
+    plant: ct.StateSpace
+    Bd: np.ndarray
+    tau: int
+    alpha: int
+    reference: np.ndarray
+    uncertainty: NormBoundedUncertainty | None = None
+    name: str = field(default="", compare=False)
+
+    def __post_init__(self):
+        require_discrete("plant", self.plant)
+        if not isinstance(self.plant, ct.StateSpace):
+            raise TypeError(f"plant: expected a control.StateSpace, got {type(self.plant).__name__}")
+        n, m, p = self.plant.nstates, self.plant.ninputs, self.plant.noutputs
+        if np.any(self.plant.D != 0):
+            raise ValueError("plant: expected a strictly proper plant (D = 0): y(t) = C x(t) in (3)")
+        if p != m:
+            raise DimensionError(
+                f"plant: the set-point laws need as many inputs as outputs, got {m} inputs, {p} outputs")
+        object.__setattr__(self, "Bd", as_matrix("Bd", self.Bd, (n, None)))
+        object.__setattr__(self, "tau", as_int("tau", self.tau, minimum=0))
+        object.__setattr__(self, "alpha", as_int("alpha", self.alpha, minimum=2))
+        ref = as_signal("reference", self.reference, self.alpha + 1, p)
+        object.__setattr__(self, "reference", ref[0] if p == 1 else ref)
+        if self.uncertainty is not None:
+            if not isinstance(self.uncertainty, NormBoundedUncertainty):
+                raise TypeError(
+                    "uncertainty: expected a NormBoundedUncertainty or None, got "
+                    f"{type(self.uncertainty).__name__}")
+            self.uncertainty.check_plant(n, m)
+
+    # Shorthands used throughout the package and in notebooks.
+    @property
+    def A(self):
+        return self.plant.A
+
+    @property
+    def B(self):
+        return self.plant.B
+
+    @property
+    def C(self):
+        return self.plant.C
+
+    @property
+    def n_states(self):
+        return self.plant.nstates
+
+    @property
+    def n_inputs(self):
+        return self.plant.ninputs
+
+    @property
+    def n_outputs(self):
+        return self.plant.noutputs
+
+    @property
+    def n_disturbances(self):
+        return self.Bd.shape[1]
+
+    @property
+    def samples(self):
+        """Samples per trial, ``alpha + 1`` (t = 0..alpha)."""
+        return self.alpha + 1
+
+    @property
+    def reference_2d(self):
+        """The reference as a ``(p, alpha + 1)`` array."""
+        return np.atleast_2d(self.reference)
+
+    @property
+    def reference_level(self):
+        """Largest absolute reference value, the scale for relative RMS thresholds."""
+        return float(np.max(np.abs(self.reference)))
+
+    @property
+    def delayed_plant(self):
+        """The nominal plant with its input delay, as a ``control.StateSpace``."""
+        return add_input_delay(self.plant, self.tau)
+
+    @property
+    def radius(self):
+        """The uncertainty radius (0 for a nominal process)."""
+        return 0.0 if self.uncertainty is None else self.uncertainty.radius

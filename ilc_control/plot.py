@@ -1,0 +1,77 @@
+"""Pictures of ILC results (matplotlib only; imported on demand, never by ``import ilc_control``).
+
+Functions take result objects and return the figure; they never change rcParams.
+"""
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["plot_result", "plot_rms"]
+
+
+def _mean_over_realisations(result, arr):
+    return arr.mean(axis=0) if result.multiple else arr
+
+
+def plot_rms(results, *, ax=None, labels=None, threshold=None, logy=True):
+    """RMS (57) against trial number for one or several results.
+
+    With several realisations the mean is drawn, and the band between the
+    smallest and largest RMS is shaded.
+    """
+    if not isinstance(results, (list, tuple)):
+        results = [results]
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+    for i, res in enumerate(results):
+        label = labels[i] if labels else f"{res.law} ({res.model})"
+        k = np.arange(res.trials)
+        if res.multiple:
+            ax.fill_between(k, res.rms.min(axis=0), res.rms.max(axis=0), alpha=0.2)
+            ax.plot(k, res.rms.mean(axis=0), marker="o", ms=3, label=label + " (mean)")
+        else:
+            ax.plot(k, res.rms, marker="o", ms=3, label=label)
+    if threshold is not None:
+        ax.axhline(threshold, color="k", ls=":", lw=1, label=f"threshold {threshold:g}")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel("trial k")
+    ax.set_ylabel("RMS tracking error (57)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return ax
+
+
+def plot_result(result, *, trials=None, realisation=0, figure=None):
+    """Two panels: RMS against trial, and outputs of selected trials against the reference.
+
+    Parameters
+    ----------
+    result : TrialResult
+    trials : sequence of int, optional
+        Trials whose outputs are drawn (default: 0, 1, 2, 3 and the last).
+    realisation : int
+        Which realisation to draw the outputs of, when there are several.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = figure or plt.figure(figsize=(11, 4), layout="constrained")
+    ax_rms, ax_y = fig.subplots(1, 2)
+    plot_rms(result, ax=ax_rms)
+    if trials is None:
+        trials = sorted({k for k in (0, 1, 2, 3) if k < result.trials} | {result.trials - 1})
+    y = result.outputs[realisation] if result.multiple else result.outputs
+    ref = np.atleast_2d(result.reference)[0]
+    ax_y.plot(result.time, ref, "k--", lw=1.5, label="reference $r_d$")
+    for k in trials:
+        yk = y[k] if y.ndim == 2 else y[k, 0]
+        ax_y.plot(result.time, yk, lw=1, label=f"trial {k}")
+    ax_y.set_xlabel("sample t")
+    ax_y.set_ylabel("output y")
+    ax_y.set_title(f"{result.law} ILC, tau={result.tau}, uncertainty: {result.uncertainty}",
+                   fontsize="medium")
+    ax_y.grid(True, alpha=0.3)
+    ax_y.legend(fontsize="small")
+    return fig

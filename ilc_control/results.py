@@ -1,0 +1,138 @@
+"""The result of an ILC experiment: every trial's signals, RMS, and python-control views."""
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from . import metrics
+from ._validation import as_int
+
+__all__ = ["TrialResult"]
+
+
+def _squeeze_channels(arr):
+    # (M, K, ch, T) -> (M, K, T) when there is one channel (SISO convention).
+    return arr[:, :, 0, :] if arr is not None and arr.shape[2] == 1 else arr
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """Signals of every trial of an ILC run.
+
+    Arrays are ``(trial, sample)`` for a single-channel plant and
+    ``(trial, channel, sample)`` otherwise; a run with ``realisations=M`` adds a
+    leading axis of length M. Samples are ``t = 0..alpha``.
+
+    Attributes
+    ----------
+    time : ndarray, shape (alpha + 1,)
+    reference : ndarray
+        The reference ``r_d(t)`` tracked.
+    outputs, inputs, errors : ndarray
+        ``y_k(t)``, the input as it reaches the plant ``u_k(t - tau)`` (the command
+        issued tau samples earlier; the first tau were issued before the trial),
+        and ``e_k(t) = r_d(t) - y_k(t)``.
+    setpoints : ndarray or None
+        ``y_r,k(t)`` of the indirect law (None for the direct law).
+    rms : ndarray, shape (trials,) or (M, trials)
+        RMS (57) per trial.
+    law, model, uncertainty, disturbance : str
+        What was simulated: ``"indirect"``/``"direct"``, ``"causal"``/``"delay_free"``,
+        the uncertainty mode (ERRATA C5) and the disturbance label.
+    kappa : ndarray
+        The uncertainty realisation used, shape ``(M, trials or 1, alpha + 1)``.
+    """
+
+    time: np.ndarray
+    reference: np.ndarray
+    outputs: np.ndarray
+    inputs: np.ndarray
+    setpoints: np.ndarray | None
+    law: str
+    model: str
+    uncertainty: str
+    disturbance: str
+    tau: int
+    kappa: np.ndarray
+    seed: int | None
+    reference_level: float
+    multiple: bool = False
+    rms: np.ndarray = field(init=False)
+
+    @classmethod
+    def from_kernel(cls, *, process, y, u, s, multiple, **labels):
+        """Build from kernel arrays shaped ``(M, K, channels, T)``."""
+        if process.n_outputs == 1:
+            y, u, s = _squeeze_channels(y), _squeeze_channels(u), _squeeze_channels(s)
+        if not multiple:
+            y, u = y[0], u[0]
+            s = None if s is None else s[0]
+        for a in (y, u, s):
+            if a is not None:
+                a.setflags(write=False)
+        return cls(time=np.arange(process.samples, dtype=float), reference=process.reference,
+                   outputs=y, inputs=u, setpoints=s, tau=process.tau,
+                   reference_level=process.reference_level, multiple=multiple, **labels)
+
+    def __post_init__(self):
+        r = metrics.rms(self.errors, multichannel=self.reference.ndim == 2)
+        r.setflags(write=False)
+        object.__setattr__(self, "rms", r)
+
+    @property
+    def errors(self):
+        """``e_k(t) = r_d(t) - y_k(t)``, computed on access (it is as large as the outputs)."""
+        return self.reference - self.outputs
+
+    @property
+    def trials(self):
+        return self.rms.shape[-1]
+
+    @property
+    def realisations(self):
+        return self.rms.shape[0] if self.multiple else 1
+
+    def trials_to(self, threshold, *, relative=False, sustained=False):
+        """First trial whose RMS is below ``threshold`` (None / -1 if never).
+
+        ``relative=True`` reads the threshold as a fraction of the reference level
+        (its largest absolute value): ``trials_to(1e-3, relative=True)`` is the
+        paper's "0.1 % of the reference" criterion.
+        """
+        thr = float(threshold) * (self.reference_level if relative else 1.0)
+        return metrics.trials_to(self.rms, thr, sustained=sustained)
+
+    def response(self, trial, realisation=None):
+        """One trial as a ``control.TimeResponseData`` (outputs y, inputs u as applied)."""
+        trial = as_int("trial", trial)
+        if not -self.trials <= trial < self.trials:
+            raise IndexError(f"trial: expected 0..{self.trials - 1}, got {trial}")
+        if self.multiple:
+            realisation = 0 if realisation is None else as_int("realisation", realisation)
+            if not 0 <= realisation < self.realisations:
+                raise IndexError(f"realisation: expected 0..{self.realisations - 1}, got {realisation}")
+            y, u = self.outputs[realisation, trial], self.inputs[realisation, trial]
+        else:
+            if realisation not in (None, 0):
+                raise IndexError(f"realisation: this run has a single realisation, got {realisation}")
+            y, u = self.outputs[trial], self.inputs[trial]
+        y, u = np.atleast_2d(y), np.atleast_2d(u)
+        return ct.TimeResponseData(
+            self.time, y, inputs=u,
+            output_labels=[f"y[{i}]" for i in range(y.shape[0])] if y.shape[0] > 1 else ["y"],
+            input_labels=[f"u[{i}]" for i in range(u.shape[0])] if u.shape[0] > 1 else ["u"],
+            title=f"{self.law} ILC, trial {trial}", sysname=f"{self.law} ILC ({self.model})",
+            issiso=y.shape[0] == 1 and u.shape[0] == 1)
+
+    def summary(self):
+        """A short text summary: what was run and the RMS of the first and last trials."""
+        r = self.rms if not self.multiple else self.rms.mean(axis=0)
+        return (f"{self.law} ILC ({self.model}, tau={self.tau}, uncertainty={self.uncertainty}, "
+                f"disturbance={self.disturbance}): RMS trial 0 = {r[0]:.4g}, "
+                f"trial {self.trials - 1} = {r[-1]:.4g}")
+
+    def plot(self, **kwargs):
+        """RMS against trial and outputs against the reference; see :func:`ilc_control.plot.plot_result`."""
+        from .plot import plot_result  # matplotlib only when a picture is asked for
+        return plot_result(self, **kwargs)
