@@ -6,26 +6,52 @@ trials come back as ``control.TimeResponseData``.
 Layers (a module imports only those before it): exceptions, _validation ->
 uncertainty -> plant -> signals -> gains -> cases -> closedloop -> simulate ->
 metrics -> results -> loop -> plot (matplotlib, imported on demand) -> __main__.
-Importing this package imports neither PICOS nor matplotlib.
+
+Names are loaded on first use (PEP 562), so ``import ilc_control`` imports neither
+PICOS nor matplotlib, nor python-control (which imports matplotlib itself): the
+command line and a user who only wants, say, the case data pay for what they use.
 """
 
-from . import cases, metrics, signals
-from .closedloop import inner_closed_loop
+import importlib
+
 from .exceptions import (CertificateError, DimensionError, InaccurateSolutionWarning,
                          InfeasibleDesignError, NotDiscreteTimeError, SolverNotAvailableError)
-from .gains import DirectGains, IndirectGains
-from .loop import DirectILCLoop, ILCLoop
-from .plant import BatchProcess, add_input_delay, plant_from_tf
-from .results import TrialResult
-from .signals import Disturbance
-from .uncertainty import NormBoundedUncertainty
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "BatchProcess", "CertificateError", "DimensionError", "DirectGains", "DirectILCLoop",
-    "Disturbance", "ILCLoop", "InaccurateSolutionWarning", "IndirectGains",
-    "InfeasibleDesignError", "NormBoundedUncertainty", "NotDiscreteTimeError",
-    "SolverNotAvailableError", "TrialResult", "add_input_delay", "cases", "inner_closed_loop",
-    "metrics", "plant_from_tf", "signals",
-]
+# public name -> module that defines it
+_LAZY = {
+    "BatchProcess": "plant",
+    "add_input_delay": "plant",
+    "plant_from_tf": "plant",
+    "NormBoundedUncertainty": "uncertainty",
+    "Disturbance": "signals",
+    "IndirectGains": "gains",
+    "DirectGains": "gains",
+    "inner_closed_loop": "closedloop",
+    "ILCLoop": "loop",
+    "DirectILCLoop": "loop",
+    "TrialResult": "results",
+}
+_SUBMODULES = ("cases", "metrics", "signals", "plot", "simulate", "closedloop", "uncertainty",
+               "plant", "gains", "loop", "results")
+
+__all__ = sorted(
+    list(_LAZY) + ["cases", "metrics", "signals", "CertificateError", "DimensionError",
+                   "InaccurateSolutionWarning", "InfeasibleDesignError", "NotDiscreteTimeError",
+                   "SolverNotAvailableError"])
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'ilc_control' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

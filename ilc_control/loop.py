@@ -9,6 +9,7 @@ import numbers
 import numpy as np
 
 from ._validation import as_int, choice
+from .exceptions import DimensionError
 from .closedloop import feedback_closed_loop, inner_closed_loop
 from .gains import DirectGains, IndirectGains
 from .plant import BatchProcess
@@ -43,7 +44,7 @@ def _disturbance(process, disturbance):
     else:
         d = Disturbance(disturbance, label="custom repetitive")
     if d.signal.shape != (nd, T):
-        raise ValueError(f"disturbance: expected a signal of shape ({nd}, {T}) for this process,"
+        raise DimensionError(f"disturbance: expected a signal of shape ({nd}, {T}) for this process,"
                          f" got {d.signal.shape}")
     return d
 
