@@ -5,7 +5,9 @@ trials come back as ``control.TimeResponseData``.
 
 Layers (a module imports only those before it): exceptions, _validation ->
 uncertainty -> plant -> signals -> gains -> cases -> closedloop -> simulate ->
-metrics -> results -> loop -> plot (matplotlib, imported on demand) -> __main__.
+metrics -> results -> loop -> lmi (the only PICOS user) -> synthesis -> repetitive ->
+plot (matplotlib, imported on demand) -> __main__. (synthesis and repetitive use
+each other's numpy-only helpers through function-level imports.)
 
 Names are loaded on first use (PEP 562), so ``import ilc_control`` imports neither
 PICOS nor matplotlib, nor python-control (which imports matplotlib itself): the
@@ -32,9 +34,14 @@ _LAZY = {
     "ILCLoop": "loop",
     "DirectILCLoop": "loop",
     "TrialResult": "results",
+    "repetitive_form": "repetitive",
+    "stability_along_trial": "repetitive",
+    "design_inner_loop": "synthesis",
+    "design_indirect_ilc": "synthesis",
+    "design_direct_ilc": "synthesis",
 }
 _SUBMODULES = ("cases", "metrics", "signals", "plot", "simulate", "closedloop", "uncertainty",
-               "plant", "gains", "loop", "results")
+               "plant", "gains", "loop", "results", "repetitive", "synthesis", "lmi")
 
 __all__ = sorted(
     list(_LAZY) + ["cases", "metrics", "signals", "CertificateError", "DimensionError",

@@ -1,0 +1,313 @@
+"""LMI programs: variables, constraints written once, solved by PICOS, re-checked in numpy.
+
+Solving follows ERRATA A9: variables are bounded so that optima on the boundary
+(or at infinity) become attainable, and a minimisation is followed by a back-off
+solve that fixes the objective within a small factor of its optimum and
+maximises the strict margin, so that the certificate holds with a real margin.
+Feasibility problems maximise the margin directly.
+
+A returned solution always carries its :class:`Certificate`: every LMI rebuilt in
+numpy from the returned numbers, its largest eigenvalue, and whether it is at most
+``-margin / 2`` for the margin the last solve imposed (an absolute test, since the
+margins of some of the paper's LMIs are thin relative to their entries).
+"""
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..exceptions import (CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
+                          SolverNotAvailableError)
+from .blocks import NumericOps, PicosOps
+
+__all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "available_solvers"]
+
+# Iteration cap for one interior-point solve; these problems take 10-40.
+MAX_ITERATIONS = 200
+
+
+def import_picos():
+    """Import PICOS (and check CVXOPT), raising :class:`SolverNotAvailableError` if missing."""
+    try:
+        import picos
+    except ImportError as exc:  # pragma: no cover - exercised by monkeypatching in tests
+        raise SolverNotAvailableError(
+            "PICOS is needed for LMI synthesis: python -m pip install picos cvxopt") from exc
+    return picos
+
+
+def available_solvers():
+    """Names of the conic solvers PICOS finds installed."""
+    return sorted(import_picos().available_solvers())
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """An LMI solution re-evaluated in numpy, independently of the solver.
+
+    Attributes
+    ----------
+    max_eigenvalues : dict
+        Per constraint: largest eigenvalue of ``M`` for ``M < 0`` constraints, and of
+        ``-X`` for ``X > 0`` constraints (so negative is good for both).
+    margin : float
+        The strict margin the final solve imposed (``M <= -margin I``).
+    holds : bool
+        Every value is ``<= -margin / 2`` and every bound holds.
+    """
+
+    max_eigenvalues: dict
+    margin: float
+    bounds_ok: bool
+    holds: bool
+
+    @property
+    def worst(self):
+        """The largest (least negative) of ``max_eigenvalues``."""
+        return max(self.max_eigenvalues.values())
+
+    def __str__(self):
+        state = "holds" if self.holds else "FAILS"
+        return (f"certificate {state}: worst max eigenvalue {self.worst:.3e}"
+                f" (needs <= {-self.margin / 2:.3e}), bounds {'ok' if self.bounds_ok else 'violated'}")
+
+
+@dataclass(frozen=True)
+class LMISolution:
+    """Values of the variables at the certified solution, with how they were obtained."""
+
+    values: dict
+    objective: float | None
+    status: str
+    certificate: Certificate
+    build_time: float
+    solve_time: float
+    stages: tuple = field(default=())
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__["values"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+class LMIProgram:
+    """A set of LMIs in named variables.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ilc_control.lmi import LMIProgram
+    >>> A = np.array([[0.5, 1.0], [0.0, 0.8]])
+    >>> prog = LMIProgram("Lyapunov")
+    >>> prog.symmetric("P", 2)
+    >>> prog.positive("P > 0", lambda v, o: v.P)
+    >>> prog.lmi("A'PA - P < 0", lambda v, o: o.mm(o.c(A).T, v.P, o.c(A)) - v.P)
+    >>> prog.bound("P <= I", lambda v, o: v.P, 1.0)
+    >>> sol = prog.solve()
+    >>> sol.certificate.holds
+    True
+    """
+
+    def __init__(self, title):
+        self.title = title
+        self._vars = {}
+        self._lmis = []
+        self._positive = []
+        self._bounds = []
+
+    # -- variables ---------------------------------------------------------
+    def symmetric(self, name, n):
+        self._add_var(name, ("symmetric", int(n), int(n)))
+
+    def matrix(self, name, rows, cols):
+        self._add_var(name, ("full", int(rows), int(cols)))
+
+    def scalar(self, name):
+        self._add_var(name, ("scalar", 1, 1))
+
+    def _add_var(self, name, spec):
+        if name in self._vars:
+            raise ValueError(f"{self.title}: variable {name!r} defined twice")
+        self._vars[name] = spec
+
+    # -- constraints -------------------------------------------------------
+    def lmi(self, name, fn):
+        """``fn(v, ops) < 0`` (strictly, with the margin)."""
+        self._lmis.append((name, fn))
+
+    def positive(self, name, fn):
+        """``fn(v, ops) > 0`` (strictly, with the margin)."""
+        self._positive.append((name, fn))
+
+    def bound(self, name, fn, upper):
+        """``fn(v, ops) <= upper I``: keeps optima attainable (ERRATA A9); not strict."""
+        self._bounds.append((name, fn, float(upper)))
+
+    # -- evaluation --------------------------------------------------------
+    def numeric(self, values):
+        """The variables at ``values`` as a namespace for builders (scalars as floats)."""
+        return SimpleNamespace(**{k: (float(np.asarray(x).reshape(-1)[0]) if self._vars[k][0] == "scalar"
+                                      else np.asarray(x, dtype=float)) for k, x in values.items()})
+
+    def evaluate(self, values):
+        """Every constraint matrix at ``values`` (numpy); used for the certificate."""
+        ops = NumericOps()
+        v = self.numeric(values)
+        out = {}
+        for name, fn in self._lmis:
+            out[name] = ("<0", fn(v, ops))
+        for name, fn in self._positive:
+            out[name] = (">0", fn(v, ops))
+        for name, fn, upper in self._bounds:
+            out[name] = ("<=", fn(v, ops), upper)
+        return out
+
+    def certify(self, values, margin):
+        """Re-check all constraints at ``values`` in numpy."""
+        eig = {}
+        bounds_ok = True
+        for name, item in self.evaluate(values).items():
+            kind, M = item[0], np.atleast_2d(item[1])
+            if not np.all(np.isfinite(M)):
+                eig[name] = np.inf
+                continue
+            asym = np.max(np.abs(M - M.T)) if M.size else 0.0
+            Ms = (M + M.T) / 2
+            lam = np.linalg.eigvalsh(Ms)
+            if kind == "<0":
+                eig[name] = float(lam[-1]) + asym
+            elif kind == ">0":
+                eig[name] = float(-lam[0]) + asym
+            else:
+                bounds_ok &= bool(lam[-1] <= item[2] * (1 + 1e-7) + 1e-9)
+        holds = bool(bounds_ok and margin > 0 and all(e <= -margin / 2 for e in eig.values()))
+        return Certificate(max_eigenvalues=eig, margin=float(margin), bounds_ok=bounds_ok, holds=holds)
+
+    # -- solving -----------------------------------------------------------
+    def _picos_problem(self, picos, *, margin=None, objective=None, cap=None):
+        """Build a PICOS problem. ``margin=None`` makes the margin a variable ``t`` to maximise."""
+        ops = PicosOps(picos)
+        pv = {}
+        for name, (kind, r, c) in self._vars.items():
+            if kind == "symmetric":
+                pv[name] = picos.SymmetricVariable(name, r)
+            elif kind == "full":
+                pv[name] = picos.RealVariable(name, (r, c))
+            else:
+                pv[name] = picos.RealVariable(name)
+        v = SimpleNamespace(**pv)
+        P = picos.Problem()
+        t = picos.RealVariable("margin") if margin is None else margin
+        for name, fn in self._lmis:
+            M = fn(v, ops)
+            P.add_constraint(M << -t * picos.Constant(np.eye(M.shape[0])))
+        for name, fn in self._positive:
+            X = fn(v, ops)
+            P.add_constraint(X >> t * picos.Constant(np.eye(X.shape[0])))
+        for name, fn, upper in self._bounds:
+            X = fn(v, ops)
+            P.add_constraint(X << upper * picos.Constant(np.eye(X.shape[0])))
+        if cap is not None:
+            fn, limit = cap
+            P.add_constraint(fn(v, ops) <= limit)
+        if margin is None:
+            P.add_constraint(t <= 1.0)
+            P.set_objective("max", t)
+        else:
+            P.set_objective("min", objective(v, ops))
+        return P, pv, t
+
+    def _run(self, picos, P, solver, label, stages):
+        import cvxopt
+
+        saved = dict(cvxopt.solvers.options)
+        try:
+            t0 = time.perf_counter()
+            try:
+                sol = P.solve(solver=solver, primals=None, duals=False, verbosity=0,
+                              max_iterations=MAX_ITERATIONS,
+                              **({"cvxopt_kktsolver": "ldl"} if solver == "cvxopt" else {}))
+            except picos.SolutionFailure as exc:
+                raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
+                                            status="failure") from exc
+            finally:
+                elapsed = time.perf_counter() - t0
+        finally:
+            # PICOS writes cvxopt.solvers.options on every CVXOPT solve and never restores them.
+            cvxopt.solvers.options.clear()
+            cvxopt.solvers.options.update(saved)
+        stages.append((label, str(sol.primalStatus), str(sol.problemStatus), elapsed))
+        return sol, elapsed
+
+    def solve(self, *, minimise=None, solver="cvxopt", margin=1e-7, backoff=1e-3):
+        """Solve, back off, and certify.
+
+        Parameters
+        ----------
+        minimise : callable, optional
+            ``fn(v, ops)`` giving a scalar to minimise (with every LMI ``<= -margin I``);
+            then a second solve keeps it within ``(1 + backoff)`` of its optimum and
+            maximises the margin. Without it, the margin alone is maximised.
+        solver : str
+            Any conic solver PICOS finds installed (default ``"cvxopt"``).
+
+        Raises
+        ------
+        InfeasibleDesignError
+            The solver finds no solution (its status is carried).
+        CertificateError
+            The solver reported a solution that fails the numpy re-check.
+        """
+        picos = import_picos()
+        if solver not in picos.available_solvers():
+            raise SolverNotAvailableError(
+                f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
+        stages = []
+        build = 0.0
+        solve_time = 0.0
+        objective = None
+        t0 = time.perf_counter()
+        if minimise is not None:
+            P, pv, _ = self._picos_problem(picos, margin=margin, objective=minimise)
+            build += time.perf_counter() - t0
+            sol, el = self._run(picos, P, solver, "minimise", stages)
+            solve_time += el
+            self._check_status(sol, "minimise")
+            best = float(P.value)
+            t0 = time.perf_counter()
+            limit = best * (1 + backoff) + 1e-9 * max(1.0, abs(best))
+            P, pv, t = self._picos_problem(picos, cap=(minimise, limit))
+        else:
+            P, pv, t = self._picos_problem(picos)
+        build += time.perf_counter() - t0
+        sol, el = self._run(picos, P, solver, "maximise margin", stages)
+        solve_time += el
+        status = self._check_status(sol, "maximise margin")
+        values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
+        imposed = float(t.value)
+        if minimise is not None:
+            objective = float(np.asarray(minimise(self.numeric(values), NumericOps())).reshape(-1)[0])
+        cert = self.certify(values, imposed)
+        if not cert.holds:
+            raise CertificateError(
+                f"{self.title}: the solver reported '{status}' but the re-check fails: {cert}",
+                status="certificate failed")
+        if status != "optimal":
+            warnings.warn(f"{self.title}: solver status '{status}', but the certificate holds ({cert})",
+                          InaccurateSolutionWarning, stacklevel=3)
+        return LMISolution(values=values, objective=objective, status=status, certificate=cert,
+                           build_time=build, solve_time=solve_time, stages=tuple(stages))
+
+    def _check_status(self, sol, label):
+        primal = str(sol.primalStatus)
+        problem = str(sol.problemStatus)
+        if problem in ("infeasible", "unbounded", "infeasible or unbounded") or primal in (
+                "infeasible", "empty", "failure"):
+            raise InfeasibleDesignError(
+                f"{self.title}: {label}: no solution (solver: primal {primal}, problem {problem})",
+                status=problem if problem != "unknown" else primal)
+        return primal

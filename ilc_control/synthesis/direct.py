@@ -1,0 +1,195 @@
+"""The direct-type law (60): (66) nominal, (68) uncertainty + repetitive disturbance,
+(70) uncertainty + non-repetitive disturbance (minimising gamma_d).
+
+All of Ld, Kd1, Kd2, Kd3 are designed at once. Gain recovery is exact through the
+structure of ERRATA A2: ``W1 = diag(W11, W22)`` with ``C W22 = N C``,
+``Z = [Z1, 0]``, ``Rd = [[0, Y C], [0, -Y C]]``; ``Kd1 = Z1 W11^-1``, ``Ld = Y N^-1``,
+``Kd = G1 W2^-1``, ``Kd3 = G2 W3^-1``, ``Kd2 = Kd + Kd3``. (68) and (70) are built with
+the corrections of ERRATA A7 (``F1 W1``; ``-eps C~ D0``; ``(F1 W1 + Fb Z)^T``).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_positive_float, choice
+from ..exceptions import CertificateError
+from ..gains import DirectGains
+from ..lmi import Certificate, LMIProgram, LMISolution, NumericOps
+from .common import W_BOUND, Composite, check_process, radius_of
+from .indirect import DISTURBANCE_MODES
+from .structure import OutputStructure
+
+__all__ = ["design_direct_ilc", "DirectILCDesign"]
+
+_LMI = {"none": "(66)", "repetitive": "(68)", "nonrepetitive": "(70)"}
+
+
+@dataclass(frozen=True, eq=False)
+class DirectILCDesign:
+    """A certified direct-type design; ``gains`` goes into :class:`DirectILCLoop`."""
+
+    gains: DirectGains
+    lmi: str
+    disturbance: str
+    radius: float
+    gamma: float | None
+    certificate: Certificate
+    solution: LMISolution
+    analysis: object
+    recovery_error: float
+    checks: dict = field(default_factory=dict)
+
+    def __repr__(self):
+        g = self.gains
+        gm = "" if self.gamma is None else f", gamma_d={self.gamma:.6g}"
+        return (f"DirectILCDesign({self.lmi}, Kd1={g.Kd1.ravel()}, Kd2={g.Kd2.ravel()}, "
+                f"Kd3={g.Kd3.ravel()}, Ld={g.Ld.ravel()}{gm}, {self.certificate})")
+
+
+def direct_ilc_lmi(process, *, disturbance, radius, w_bound=W_BOUND):
+    c = Composite.of(process, radius)
+    st = OutputStructure(process.C)
+    n, m, p, nd, q = c.n, c.m, c.p, c.nd, c.q
+    C, Ct = process.C, c.Ct
+    robust = disturbance != "none" and radius > 0
+    nonrep = disturbance == "nonrepetitive"
+    prog = LMIProgram(_LMI[disturbance])
+    prog.symmetric("W11", n)
+    st.declare(prog, "W22_")
+    prog.symmetric("W2", p)
+    prog.symmetric("W3", p)
+    prog.matrix("Z1", m, n)
+    prog.matrix("Yd", n, p)
+    prog.matrix("G1", m, p)
+    prog.matrix("G2", m, p)
+    if robust:
+        prog.scalar("eps")
+    if nonrep:
+        prog.scalar("rho")
+
+    def W1(v, o):
+        return o.block([[v.W11, o.zeros(n, n)], [o.zeros(n, n), st.W22(v, o, "W22_")]])
+
+    def Zf(v, o):
+        return o.block([[v.Z1, o.zeros(m, n)]])
+
+    def Rd(v, o):
+        YC = o.mm(v.Yd, o.c(C))
+        return o.block([[o.zeros(n, n), YC], [o.zeros(n, n), -YC]])
+
+    def big(v, o):
+        W = W1(v, o)
+        AW = o.mm(o.c(c.A1), W) + o.mm(o.c(c.B1), Zf(v, o)) + Rd(v, o)
+        BG1 = o.mm(o.c(c.B1), v.G1)
+        BG2 = o.mm(o.c(c.B1), v.G2)
+        CAW, CBG1, CBG2 = (o.mm(o.c(Ct), X) for X in (AW, BG1, BG2))
+        rows = [[-W, None, None, AW, BG1, BG2],
+                [-v.W2, None, None, None, v.W3],
+                [-v.W3, -CAW, -CBG1, v.W3 - CBG2],
+                [-W, None, None],
+                [-v.W2, None],
+                [-v.W3]]
+        extra = []   # further block columns, per row, then the new diagonal rows
+        if nonrep:
+            Bd, CBd = o.c(c.Bdh), o.c(Ct @ c.Bdh)
+            cols = [[Bd, None], [None, None], [-CBd, None],
+                    [None, -CAW.T], [None, -CBG1.T], [None, (v.W3 - CBG2).T]]
+            for r, add in zip(rows, cols):
+                r.extend(add)
+            extra = [[-v.rho * o.eye(nd), -CBd.T], [-o.eye(p)]]
+        if robust:
+            eD0, eCD0 = v.eps * o.c(c.D0), v.eps * o.c(Ct @ c.D0)
+            FW = o.mm(o.c(c.F1), W) + o.mm(o.c(c.Fb), Zf(v, o))
+            cols = [[None, eD0], [None, None], [None, -eCD0],
+                    [FW.T, None], [o.mm(o.c(c.Fb), v.G1).T, None], [o.mm(o.c(c.Fb), v.G2).T, None]]
+            for r, add in zip(rows, cols):
+                r.extend(add)
+            if nonrep:
+                extra[0].extend([None, None])
+                extra[1].extend([None, -eCD0])
+            extra += [[-v.eps * o.eye(q), None], [-v.eps * o.eye(q)]]
+        return o.sym(rows + extra, name=_LMI[disturbance])
+
+    prog.lmi(_LMI[disturbance], big)
+    prog.positive("W1 > 0", W1)
+    prog.positive("W2 > 0", lambda v, o: v.W2)
+    prog.positive("W3 > 0", lambda v, o: v.W3)
+    if robust:
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    bound = w_bound if nonrep else 1.0   # (66) and (68) are homogeneous: normalise
+    for name, fn in (("W1", W1), ("W2", lambda v, o: v.W2), ("W3", lambda v, o: v.W3)):
+        prog.bound(f"{name} <= {bound:g} I", fn, bound)
+    return prog, st, (W1, Zf, Rd)
+
+
+def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOUND, solver="cvxopt"):
+    """Design the direct-type law (60) by (66), (68) or (70).
+
+    Parameters
+    ----------
+    process : BatchProcess
+    disturbance : {"none", "repetitive", "nonrepetitive"}
+        (66) nominal, (68) uncertainty with a repetitive disturbance, (70) uncertainty with
+        a non-repetitive disturbance, minimising gamma_d.
+    radius : float, optional
+        Uncertainty radius for (68)/(70) (default the process's own).
+
+    Returns
+    -------
+    DirectILCDesign
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> d = ilc.design_direct_ilc(ilc.cases.injection_molding())
+    >>> d.analysis.nominal.stable and d.certificate.holds
+    True
+    """
+    from ..repetitive import stability_along_trial
+
+    check_process(process)
+    choice("disturbance", disturbance, DISTURBANCE_MODES)
+    w_bound = as_positive_float("w_bound", w_bound)
+    if disturbance == "none":
+        if radius not in (None, 0, 0.0):
+            raise ValueError("radius: (66) is nominal; for uncertainty use disturbance='repetitive' (68)"
+                             " or 'nonrepetitive' (70)")
+        r = 0.0
+    else:
+        r = radius_of(process, radius)
+    prog, st, (W1f, Zf, Rdf) = direct_ilc_lmi(process, disturbance=disturbance, radius=r, w_bound=w_bound)
+    nonrep = disturbance == "nonrepetitive"
+    sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
+    val = sol.values
+    C = process.C
+    Ninv = np.linalg.inv(st.N(val, "W22_"))
+    Ld = val["Yd"] @ Ninv
+    Kd1 = np.linalg.solve(val["W11"].T, val["Z1"].T).T
+    Kd = val["G1"] @ np.linalg.inv(val["W2"])
+    Kd3 = val["G2"] @ np.linalg.inv(val["W3"])
+    gains = DirectGains(Ld=Ld, Kd1=Kd1, Kd2=Kd + Kd3, Kd3=Kd3,
+                        source=f"designed: {_LMI[disturbance]}, radius {r:g}")
+    o = NumericOps()
+    v = prog.numeric(val)
+    Winv = np.linalg.inv(W1f(v, o))
+    n = process.n_states
+    LC = Ld @ C
+    rec = max(np.max(np.abs(Zf(v, o) @ Winv - np.hstack([Kd1, np.zeros_like(Kd1)]))),
+              np.max(np.abs(Rdf(v, o) @ Winv - np.block([[np.zeros((n, n)), LC], [np.zeros((n, n)), -LC]]))))
+    rec /= max(1.0, np.max(np.abs(Kd1)), np.max(np.abs(LC)))
+    gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
+    analysis = stability_along_trial(process, gains, radius=r)
+    checks = {"recovery exact": bool(rec < 1e-10),
+              "stable along the trial (nominal)": analysis.nominal.stable}
+    if r > 0:
+        checks["stable along the trial over the uncertainty set"] = analysis.stable
+    if nonrep:
+        checks["2D H-infinity (frequency grid) <= gamma_d"] = bool(analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
+    if not all(checks.values()):
+        failed = ", ".join(k for k, ok in checks.items() if not ok)
+        raise CertificateError(f"{_LMI[disturbance]}: the certified design fails: {failed}",
+                               status="check failed")
+    return DirectILCDesign(gains=gains, lmi=_LMI[disturbance], disturbance=disturbance, radius=r,
+                           gamma=gamma, certificate=sol.certificate, solution=sol, analysis=analysis,
+                           recovery_error=float(rec), checks=checks)

@@ -1,0 +1,233 @@
+"""Theorems 2, 3 and 4: the PD set-point law (23), K3 and K4, for a given inner loop.
+
+The repetitive process is (28); with L, K1, K2 fixed, ``A_tilde = A1 + B1 K~ + L~``
+and ``F = F1 + Fb K~`` are numbers, and the LMIs are linear in the rest.
+
+* Theorem 2 (nominal, (31)): ``W1, W2, W3 > 0``, ``R1 = K W2``, ``R2 = K4 W3``.
+* Theorem 3 (uncertainty, repetitive disturbance, (35)) and Theorem 4 (uncertainty,
+  non-repetitive disturbance, H-infinity level gamma, (45)): ``W > 0`` a full symmetric
+  matrix (ERRATA A3: a strictly diagonal W is infeasible on the case study),
+  ``Q1 = K Q4``, ``Q2 = K4 Q4`` free, ``Q3, Q4 > 0`` with ``Q3 = P2^-1 P1 P2^-1``
+  (ERRATA A6).
+
+The LMIs are symmetric under flipping the sign of the variable multiplying e_k(t-1)
+(R1 or Q1), so interior-point solvers return ``K = K3 - K4 = 0`` to round-off
+(ERRATA A9): the paper's K3 ~ K4 is this property.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_positive_float, choice
+from ..exceptions import CertificateError
+from ..gains import IndirectGains
+from ..lmi import Certificate, LMIProgram, LMISolution
+from .common import W_BOUND, Composite, check_process, radius_of
+
+__all__ = ["design_indirect_ilc", "IndirectILCDesign", "DISTURBANCE_MODES"]
+
+DISTURBANCE_MODES = ("none", "repetitive", "nonrepetitive")
+_THEOREM = {"none": "Theorem 2 (31)", "repetitive": "Theorem 3 (35)", "nonrepetitive": "Theorem 4 (45)"}
+
+
+@dataclass(frozen=True, eq=False)
+class IndirectILCDesign:
+    """A certified PD-law design (Theorems 2-4) on top of an inner loop.
+
+    ``gains`` (an :class:`IndirectGains`) goes straight into :class:`ILCLoop`.
+    ``gamma`` is Theorem 4's certified H-infinity level (None for Theorems 2-3).
+    ``analysis`` is the independent :func:`stability_along_trial` report of the gains.
+    """
+
+    K3: np.ndarray
+    K4: np.ndarray
+    gains: IndirectGains
+    theorem: str
+    disturbance: str
+    radius: float
+    gamma: float | None
+    certificate: Certificate
+    solution: LMISolution
+    analysis: object
+    checks: dict = field(default_factory=dict)
+
+    @property
+    def K(self):
+        return self.K3 - self.K4
+
+    def __repr__(self):
+        g = "" if self.gamma is None else f", gamma={self.gamma:.6g}"
+        return (f"IndirectILCDesign({self.theorem}, K3={self.K3.ravel()}, K4={self.K4.ravel()}{g}, "
+                f"{self.certificate})")
+
+
+def _inner_gains(inner):
+    for name in ("L", "K1", "K2"):
+        if not hasattr(inner, name):
+            raise TypeError(f"inner: expected an InnerLoopDesign or gains with L, K1, K2; got "
+                            f"{type(inner).__name__}")
+    return np.atleast_2d(inner.L), np.atleast_2d(inner.K1), np.atleast_2d(inner.K2)
+
+
+def indirect_ilc_lmi(process, L, K1, K2, *, disturbance, radius, w_bound=W_BOUND):
+    """The LMI program of Theorem 2, 3 or 4 for fixed inner gains."""
+    c = Composite.of(process, radius)
+    n2, p, nd, q = 2 * c.n, c.p, c.nd, c.q
+    C = process.C
+    Kt = np.hstack([K2 - K1 @ C, -K1 @ C])
+    Lt = np.block([[np.zeros((c.n, c.n)), L @ C], [np.zeros((c.n, c.n)), -L @ C]])
+    At = c.closed_loop_A(Kt, Lt)
+    BK = c.B1 @ K1                      # B1 K1, (2n, p)
+    F = c.F1 + c.Fb @ Kt
+    FbK = c.Fb @ K1
+    Ct = c.Ct
+    prog = LMIProgram(_THEOREM[disturbance])
+    if disturbance == "none":
+        prog.symmetric("W1", n2)
+        prog.symmetric("W2", p)
+        prog.symmetric("W3", p)
+        prog.matrix("R1", p, p)
+        prog.matrix("R2", p, p)
+
+        def psi1(v, o):
+            AW = o.mm(o.c(At), v.W1)
+            B1 = o.mm(o.c(BK), v.R1)
+            B0 = o.mm(o.c(BK), v.R2)
+            return o.sym([[-v.W1, None, None, AW, B1, B0],
+                          [-v.W2, None, None, None, v.W3],
+                          [-v.W3, -o.mm(o.c(Ct), AW), -o.mm(o.c(Ct), B1), v.W3 - o.mm(o.c(Ct), B0)],
+                          [-v.W1, None, None],
+                          [-v.W2, None],
+                          [-v.W3]], name="(31)")
+
+        prog.lmi("(31)", psi1)
+        for name in ("W1", "W2", "W3"):
+            prog.positive(f"{name} > 0", lambda v, o, name=name: getattr(v, name))
+            # The LMI is homogeneous: normalise.
+            prog.bound(f"{name} <= I", lambda v, o, name=name: getattr(v, name), 1.0)
+        return prog, At
+
+    prog.symmetric("W", n2)
+    prog.matrix("Q1", p, p)
+    prog.matrix("Q2", p, p)
+    prog.symmetric("Q3", p)
+    prog.symmetric("Q4", p)
+    prog.scalar("eps")
+    nonrep = disturbance == "nonrepetitive"
+    if nonrep:
+        prog.scalar("rho")
+
+    def psi(v, o):
+        AW = o.mm(o.c(At), v.W)
+        B1 = o.mm(o.c(BK), v.Q1)
+        B0 = o.mm(o.c(BK), v.Q2)
+        CAW, CB1, CB0 = (o.mm(o.c(Ct), X) for X in (AW, B1, B0))
+        FW = o.mm(o.c(F), v.W)
+        FQ1 = o.mm(o.c(FbK), v.Q1)
+        FQ2 = o.mm(o.c(FbK), v.Q2)
+        eD0 = v.eps * o.c(c.D0)
+        eCD0 = v.eps * o.c(Ct @ c.D0)
+        I_q = o.eye(q)
+        if not nonrep:
+            return o.sym([[-v.W, None, AW, B1, B0, None, eD0],
+                          [-v.Q4, -CAW, -CB1, v.Q4 - CB0, None, -eCD0],
+                          [-v.W, None, None, FW.T, None],
+                          [-v.Q3, None, FQ1.T, None],
+                          [v.Q3 - v.Q4, FQ2.T, None],
+                          [-v.eps * I_q, None],
+                          [-v.eps * I_q]], name="(35)")
+        Bd = o.c(c.Bdh)
+        CBd = o.c(Ct @ c.Bdh)
+        return o.sym([[-v.W, None, AW, B1, B0, Bd, None, None, eD0],
+                      [-v.Q4, -CAW, -CB1, v.Q4 - CB0, -CBd, None, None, -eCD0],
+                      [-v.W, None, None, None, -CAW.T, FW.T, None],
+                      [-v.Q3, None, None, -CB1.T, FQ1.T, None],
+                      [v.Q3 - v.Q4, None, (v.Q4 - CB0).T, FQ2.T, None],
+                      [-v.rho * o.eye(nd), -CBd.T, None, None],
+                      [-o.eye(p), None, -eCD0],
+                      [-v.eps * I_q, None],
+                      [-v.eps * I_q]], name="(45)")
+
+    prog.lmi("(45)" if nonrep else "(35)", psi)
+    prog.positive("W > 0", lambda v, o: v.W)
+    prog.positive("Q3 > 0", lambda v, o: v.Q3)
+    prog.positive("Q4 > 0", lambda v, o: v.Q4)
+    prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    bound = w_bound if nonrep else 1.0   # (35) is homogeneous: normalise; (45) is not
+    prog.bound(f"W <= {bound:g} I", lambda v, o: v.W, bound)
+    prog.bound(f"Q4 <= {bound:g} I", lambda v, o: v.Q4, bound)
+    return prog, At
+
+
+def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bound=W_BOUND,
+                        solver="cvxopt"):
+    """Design K3, K4 of the PD law (23) for a given inner loop (L, K1, K2).
+
+    Parameters
+    ----------
+    process : BatchProcess
+    inner : InnerLoopDesign or IndirectGains
+        Supplies L, K1, K2 (Theorem 1, or the paper's published values).
+    disturbance : {"none", "repetitive", "nonrepetitive"}
+        Theorem 2 (nominal), Theorem 3 (uncertainty, repetitive disturbance) or
+        Theorem 4 (uncertainty, non-repetitive disturbance, minimising gamma).
+    radius : float, optional
+        Uncertainty radius for Theorems 3-4 (default the process's own, ERRATA A10).
+
+    Returns
+    -------
+    IndirectILCDesign
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding()
+    >>> inner = ilc.design_inner_loop(proc, robust=False)
+    >>> pd = ilc.design_indirect_ilc(proc, inner)
+    >>> pd.analysis.stable
+    True
+    """
+    from ..repetitive import stability_along_trial
+
+    check_process(process)
+    choice("disturbance", disturbance, DISTURBANCE_MODES)
+    w_bound = as_positive_float("w_bound", w_bound)
+    L, K1, K2 = _inner_gains(inner)
+    if disturbance == "none":
+        if radius not in (None, 0, 0.0):
+            raise ValueError("radius: Theorem 2 is nominal; for uncertainty use disturbance='repetitive'"
+                             " (Theorem 3) or 'nonrepetitive' (Theorem 4)")
+        r = 0.0
+    else:
+        r = radius_of(process, radius)
+    prog, _ = indirect_ilc_lmi(process, L, K1, K2, disturbance=disturbance, radius=r, w_bound=w_bound)
+    nonrep = disturbance == "nonrepetitive"
+    sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
+    val = sol.values
+    if disturbance == "none":
+        K = val["R1"] @ np.linalg.inv(val["W2"])
+        K4 = val["R2"] @ np.linalg.inv(val["W3"])
+    else:
+        Q4inv = np.linalg.inv(val["Q4"])
+        K = val["Q1"] @ Q4inv
+        K4 = val["Q2"] @ Q4inv
+    K3 = K + K4
+    gains = IndirectGains(L=L, K1=K1, K2=K2, K3=K3, K4=K4,
+                          source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
+    gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
+    analysis = stability_along_trial(process, gains, radius=r)
+    checks = {"stable along the trial (nominal)": analysis.nominal.stable}
+    if r > 0:
+        checks["stable along the trial over the uncertainty set"] = analysis.stable
+    if nonrep:
+        checks["2D H-infinity (frequency grid) <= gamma"] = bool(
+            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
+    if not all(checks.values()):
+        failed = ", ".join(k for k, ok in checks.items() if not ok)
+        raise CertificateError(f"{_THEOREM[disturbance]}: the certified design fails: {failed}",
+                               status="check failed")
+    return IndirectILCDesign(K3=K3, K4=K4, gains=gains, theorem=_THEOREM[disturbance],
+                             disturbance=disturbance, radius=r, gamma=gamma,
+                             certificate=sol.certificate, solution=sol, analysis=analysis,
+                             checks=checks)
