@@ -137,7 +137,9 @@ def analyse_xi(A, B, C, D, Bw=None, Dw=None, *, frequencies=2048, kappa=0.0):
     h2d = np.inf
     if Bw is not None:
         H = _freq_responses(A, Bw, C, Dw, w)
-        if G.shape[-1] == 1:
+        if gainG.max() >= 1 and G.shape[-1] == 1:
+            h2d = np.inf
+        elif G.shape[-1] == 1:
             # sup over the trial frequency theta of |H| / |1 - e^{j theta} G| is |H| / (1 - |G|)
             h2d = float(np.max(np.abs(H[:, 0, :]).max(axis=-1) / np.maximum(1 - np.abs(G[:, 0, 0]), 0)))
         else:
@@ -168,8 +170,9 @@ def lyapunov_test(Xis, n_state, *, block_diagonal=True, solver="cvxopt"):
     """
     from .lmi import LMIProgram
 
-    Xis = [np.atleast_2d(np.asarray(Xis, dtype=float))] if np.ndim(Xis) == 2 else [
-        np.atleast_2d(np.asarray(X, dtype=float)) for X in Xis]
+    if isinstance(Xis, np.ndarray) and Xis.ndim == 2:
+        Xis = [Xis]
+    Xis = [np.atleast_2d(np.asarray(X, dtype=float)) for X in Xis]
     N = Xis[0].shape[0]
     if any(X.shape != (N, N) for X in Xis):
         raise DimensionError(f"Xi: expected square matrices of one size, got {[X.shape for X in Xis]}")

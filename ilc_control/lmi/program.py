@@ -27,6 +27,9 @@ __all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "availabl
 
 # Iteration cap for one interior-point solve; these problems take 10-40.
 MAX_ITERATIONS = 200
+# A largest strict margin below this means the strict LMI has no solution: the
+# solver only found the boundary of the (closed) feasible set.
+MIN_MARGIN = 1e-9
 
 
 def import_picos():
@@ -240,7 +243,8 @@ class LMIProgram:
             # PICOS writes cvxopt.solvers.options on every CVXOPT solve and never restores them.
             cvxopt.solvers.options.clear()
             cvxopt.solvers.options.update(saved)
-        stages.append((label, str(sol.primalStatus), str(sol.problemStatus), elapsed))
+        stages.append((label, str(sol.primalStatus), str(sol.problemStatus), elapsed,
+                       float(getattr(sol, "searchTime", float("nan")) or float("nan"))))
         return sol, elapsed
 
     def solve(self, *, minimise=None, solver="cvxopt", margin=1e-7, backoff=1e-3):
@@ -289,6 +293,10 @@ class LMIProgram:
         status = self._check_status(sol, "maximise margin")
         values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
         imposed = float(t.value)
+        if imposed < MIN_MARGIN:
+            raise InfeasibleDesignError(
+                f"{self.title}: the largest strict margin is {imposed:.2e} (<= {MIN_MARGIN:g}):"
+                " the strict LMI has no solution", status="infeasible (no strict margin)")
         if minimise is not None:
             objective = float(np.asarray(minimise(self.numeric(values), NumericOps())).reshape(-1)[0])
         cert = self.certify(values, imposed)

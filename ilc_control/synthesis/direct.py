@@ -179,7 +179,8 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
               np.max(np.abs(Rdf(v, o) @ Winv - np.block([[np.zeros((n, n)), LC], [np.zeros((n, n)), -LC]]))))
     rec /= max(1.0, np.max(np.abs(Kd1)), np.max(np.abs(LC)))
     gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
-    analysis = stability_along_trial(process, gains, radius=r)
+    # Spectral and frequency tests only: the design itself is already an LMI certificate.
+    analysis = stability_along_trial(process, gains, radius=r, lyapunov=False)
     checks = {"recovery exact": bool(rec < 1e-10),
               "stable along the trial (nominal)": analysis.nominal.stable}
     if r > 0:

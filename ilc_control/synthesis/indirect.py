@@ -216,7 +216,8 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
     gains = IndirectGains(L=L, K1=K1, K2=K2, K3=K3, K4=K4,
                           source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
     gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
-    analysis = stability_along_trial(process, gains, radius=r)
+    # Spectral and frequency tests only: the design itself is already an LMI certificate.
+    analysis = stability_along_trial(process, gains, radius=r, lyapunov=False)
     checks = {"stable along the trial (nominal)": analysis.nominal.stable}
     if r > 0:
         checks["stable along the trial over the uncertainty set"] = analysis.stable

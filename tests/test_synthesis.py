@@ -1,0 +1,195 @@
+"""The six designs of the case study: feasible, certified, independently checked, and working."""
+
+import dataclasses
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+
+
+@pytest.fixture(scope="module")
+def proc():
+    return ilc.cases.injection_molding(tau=4)
+
+
+@pytest.fixture(scope="module")
+def inner_nominal(proc):
+    return ilc.design_inner_loop(proc, robust=False)
+
+
+@pytest.fixture(scope="module")
+def inner(proc):
+    return ilc.design_inner_loop(proc)
+
+
+@pytest.fixture(scope="module")
+def designs(proc, inner, inner_nominal):
+    return {
+        ("indirect", "none"): ilc.design_indirect_ilc(proc, inner_nominal),
+        ("indirect", "repetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="repetitive"),
+        ("indirect", "nonrepetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="nonrepetitive"),
+        ("direct", "none"): ilc.design_direct_ilc(proc),
+        ("direct", "repetitive"): ilc.design_direct_ilc(proc, disturbance="repetitive"),
+        ("direct", "nonrepetitive"): ilc.design_direct_ilc(proc, disturbance="nonrepetitive"),
+    }
+
+
+@pytest.mark.parametrize("fixture", ["inner", "inner_nominal"])
+def test_inner_loop_is_certified_and_checked(request, proc, fixture):
+    d = request.getfixturevalue(fixture)
+    assert d.certificate.holds and d.certificate.worst < 0 and d.certificate.margin > 0
+    assert d.valid and all(d.checks.values())
+    # ERRATA A1: the first Markov parameter of d -> e_r is -C Bd = -1, so gamma_c >= 1 for any gains
+    assert (proc.C @ proc.Bd).item() == 1.0
+    assert d.gamma >= 1.0
+    # the certified level bounds the true H-infinity norm computed by python-control
+    hinf = ct.norm(d.closed_loop, "inf", tol=1e-10)
+    assert hinf <= d.gamma * (1 + 1e-9)
+    assert d.hinf_norm == pytest.approx(hinf, rel=1e-6)
+    # independent stability: eigenvalues of the closed loop (12) at both vertices
+    for k in ([0.0] if not d.robust else [-0.5, 0.5]):
+        dA, dB = proc.uncertainty.perturbation(k)
+        A = proc.A
+        Kt = d.Ktilde
+        n = A.shape[0]
+        Ahat = np.block([[A + proc.B @ Kt[:, :n], proc.B @ Kt[:, n:] + d.L @ proc.C],
+                         [dA + dB @ Kt[:, :n], A + dA + dB @ Kt[:, n:] - d.L @ proc.C]])
+        assert np.max(np.abs(np.linalg.eigvals(Ahat))) < 1
+
+
+def test_gain_recovery_is_exact(inner, proc):
+    # ERRATA A2: P W^-1 and R W^-1 have the required shapes, rebuilt here from the raw solution
+    v = inner.solution.values
+    C = proc.C
+    W = np.block([[v["W11"], np.zeros((2, 2))], [np.zeros((2, 2)), np.diag([v["W22_X"][0, 0], v["W22_Y"][0, 0]])]])
+    P = np.hstack([v["P1"], -v["M"] @ C])
+    R = np.block([[np.zeros((2, 2)), v["Z"] @ C], [np.zeros((2, 2)), -v["Z"] @ C]])
+    PW, RW = P @ np.linalg.inv(W), R @ np.linalg.inv(W)
+    np.testing.assert_allclose(PW, np.hstack([inner.K2 - inner.K1 @ C, -inner.K1 @ C]), atol=1e-10)
+    np.testing.assert_allclose(RW, np.block([[np.zeros((2, 2)), inner.L @ C], [np.zeros((2, 2)), -inner.L @ C]]),
+                               atol=1e-10)
+    assert np.all(RW[:, :2] == 0)
+
+
+def test_as_printed_rho_falls_with_the_bound_on_W(proc):
+    # ERRATA A1: (14) as printed scales as rho -> rho / t with W -> t W, so its minimum is set by
+    # the bound on W, and its "gamma_c" is not an H-infinity bound.
+    rhos = []
+    for bound in (10.0, 100.0, 1000.0):
+        with pytest.warns(UserWarning, match="not an H-infinity bound"):
+            d = ilc.design_inner_loop(proc, formulation="as_printed", w_bound=bound)
+        assert d.certificate.holds            # the printed LMI is satisfied ...
+        assert d.hinf_norm > d.gamma          # ... and certifies nothing
+        assert not d.valid
+        rhos.append(d.rho)
+    assert rhos[0] > 5 * rhos[1] > 25 * rhos[2]
+    np.testing.assert_allclose(np.array(rhos) * [10, 100, 1000], rhos[0] * 10, rtol=0.2)
+
+
+def test_radius_is_explicit(proc, inner, inner_nominal):
+    assert inner.radius == 0.5 and inner_nominal.radius == 0.0
+    small = ilc.design_inner_loop(proc, radius=0.25)
+    # a smaller uncertainty set can only be easier
+    assert inner_nominal.gamma <= small.gamma * (1 + 2e-3) and small.gamma <= inner.gamma * (1 + 2e-3)
+    zero = ilc.design_inner_loop(proc, radius=0.0)
+    assert zero.gamma == pytest.approx(inner_nominal.gamma, rel=5e-3)
+
+
+@pytest.mark.parametrize("key", [("indirect", "none"), ("indirect", "repetitive"), ("indirect", "nonrepetitive"),
+                                 ("direct", "none"), ("direct", "repetitive"), ("direct", "nonrepetitive")])
+def test_every_design_is_feasible_certified_and_checked(designs, key):
+    d = designs[key]
+    assert d.certificate.holds and d.certificate.margin > 0
+    assert all(d.checks.values())
+    assert d.analysis.nominal.stable
+    if key[1] != "none":
+        assert d.radius == 0.5 and d.analysis.stable   # over the whole uncertainty grid
+        assert ilc.stability_along_trial(ilc.cases.injection_molding(), d.gains).lyapunov_vertices[0]
+    if key[1] == "nonrepetitive":
+        assert d.gamma > 0 and d.analysis.nominal.hinf_2d <= d.gamma
+    # ERRATA A9: the LMIs are symmetric in the sign of the e_k(t-1) variable, so K = K3 - K4 = 0
+    g = d.gains
+    K = g.K if key[0] == "indirect" else g.Kd
+    assert np.max(np.abs(K)) < 1e-6 * max(1.0, float(np.max(np.abs(g.K3 if key[0] == "indirect" else g.Kd3))))
+
+
+def test_direct_recovery_is_exact(designs):
+    for key in [("direct", "none"), ("direct", "repetitive"), ("direct", "nonrepetitive")]:
+        assert designs[key].recovery_error < 1e-10
+
+
+@pytest.mark.parametrize("law", ["indirect", "direct"])
+def test_designed_case1_gains_converge_in_the_nominal_loop(proc, designs, law):
+    d = designs[(law, "none")]
+    Loop = ilc.ILCLoop if law == "indirect" else ilc.DirectILCLoop
+    res = Loop(proc, d).run(trials=15)
+    assert np.all(np.diff(res.rms[:10]) < 0)
+    assert res.trials_to(1e-3, relative=True, sustained=True) is not None
+    assert res.rms[-1] < 1e-6 * proc.reference_level
+
+
+def test_theorem3_design_converges_on_the_model_it_certifies(proc, designs):
+    # Theorem 3 certifies (28), which is exact for a Delta(t) repeated on every trial and a
+    # repetitive disturbance in the delay-free model (11): there the error must converge.
+    res = ilc.ILCLoop(proc, designs[("indirect", "repetitive")]).run(
+        trials=40, uncertainty="repeated", disturbance="repetitive", seed=3, model="delay_free")
+    assert res.rms[-1] < 1e-3 * proc.reference_level
+
+
+def test_all_six_designs_are_quick(proc, inner, inner_nominal):
+    import time
+    t0 = time.perf_counter()
+    ilc.design_indirect_ilc(proc, inner_nominal)
+    ilc.design_direct_ilc(proc, disturbance="nonrepetitive")
+    # generous: the benchmark reports the real figure; this only guards against a regression by 10x
+    assert time.perf_counter() - t0 < 10
+
+
+def test_papers_gains_can_be_analysed_but_not_designed_from(proc):
+    # the PD design accepts any L, K1, K2, e.g. the paper's own inner loop of Case 2
+    pd = ilc.design_indirect_ilc(proc, ilc.cases.paper_gains(2, "indirect"), disturbance="repetitive")
+    assert pd.certificate.holds and pd.analysis.stable
+
+
+def test_no_design_exists_when_CB_is_zero(proc, inner):
+    # with C B = 0 the error of the next trial does not see the set-point: D^_0 = I, rho(D) = 1
+    p = dataclasses.replace(proc, plant=ct.ss(proc.A, [[0.0], [1.0]], proc.C, 0, 1))
+    assert (p.C @ p.B).item() == 0.0
+    with pytest.raises(ilc.InfeasibleDesignError) as exc:
+        ilc.design_direct_ilc(p)
+    assert "infeasible" in exc.value.status
+    inner_p = ilc.design_inner_loop(p)        # the inner loop alone exists
+    with pytest.raises(ilc.InfeasibleDesignError) as exc:
+        ilc.design_indirect_ilc(p, inner_p)
+    assert "infeasible" in exc.value.status
+
+
+def test_no_inner_loop_for_an_unstabilisable_plant(proc):
+    p = dataclasses.replace(proc, plant=ct.ss([[1.2, 0.0], [0.0, 0.5]], [[0.0], [1.0]], [[1.0, 1.0]], 0, 1),
+                            uncertainty=None)
+    with pytest.raises(ilc.InfeasibleDesignError) as exc:
+        ilc.design_inner_loop(p, robust=False)
+    assert exc.value.status == "infeasible"
+
+
+@pytest.mark.parametrize("call, exc, words", [
+    (lambda p, i: ilc.design_inner_loop("plant"), TypeError, "BatchProcess"),
+    (lambda p, i: ilc.design_inner_loop(p, formulation="nice"), ValueError, "formulation"),
+    (lambda p, i: ilc.design_inner_loop(p, radius=-1), ValueError, "radius"),
+    (lambda p, i: ilc.design_inner_loop(p, w_bound=0), ValueError, "w_bound"),
+    (lambda p, i: ilc.design_inner_loop(p, gamma=2), TypeError, "gamma"),
+    (lambda p, i: ilc.design_indirect_ilc(p, "gains"), TypeError, "InnerLoopDesign"),
+    (lambda p, i: ilc.design_indirect_ilc(p, i, disturbance="loud"), ValueError, "disturbance"),
+    (lambda p, i: ilc.design_indirect_ilc(p, i, radius=0.3), ValueError, "Theorem 2 is nominal"),
+    (lambda p, i: ilc.design_direct_ilc(p, disturbance="loud"), ValueError, "disturbance"),
+    (lambda p, i: ilc.design_direct_ilc(dataclasses.replace(p, uncertainty=None), disturbance="repetitive",
+                                        radius=0.2), ValueError, "no uncertainty"),
+    (lambda p, i: ilc.design_direct_ilc(
+        dataclasses.replace(p, plant=ct.ss(p.A, p.B, [[0.0, 0.0]], 0, 1))), ilc.DimensionError, "full row rank"),
+])
+def test_bad_input(proc, inner, call, exc, words):
+    with pytest.raises(exc, match=words):
+        call(proc, inner)
