@@ -1,4 +1,4 @@
-"""Command line: ``python -m ilc_control simulate`` (and, later, ``reproduce``)."""
+"""Command line: ``python -m ilc_control reproduce`` (the whole of Section 5) and ``simulate`` (one case)."""
 
 import argparse
 import sys
@@ -50,6 +50,28 @@ def _simulate(args):
     return 0
 
 
+def _reproduce(args):
+    import time
+
+    from .exceptions import InfeasibleDesignError
+    from .reproduce import reproduce
+
+    t0 = time.perf_counter()
+    try:
+        r = reproduce(args.out, trials=args.trials, seed=args.seed, quick=args.quick,
+                      progress=not args.no_progress)
+    except InfeasibleDesignError as exc:
+        print(f"error: a design failed ({exc.status}): {exc}", file=sys.stderr)
+        return 1
+    width = max(len(c["id"]) for c in r["claims"])
+    print(f"Section 5 reproduced in {time.perf_counter() - t0:.1f} s; claims:")
+    for c in r["claims"]:
+        print(f"  {c['id']:<{width}}  {c['verdict']}")
+    print(f"report: {Path(args.out) / 'report.md'}; numbers: {Path(args.out) / 'results.json'};"
+          f" {len(r.get('figures', []))} figures")
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="python -m ilc_control",
                                      description="ilc-control: ILC for batch processes with input delay")
@@ -63,6 +85,14 @@ def build_parser():
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", default="ilc-output", help="folder for the figure (default ilc-output)")
     sim.set_defaults(func=_simulate)
+    rep = sub.add_parser("reproduce", help="design and simulate all of Section 5; write figures, report.md,"
+                                          " results.json and the claims table")
+    rep.add_argument("--out", default="ilc-reproduction", help="output folder (default ilc-reproduction)")
+    rep.add_argument("--trials", type=int, default=None, help="trials per run (default 30, 8 with --quick)")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--quick", action="store_true", help="few trials and realisations, low-resolution figures")
+    rep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rep.set_defaults(func=_reproduce)
     return parser
 
 

@@ -6,7 +6,7 @@ Functions take result objects and return the figure; they never change rcParams.
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_result", "plot_rms"]
+__all__ = ["plot_result", "plot_rms", "plot_trials"]
 
 
 def _mean_over_realisations(result, arr):
@@ -42,6 +42,40 @@ def plot_rms(results, *, ax=None, labels=None, threshold=None, logy=True):
     return ax
 
 
+def _default_trials(result):
+    return sorted({k for k in (0, 1, 2, 3) if k < result.trials} | {result.trials - 1})
+
+
+def plot_trials(result, *, signal="outputs", trials=None, realisation=0, ax=None, title=None):
+    """One signal (``"outputs"``, ``"inputs"``, ``"setpoints"`` or ``"errors"``) of selected trials.
+
+    Outputs are drawn against the reference.
+    """
+    if signal not in ("outputs", "inputs", "setpoints", "errors"):
+        raise ValueError(f"signal: expected outputs, inputs, setpoints or errors, got {signal!r}")
+    data = getattr(result, signal)
+    if data is None:
+        raise ValueError(f"signal: this result has no {signal} (the direct law has no set-point)")
+    if result.multiple:
+        data = data[realisation]
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+    if signal == "outputs":
+        ax.plot(result.time, np.atleast_2d(result.reference)[0], "k--", lw=1.5, label="reference $r_d$")
+    for k in trials if trials is not None else _default_trials(result):
+        yk = data[k] if data.ndim == 2 else data[k, 0]
+        ax.plot(result.time, yk, lw=1, label=f"trial {k}")
+    label = {"outputs": "output y", "inputs": "input u (as applied)", "setpoints": "set-point $y_r$",
+             "errors": "error e"}[signal]
+    ax.set_xlabel("sample t")
+    ax.set_ylabel(label)
+    ax.set_title(title or f"{result.law} ILC, tau={result.tau}, uncertainty: {result.uncertainty}",
+                 fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return ax
+
+
 def plot_result(result, *, trials=None, realisation=0, figure=None):
     """Two panels: RMS against trial, and outputs of selected trials against the reference.
 
@@ -60,18 +94,5 @@ def plot_result(result, *, trials=None, realisation=0, figure=None):
     fig = figure or plt.figure(figsize=(11, 4), layout="constrained")
     ax_rms, ax_y = fig.subplots(1, 2)
     plot_rms(result, ax=ax_rms)
-    if trials is None:
-        trials = sorted({k for k in (0, 1, 2, 3) if k < result.trials} | {result.trials - 1})
-    y = result.outputs[realisation] if result.multiple else result.outputs
-    ref = np.atleast_2d(result.reference)[0]
-    ax_y.plot(result.time, ref, "k--", lw=1.5, label="reference $r_d$")
-    for k in trials:
-        yk = y[k] if y.ndim == 2 else y[k, 0]
-        ax_y.plot(result.time, yk, lw=1, label=f"trial {k}")
-    ax_y.set_xlabel("sample t")
-    ax_y.set_ylabel("output y")
-    ax_y.set_title(f"{result.law} ILC, tau={result.tau}, uncertainty: {result.uncertainty}",
-                   fontsize="medium")
-    ax_y.grid(True, alpha=0.3)
-    ax_y.legend(fontsize="small")
+    plot_trials(result, trials=trials, realisation=realisation, ax=ax_y)
     return fig

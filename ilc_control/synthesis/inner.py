@@ -23,7 +23,7 @@ from ..lmi import Certificate, LMIProgram, LMISolution, NumericOps
 from .common import W_BOUND, Composite, check_process, hinf_norm, radius_of
 from .structure import OutputStructure
 
-__all__ = ["design_inner_loop", "InnerLoopDesign", "inner_loop_lmi"]
+__all__ = ["design_inner_loop", "InnerLoopDesign", "inner_loop_lmi", "disturbance_loop"]
 
 FORMULATIONS = ("corrected", "as_printed")
 
@@ -83,6 +83,29 @@ class InnerLoopDesign:
     def __repr__(self):
         return (f"InnerLoopDesign(gamma={self.gamma:.6g}, radius={self.radius}, "
                 f"formulation={self.formulation!r}, {self.certificate})")
+
+
+def disturbance_loop(process, L, K1, K2, kappa=0.0):
+    """The inner loop (12) ``d -> e_r`` for any gains, at a frozen ``Delta = kappa I``.
+
+    Examples
+    --------
+    >>> import control as ct, ilc_control as ilc
+    >>> from ilc_control.synthesis import disturbance_loop
+    >>> g = ilc.cases.paper_gains(2, "indirect")
+    >>> sys = disturbance_loop(ilc.cases.injection_molding(), g.L, g.K1, g.K2)
+    >>> round(float(ct.norm(sys, "inf")), 3)   # the paper's "gamma_c = 5.2622e-5" loop
+    3.591
+    """
+    C = process.C
+    L, K1, K2 = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (L, K1, K2))
+    c = Composite.of(process, process.radius)
+    Kt = np.hstack([K2 - K1 @ C, -K1 @ C])
+    LC = L @ C
+    Lt = np.block([[np.zeros_like(LC), LC], [np.zeros_like(LC), -LC]])
+    return ct.ss(c.closed_loop_A(Kt, Lt, kappa), c.Bdh, -c.Ct, np.zeros((c.p, c.nd)), process.plant.dt,
+                 inputs=[f"d[{i}]" for i in range(c.nd)], outputs=[f"e_r[{i}]" for i in range(c.p)],
+                 name="inner loop (12), d -> e_r")
 
 
 def inner_loop_lmi(process, *, radius, formulation="corrected", w_bound=W_BOUND):
@@ -191,20 +214,16 @@ def design_inner_loop(process, *, robust=True, radius=None, formulation="correct
     Lt = np.block([[np.zeros_like(L @ C), L @ C], [np.zeros_like(L @ C), -L @ C]])
     rec = max(np.max(np.abs(Pf(v, o) @ Winv - Kt)), np.max(np.abs(Rf(v, o) @ Winv - Lt)))
     rec_rel = rec / max(1.0, np.max(np.abs(Kt)), np.max(np.abs(Lt)))
-    c = Composite.of(process, r)
-    A_hat = c.closed_loop_A(Kt, Lt)
-    cl = ct.ss(A_hat, c.Bdh, -c.Ct, np.zeros((c.p, c.nd)), process.plant.dt,
-               inputs=[f"d[{i}]" for i in range(c.nd)], outputs=[f"e_r[{i}]" for i in range(c.p)],
-               name="inner loop (12), d -> e_r")
+    cl = disturbance_loop(process, L, K1, K2)
     rho = float(val["rho"].reshape(-1)[0])
     gamma = float(np.sqrt(rho))
     hn = hinf_norm(cl)
     kappas = np.unique(np.concatenate([[-r, 0.0, r], np.linspace(-r, r, kappa_grid)])) if r > 0 else [0.0]
     radii, frozen = [], []
     for k in kappas:
-        Ak = c.closed_loop_A(Kt, Lt, k)
-        radii.append(np.max(np.abs(np.linalg.eigvals(Ak))))
-        frozen.append(hinf_norm(ct.ss(Ak, c.Bdh, -c.Ct, 0 * c.Bdh[:c.p], process.plant.dt)))
+        sys_k = disturbance_loop(process, L, K1, K2, k)
+        radii.append(np.max(np.abs(np.linalg.eigvals(sys_k.A))))
+        frozen.append(hinf_norm(sys_k))
     checks = {
         "hinf_norm <= gamma": bool(hn <= gamma * (1 + 1e-6)),
         "stable over the uncertainty set": bool(max(radii) < 1),

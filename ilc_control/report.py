@@ -1,0 +1,77 @@
+"""``report.md``: the reproduction written for a reader of the paper."""
+
+__all__ = ["write_report"]
+
+
+def _f(x, d=4):
+    return "diverges" if x is None else (f"{x:.{d}g}" if isinstance(x, float) else str(x))
+
+
+def _mat(m):
+    rows = [", ".join(f"{v:.4g}" for v in row) for row in m]
+    return "[" + "; ".join(rows) + "]"
+
+
+def write_report(r, path):
+    s = r["settings"]
+    lines = [
+        "# Reproduction of Section 5 (injection-molding nozzle pressure)",
+        "",
+        f"Produced by `python -m ilc_control reproduce` with {s['trials']} trials, seed {s['seed']},"
+        f" {s['realisations']} realisations of every random setting{' (quick mode)' if s['quick'] else ''}."
+        f" Reference level {s['reference_level']:g}: thresholds 1 % = {s['thresholds']['1%']:g},"
+        f" 0.1 % = {s['thresholds']['0.1%']:g}. All LMIs are the corrected ones of ERRATA A; all simulations"
+        " run the causal delayed loop of ERRATA B2-B3 unless a row says `delay_free`.",
+        "",
+        *(["> **Quick mode**: few trials and realisations, for testing; verdicts that need many trials"
+            " (convergence) are not the reference ones. Run without `--quick` for those.", ""]
+          if s["quick"] else []),
+        "## Claims of Section 5",
+        "",
+        "| claim | paper | measured | verdict |",
+        "|---|---|---|---|",
+    ]
+    for c in r["claims"]:
+        lines.append(f"| {c['claim']} | {c['paper']} | {c['measured']} | **{c['verdict']}** |")
+    lines += ["", "Criteria (computed from `results.json`, see `ilc_control/claims.py`):", ""]
+    lines += [f"- `{c['id']}`: {c['criterion']}" for c in r["claims"]]
+    lines += ["", "## Designs (corrected LMIs)", "",
+              "| design | LMI | radius | gains | level | certificate margin | independent checks |",
+              "|---|---|---|---|---|---|---|"]
+    for name, d in r["designs"].items():
+        if not isinstance(d, dict) or "certificate" not in d:
+            continue
+        gains = ", ".join(f"{k} = {_mat(v)}" for k, v in d["gains"].items())
+        level = (f"gamma_c = {_f(d['gamma_c'], 6)}" if "gamma_c" in d else
+                 ("-" if d.get("gamma") is None else f"gamma = {_f(d['gamma'], 6)}"))
+        checks = "all pass" if all(d["checks"].values()) else ", ".join(k for k, v in d["checks"].items() if not v)
+        lines.append(f"| {name} | {d['lmi']} | {d['radius']:g} | {gains} | {level} |"
+                     f" {d['certificate']['margin']:.2e} (worst eigenvalue {d['certificate']['worst_max_eigenvalue']:.2e}) |"
+                     f" {checks} |")
+    lines += ["", "(14) as printed (ERRATA A1): its optimum is set by the bound on W and certifies nothing:", ""]
+    for p in r["designs"]["inner/as_printed"]:
+        lines.append(f"- W <= {p['w_bound']:g} I: gamma_c = {_f(p['gamma_c'])}, while the loop's true"
+                     f" H-infinity norm is {_f(p['hinf_norm'])}")
+    lines += ["", "## The paper's published gains, analysed as they are", "",
+              "| gains | nominal: max rho(G) | stable nominally | worst over kappa in [-0.5, 0.5] | stable over the set |",
+              "|---|---|---|---|---|"]
+    for name, p in r["paper"]["gains"].items():
+        a = p["analysis"]
+        lines.append(f"| {name} | {_f(a['nominal']['max_rho_G'])} | {a['nominal']['stable']} |"
+                     f" kappa = {a['worst']['kappa']:+g}: max rho(G) = {_f(a['worst']['max_rho_G'])} |"
+                     f" {a['stable_over_uncertainty_set']} |")
+    lines += ["", "## RMS per trial (mean over realisations)", "",
+              "Uncertainty modes (ERRATA C5): `none`; `fixed+-0.5` (constant kappa); `repeated` (random kappa(t),"
+              " the same on every trial); `fresh` (drawn anew every trial).", ""]
+    K = s["trials"]
+    show = sorted({0, 1, 2, 3, 5, min(10, K - 1), K - 1})
+    lines.append("| simulation | " + " | ".join(f"k={k}" for k in show) + " | to 1 % | to 0.1 % |")
+    lines.append("|---|" + "---|" * (len(show) + 2))
+    for key, sim in r["simulations"].items():
+        vals = " | ".join(_f(sim["rms_mean"][k]) for k in show)
+        lines.append(f"| {key} | {vals} | {_f(sim['trials_to']['1%'])} | {_f(sim['trials_to']['0.1%'])} |")
+    if r.get("figures"):
+        lines += ["", "## Figures", ""]
+        for f in r["figures"]:
+            lines += [f"![{f['caption']}]({f['file']})", "", f"*{f['file']}*: {f['caption']}", ""]
+    path.write_text("\n".join(lines) + "\n")

@@ -1,0 +1,91 @@
+"""`python -m ilc_control reproduce --quick`: files, schema, and verdicts that follow from the numbers."""
+
+import copy
+import json
+import re
+
+import pytest
+
+import ilc_control as ilc
+from ilc_control import claims
+from ilc_control.__main__ import main
+
+SIM_KEYS = {"case", "law", "gains", "tau", "uncertainty", "kappa", "disturbance", "model", "realisations",
+            "rms_mean", "rms_min", "rms_max", "trials_to", "final_rms_mean", "final_rms_max", "bounded"}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    code = main(["reproduce", "--quick", "--out", str(out), "--no-progress", "--trials", "10"])
+    return code, out, json.loads((out / "results.json").read_text())
+
+
+def test_exit_code_and_files(run):
+    code, out, r = run
+    assert code == 0
+    assert (out / "report.md").stat().st_size > 2000
+    assert len(r["figures"]) == 15
+    for f in r["figures"]:
+        assert (out / f["file"]).stat().st_size > 5000, f["file"]
+        assert f["caption"]
+
+
+def test_results_schema(run):
+    _, _, r = run
+    assert r["schema"] == "ilc-control/reproduce/1"
+    assert set(r) >= {"schema", "settings", "designs", "paper", "simulations", "claims", "figures",
+                      "timings_s", "elapsed_s"}
+    s = r["settings"]
+    assert s["trials"] == 10 and s["quick"] is True and s["reference_level"] == 300.0
+    assert s["thresholds"] == {"1%": 3.0, "0.1%": 0.3}
+    for name in ("case1/indirect", "case1/direct", "case2/indirect", "case2/direct", "case3/indirect",
+                 "case3/direct", "inner/nominal", "inner/robust"):
+        d = r["designs"][name]
+        assert d["certificate"]["holds"] is True and d["certificate"]["margin"] > 0
+        assert all(d["checks"].values())
+    for key, sim in r["simulations"].items():
+        assert set(sim) == SIM_KEYS, key
+        assert len(sim["rms_mean"]) == 10
+        assert re.fullmatch(r"case[123]/(indirect|direct)/(paper|designed)/tau(4|10)/[a-z0-9.+-]+/(causal|delay_free)", key)
+    for c in r["claims"]:
+        assert set(c) == {"id", "claim", "paper", "criterion", "measured", "verdict"}
+        assert re.fullmatch(r"holds|holds only .+|does not hold", c["verdict"])
+
+
+def test_verdicts_follow_from_the_numbers(run):
+    _, _, r = run
+    assert claims.evaluate(r) == r["claims"]
+    by_id = {c["id"]: c["verdict"] for c in r["claims"]}
+    assert by_id["case1_three_vs_six"] == "holds"          # ERRATA C6, with the paper's own gains
+    assert by_id["gamma_c"] == "does not hold"              # gamma_c >= |C Bd| = 1 > 5.26e-5
+    # the verdicts are computed: change a number and the verdict changes with it
+    fake = copy.deepcopy(r)
+    fake["simulations"]["case1/indirect/paper/tau4/none/causal"]["trials_to"]["0.1%"] = 5
+    fake["designs"]["inner/robust"]["gamma_c"] = 5.2622e-5
+    fake["designs"]["case3/direct"]["gamma"] = 110.7
+    v = {c["id"]: c["verdict"] for c in claims.evaluate(fake)}
+    assert v["case1_three_vs_six"] == "does not hold"
+    assert v["gamma_c"] == "holds" and v["gamma_d"] == "holds"
+    for mode in ("none", "repeated", "fresh", "fixed+0.5", "fixed-0.5"):
+        fake["simulations"][f"case2/indirect/paper/tau4/{mode}/causal"].update(final_rms_mean=0.01, bounded=True)
+    assert {c["id"]: c["verdict"] for c in claims.evaluate(fake)}["case2_asymptotic"] == "holds"
+
+
+def test_report_has_the_claims_table(run):
+    _, out, r = run
+    text = (out / "report.md").read_text()
+    assert "| claim | paper | measured | verdict |" in text
+    for c in r["claims"]:
+        assert f"**{c['verdict']}**" in text
+
+
+def test_a_failed_design_exits_non_zero(tmp_path, monkeypatch, capsys):
+    import ilc_control.synthesis as synthesis
+
+    def broken(*args, **kwargs):
+        raise ilc.InfeasibleDesignError("no solution", status="infeasible")
+
+    monkeypatch.setattr(synthesis, "design_inner_loop", broken)
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 1
+    assert "error: a design failed (infeasible)" in capsys.readouterr().err
