@@ -4,10 +4,11 @@ A companion to python-control: models are ``control.StateSpace`` objects and
 trials come back as ``control.TimeResponseData``.
 
 Layers (a module imports only those before it): exceptions, _validation ->
-uncertainty -> plant -> signals -> gains -> cases -> closedloop -> simulate ->
-metrics -> results -> loop -> lmi (the only PICOS user) -> synthesis -> repetitive ->
-plot (matplotlib, imported on demand) -> __main__. (synthesis and repetitive use
-each other's numpy-only helpers through function-level imports.)
+uncertainty -> plant -> signals -> gains -> cases -> composite, closedloop ->
+simulate -> metrics -> results -> loop -> lmi (the only PICOS user) -> repetitive ->
+synthesis -> claims, report, figures, reproduce -> plot (matplotlib, on demand) ->
+__main__. (repetitive runs its optional Lyapunov LMI through lmi; synthesis calls
+repetitive for its independent checks.)
 
 Names are loaded on first use (PEP 562), so ``import ilc_control`` imports neither
 PICOS nor matplotlib, nor python-control (which imports matplotlib itself): the

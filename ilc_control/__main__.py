@@ -30,12 +30,12 @@ def _simulate(args):
               f" {'never' if k is None else k}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    from .plot import plot_result, plot_rms
-    import matplotlib.pyplot as plt
+    # A bare Figure needs no GUI backend and leaves pyplot's global state alone.
+    from matplotlib.figure import Figure
 
-    fig = plt.figure(figsize=(11, 7), layout="constrained")
+    from .plot import plot_result, plot_rms
+
+    fig = Figure(figsize=(11, 7), layout="constrained")
     top, bottom = fig.subfigures(2, 1)
     plot_result(ind, figure=top)
     ax = bottom.subplots()
@@ -43,7 +43,6 @@ def _simulate(args):
     ax.set_title(f"Case {args.case}: indirect vs direct (paper's gains)", fontsize="medium")
     path = out / f"case{args.case}_tau{args.tau}.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     print(f"figure saved to {path}")
     if not np.all(np.isfinite(ind.rms)) or not np.all(np.isfinite(dirr.rms)):
         print("warning: an RMS is not finite: the loop diverged", file=sys.stderr)

@@ -102,6 +102,8 @@ class _Loop:
         proc = self.process
         if uncertainty != "none" and proc.uncertainty is None:
             raise ValueError(f"uncertainty={uncertainty!r}: this process has no uncertainty description")
+        if kappa is not None and uncertainty != "fixed":
+            raise ValueError(f"kappa: only used with uncertainty='fixed', got uncertainty={uncertainty!r}")
         dist = _disturbance(proc, disturbance)
         rng = np.random.default_rng(seed)
         if proc.uncertainty is None:

@@ -88,6 +88,9 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
         xh[a] = xhn[a]
 
 
+# The two per-realisation kernels below repeat their measurement and plant-step lines on
+# purpose: factoring them into further inlined helpers was measured to make the 1000 x 30
+# benchmark 2x slower (0.33 s -> 0.7 s), past its 0.5 s target.
 @njit(cache=True, fastmath={"reassoc", "contract"})
 def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
                   r, kappa, dist, y_out, u_out, s_out):

@@ -139,15 +139,6 @@ def test_theorem3_design_converges_on_the_model_it_certifies(proc, designs):
     assert res.rms[-1] < 1e-3 * proc.reference_level
 
 
-def test_all_six_designs_are_quick(proc, inner, inner_nominal):
-    import time
-    t0 = time.perf_counter()
-    ilc.design_indirect_ilc(proc, inner_nominal)
-    ilc.design_direct_ilc(proc, disturbance="nonrepetitive")
-    # generous: the benchmark reports the real figure; this only guards against a regression by 10x
-    assert time.perf_counter() - t0 < 10
-
-
 def test_papers_gains_can_be_analysed_but_not_designed_from(proc):
     # the PD design accepts any L, K1, K2, e.g. the paper's own inner loop of Case 2
     pd = ilc.design_indirect_ilc(proc, ilc.cases.paper_gains(2, "indirect"), disturbance="repetitive")

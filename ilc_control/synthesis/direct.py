@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..exceptions import CertificateError
 from ..gains import DirectGains
 from ..lmi import Certificate, LMIProgram, LMISolution, NumericOps
-from .common import W_BOUND, Composite, check_process, radius_of
+from ..repetitive import stability_along_trial
+from .common import W_BOUND, Composite, check_process, ilc_radius, require_checks
 from .indirect import DISTURBANCE_MODES
 from .structure import OutputStructure
 
@@ -69,14 +69,13 @@ def direct_ilc_lmi(process, *, disturbance, radius, w_bound=W_BOUND):
         prog.scalar("rho")
 
     def W1(v, o):
-        return o.block([[v.W11, o.zeros(n, n)], [o.zeros(n, n), st.W22(v, o, "W22_")]])
+        return st.W(v, o, "W22_")
 
     def Zf(v, o):
         return o.block([[v.Z1, o.zeros(m, n)]])
 
     def Rd(v, o):
-        YC = o.mm(v.Yd, o.c(C))
-        return o.block([[o.zeros(n, n), YC], [o.zeros(n, n), -YC]])
+        return st.observer_term(v.Yd, o)
 
     def big(v, o):
         W = W1(v, o)
@@ -146,18 +145,11 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
     >>> d.analysis.nominal.stable and d.certificate.holds
     True
     """
-    from ..repetitive import stability_along_trial
-
     check_process(process)
     choice("disturbance", disturbance, DISTURBANCE_MODES)
     w_bound = as_positive_float("w_bound", w_bound)
-    if disturbance == "none":
-        if radius not in (None, 0, 0.0):
-            raise ValueError("radius: (66) is nominal; for uncertainty use disturbance='repetitive' (68)"
-                             " or 'nonrepetitive' (70)")
-        r = 0.0
-    else:
-        r = radius_of(process, radius)
+    r = ilc_radius(process, disturbance, radius,
+                   "(66) is nominal; for uncertainty use disturbance='repetitive' (68) or 'nonrepetitive' (70)")
     prog, st, (W1f, Zf, Rdf) = direct_ilc_lmi(process, disturbance=disturbance, radius=r, w_bound=w_bound)
     nonrep = disturbance == "nonrepetitive"
     sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
@@ -187,10 +179,7 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
         checks["stable along the trial over the uncertainty set"] = analysis.stable
     if nonrep:
         checks["2D H-infinity (frequency grid) <= gamma_d"] = bool(analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
-    if not all(checks.values()):
-        failed = ", ".join(k for k, ok in checks.items() if not ok)
-        raise CertificateError(f"{_LMI[disturbance]}: the certified design fails: {failed}",
-                               status="check failed")
+    require_checks(checks, _LMI[disturbance])
     return DirectILCDesign(gains=gains, lmi=_LMI[disturbance], disturbance=disturbance, radius=r,
                            gamma=gamma, certificate=sol.certificate, solution=sol, analysis=analysis,
                            recovery_error=float(rec), checks=checks)

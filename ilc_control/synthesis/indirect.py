@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..exceptions import CertificateError
 from ..gains import IndirectGains
 from ..lmi import Certificate, LMIProgram, LMISolution
-from .common import W_BOUND, Composite, check_process, radius_of
+from ..repetitive import stability_along_trial
+from .common import W_BOUND, Composite, check_process, ilc_radius, require_checks
 
 __all__ = ["design_indirect_ilc", "IndirectILCDesign", "DISTURBANCE_MODES"]
 
@@ -188,19 +188,12 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
     >>> pd.analysis.stable
     True
     """
-    from ..repetitive import stability_along_trial
-
     check_process(process)
     choice("disturbance", disturbance, DISTURBANCE_MODES)
     w_bound = as_positive_float("w_bound", w_bound)
     L, K1, K2 = _inner_gains(inner)
-    if disturbance == "none":
-        if radius not in (None, 0, 0.0):
-            raise ValueError("radius: Theorem 2 is nominal; for uncertainty use disturbance='repetitive'"
-                             " (Theorem 3) or 'nonrepetitive' (Theorem 4)")
-        r = 0.0
-    else:
-        r = radius_of(process, radius)
+    r = ilc_radius(process, disturbance, radius, "Theorem 2 is nominal; for uncertainty use"
+                   " disturbance='repetitive' (Theorem 3) or 'nonrepetitive' (Theorem 4)")
     prog, _ = indirect_ilc_lmi(process, L, K1, K2, disturbance=disturbance, radius=r, w_bound=w_bound)
     nonrep = disturbance == "nonrepetitive"
     sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
@@ -224,10 +217,7 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
     if nonrep:
         checks["2D H-infinity (frequency grid) <= gamma"] = bool(
             analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
-    if not all(checks.values()):
-        failed = ", ".join(k for k, ok in checks.items() if not ok)
-        raise CertificateError(f"{_THEOREM[disturbance]}: the certified design fails: {failed}",
-                               status="check failed")
+    require_checks(checks, _THEOREM[disturbance])
     return IndirectILCDesign(K3=K3, K4=K4, gains=gains, theorem=_THEOREM[disturbance],
                              disturbance=disturbance, radius=r, gamma=gamma,
                              certificate=sol.certificate, solution=sol, analysis=analysis,

@@ -18,9 +18,8 @@ import control as ct
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..exceptions import CertificateError
 from ..lmi import Certificate, LMIProgram, LMISolution, NumericOps
-from .common import W_BOUND, Composite, check_process, hinf_norm, radius_of
+from .common import W_BOUND, Composite, check_process, hinf_norm, radius_of, require_checks
 from .structure import OutputStructure
 
 __all__ = ["design_inner_loop", "InnerLoopDesign", "inner_loop_lmi", "disturbance_loop"]
@@ -70,11 +69,13 @@ class InnerLoopDesign:
     frozen_hinf_max: float
     recovery_error: float
     w_bound: float
+    C: np.ndarray
     checks: dict = field(default_factory=dict)
 
     @property
     def Ktilde(self):
-        return np.hstack([self.K2 - self.K1 @ self._C, -self.K1 @ self._C])
+        """``K~ = [K2 - K1 C, -K1 C]`` of (13)."""
+        return np.hstack([self.K2 - self.K1 @ self.C, -self.K1 @ self.C])
 
     @property
     def valid(self):
@@ -126,14 +127,13 @@ def inner_loop_lmi(process, *, radius, formulation="corrected", w_bound=W_BOUND)
         prog.scalar("eps")
 
     def W(v, o):
-        return o.block([[v.W11, o.zeros(n, n)], [o.zeros(n, n), st.W22(v, o, "W22_")]])
+        return st.W(v, o, "W22_")
 
     def P(v, o):
         return o.block([[v.P1, -o.mm(v.M, o.c(C))]])
 
     def R(v, o):
-        ZC = o.mm(v.Z, o.c(C))
-        return o.block([[o.zeros(n, n), ZC], [o.zeros(n, n), -ZC]])
+        return st.observer_term(v.Z, o)
 
     def big(v, o):
         Wv = W(v, o)
@@ -231,10 +231,8 @@ def design_inner_loop(process, *, robust=True, radius=None, formulation="correct
     }
     if formulation == "corrected":
         checks["frozen-kappa H-infinity <= gamma"] = bool(max(frozen) <= gamma * (1 + 1e-6))
-    if formulation == "corrected" and not all(checks.values()):
-        failed = ", ".join(k for k, ok in checks.items() if not ok)
-        raise CertificateError(f"Theorem 1: the certified design fails its independent checks: {failed}",
-                               status="check failed")
+    if formulation == "corrected":
+        require_checks(checks, "Theorem 1")
     if formulation == "as_printed" and not checks["hinf_norm <= gamma"]:
         warnings.warn(
             f"(14) as printed: its gamma_c = {gamma:.4g} is not an H-infinity bound (the true norm is"
@@ -244,6 +242,5 @@ def design_inner_loop(process, *, robust=True, radius=None, formulation="correct
         L=L, K1=K1, K2=K2, gamma=gamma, rho=rho, radius=r, robust=r > 0, formulation=formulation,
         certificate=sol.certificate, solution=sol, closed_loop=cl, hinf_norm=hn,
         spectral_radius=float(max(radii)), frozen_hinf_max=float(max(frozen)),
-        recovery_error=float(rec_rel), w_bound=w_bound, checks=checks)
-    object.__setattr__(design, "_C", C)
+        recovery_error=float(rec_rel), w_bound=w_bound, C=C, checks=checks)
     return design

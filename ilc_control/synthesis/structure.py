@@ -43,6 +43,16 @@ class OutputStructure:
                              [o.zeros(self.n - self.p, self.p), getattr(v, prefix + "Y")]])
         return o.mm(o.c(self.V), inner, o.c(self.V.T))
 
+    def W(self, v, o, prefix):
+        """``diag(W11, W22)``, the structured Lyapunov variable of Theorem 1 and (66)-(70)."""
+        n = self.n
+        return o.block([[v.W11, o.zeros(n, n)], [o.zeros(n, n), self.W22(v, o, prefix)]])
+
+    def observer_term(self, Z, o):
+        """``[[0, Z C], [0, -Z C]]``: the structured ``R`` (Theorem 1) or ``R_d`` ((66)-(70))."""
+        ZC = o.mm(Z, o.c(self.C))
+        return o.block([[o.zeros(self.n, self.n), ZC], [o.zeros(self.n, self.n), -ZC]])
+
     def N(self, values, prefix):
         """``N`` with ``C W22 = N C`` at the solution."""
         return self.US @ values[prefix + "X"] @ self.US_inv
