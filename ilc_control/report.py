@@ -48,6 +48,9 @@ def write_report(r, path):
         lines.append(f"| {name} | {d['lmi']} | {d['radius']:g} | {gains} | {level} |"
                      f" {d['certificate']['margin']:.2e} (worst eigenvalue {d['certificate']['worst_max_eigenvalue']:.2e}) |"
                      f" {checks} |")
+    notes = [(name, w) for name, d in r["designs"].items() if isinstance(d, dict) for w in d.get("warnings", [])]
+    if notes:
+        lines += ["", "Solver notes:", ""] + [f"- {name}: {w}" for name, w in notes]
     lines += ["", "(14) as printed (ERRATA A1): its optimum is set by the bound on W and certifies nothing:", ""]
     for p in r["designs"]["inner/as_printed"]:
         lines.append(f"- W <= {p['w_bound']:g} I: gamma_c = {_f(p['gamma_c'])}, while the loop's true"

@@ -94,18 +94,30 @@ def design_all(proc, step):
     from .synthesis.common import hinf_norm
 
     out, objects = {}, {}
+    notes = {}
+
+    def recorded(label, fn):
+        # solver warnings (an optimum approached, not attained: ERRATA A9) go into the results
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = step(label, fn)
+        notes[label] = [str(w.message) for w in caught]
+        return value
+
     # ERRATA A1: the first Markov parameter of d -> e_r is -C Bd, a lower bound on gamma_c
     out["markov_d_to_er"] = float(np.linalg.norm(proc.C @ proc.Bd, 2))
-    inner_n = step("Theorem 1 (nominal)", lambda: design_inner_loop(proc, robust=False))
-    inner_r = step("Theorem 1 (robust)", lambda: design_inner_loop(proc))
-    for name, inner in (("inner/nominal", inner_n), ("inner/robust", inner_r)):
+    inner_n = recorded("Theorem 1 (nominal)", lambda: design_inner_loop(proc, robust=False))
+    inner_r = recorded("Theorem 1 (robust)", lambda: design_inner_loop(proc))
+    for name, inner, label in (("inner/nominal", inner_n, "Theorem 1 (nominal)"),
+                               ("inner/robust", inner_r, "Theorem 1 (robust)")):
         out[name] = {"lmi": "Theorem 1 (14) corrected" + (", Delta = 0" if not inner.robust else ""),
                      "radius": inner.radius, "gains": {"L": inner.L.tolist(), "K1": inner.K1.tolist(),
                                                        "K2": inner.K2.tolist()},
                      "gamma_c": inner.gamma, "hinf_norm": inner.hinf_norm,
                      "spectral_radius_over_uncertainty": inner.spectral_radius,
                      "frozen_hinf_max": inner.frozen_hinf_max, "recovery_error": inner.recovery_error,
-                     "certificate": _certificate_dict(inner.certificate), "checks": dict(inner.checks)}
+                     "certificate": _certificate_dict(inner.certificate), "checks": dict(inner.checks),
+                     "warnings": notes[label]}
     specs = [(1, "indirect", lambda: design_indirect_ilc(proc, inner_n)),
              (1, "direct", lambda: design_direct_ilc(proc)),
              (2, "indirect", lambda: design_indirect_ilc(proc, inner_r, disturbance="repetitive")),
@@ -113,14 +125,14 @@ def design_all(proc, step):
              (3, "indirect", lambda: design_indirect_ilc(proc, inner_r, disturbance="nonrepetitive")),
              (3, "direct", lambda: design_direct_ilc(proc, disturbance="nonrepetitive"))]
     for case, law, fn in specs:
-        d = step(f"Case {case} {law} design", fn)
+        d = recorded(f"Case {case} {law} design", fn)
         objects[(case, law)] = d
         out[f"case{case}/{law}"] = {
             "lmi": d.theorem if law == "indirect" else d.lmi, "radius": d.radius,
             "inner": None if law == "direct" else ("inner/nominal" if case == 1 else "inner/robust"),
             "gains": _gains_dict(d.gains), "gamma": d.gamma,
             "certificate": _certificate_dict(d.certificate), "checks": dict(d.checks),
-            "analysis": _analysis_dict(d.analysis)}
+            "analysis": _analysis_dict(d.analysis), "warnings": notes[f"Case {case} {law} design"]}
     # ERRATA A1 for teaching: (14) as printed, its rho_c set by the bound on W
     printed = []
     for bound in (10.0, 100.0, 1000.0):

@@ -173,6 +173,8 @@ def test_no_inner_loop_for_an_unstabilisable_plant(proc):
     (lambda p, i: ilc.design_inner_loop(p, w_bound=0), ValueError, "w_bound"),
     (lambda p, i: ilc.design_inner_loop(p, gamma=2), TypeError, "gamma"),
     (lambda p, i: ilc.design_indirect_ilc(p, "gains"), TypeError, "InnerLoopDesign"),
+    (lambda p, i: ilc.design_indirect_ilc(p, ilc.IndirectGains(L=[1, 2, 3], K1=1, K2=[1, 2], K3=0, K4=0)),
+     ilc.DimensionError, r"L: expected shape \(2, 1\) for this process, got \(3, 1\)"),
     (lambda p, i: ilc.design_indirect_ilc(p, i, disturbance="loud"), ValueError, "disturbance"),
     (lambda p, i: ilc.design_indirect_ilc(p, i, radius=0.3), ValueError, "Theorem 2 is nominal"),
     (lambda p, i: ilc.design_direct_ilc(p, disturbance="loud"), ValueError, "disturbance"),

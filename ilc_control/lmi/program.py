@@ -250,6 +250,10 @@ class LMIProgram:
     def solve(self, *, minimise=None, solver="cvxopt", margin=1e-7, backoff=1e-3):
         """Solve, back off, and certify.
 
+        A solution is returned only if the last solve ends "optimal" and the numpy
+        re-check holds; a minimisation that ends short of optimal only warns
+        (:class:`InaccurateSolutionWarning`), since the back-off solve decides.
+
         Parameters
         ----------
         minimise : callable, optional
@@ -280,7 +284,13 @@ class LMIProgram:
             build += time.perf_counter() - t0
             sol, el = self._run(picos, P, solver, "minimise", stages)
             solve_time += el
-            self._check_status(sol, "minimise")
+            first = self._check_status(sol, "minimise")
+            if first != "optimal":
+                # ERRATA A9: some minima are only approached (W growing without bound); the
+                # optimum found is used for the back-off, whose own solve must be optimal.
+                warnings.warn(f"{self.title}: the minimisation ended '{first}' (an optimum approached,"
+                              " not attained); its value is used for the back-off solve",
+                              InaccurateSolutionWarning, stacklevel=3)
             best = float(P.value)
             t0 = time.perf_counter()
             limit = best * (1 + backoff) + 1e-9 * max(1.0, abs(best))
@@ -291,6 +301,10 @@ class LMIProgram:
         sol, el = self._run(picos, P, solver, "maximise margin", stages)
         solve_time += el
         status = self._check_status(sol, "maximise margin")
+        if status != "optimal":
+            raise InfeasibleDesignError(
+                f"{self.title}: the solver ended '{status}' (problem {sol.problemStatus});"
+                " a solution that is not optimal is not returned as a design", status=status)
         values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
         imposed = float(t.value)
         if imposed < MIN_MARGIN:
@@ -304,9 +318,6 @@ class LMIProgram:
             raise CertificateError(
                 f"{self.title}: the solver reported '{status}' but the re-check fails: {cert}",
                 status="certificate failed")
-        if status != "optimal":
-            warnings.warn(f"{self.title}: solver status '{status}', but the certificate holds ({cert})",
-                          InaccurateSolutionWarning, stacklevel=3)
         return LMISolution(values=values, objective=objective, status=status, certificate=cert,
                            build_time=build, solve_time=solve_time, stages=tuple(stages))
 

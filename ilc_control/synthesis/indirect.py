@@ -62,12 +62,15 @@ class IndirectILCDesign:
                 f"{self.certificate})")
 
 
-def _inner_gains(inner):
+def _inner_gains(inner, process):
     for name in ("L", "K1", "K2"):
         if not hasattr(inner, name):
             raise TypeError(f"inner: expected an InnerLoopDesign or gains with L, K1, K2; got "
                             f"{type(inner).__name__}")
-    return np.atleast_2d(inner.L), np.atleast_2d(inner.K1), np.atleast_2d(inner.K2)
+    p = process.n_outputs
+    # validates shapes against the process, with messages naming both
+    g = IndirectGains(L=inner.L, K1=inner.K1, K2=inner.K2, K3=np.zeros((p, p)), K4=np.zeros((p, p))).check(process)
+    return g.L, g.K1, g.K2
 
 
 def indirect_ilc_lmi(process, L, K1, K2, *, disturbance, radius, w_bound=W_BOUND):
@@ -191,7 +194,7 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
     check_process(process)
     choice("disturbance", disturbance, DISTURBANCE_MODES)
     w_bound = as_positive_float("w_bound", w_bound)
-    L, K1, K2 = _inner_gains(inner)
+    L, K1, K2 = _inner_gains(inner, process)
     r = ilc_radius(process, disturbance, radius, "Theorem 2 is nominal; for uncertainty use"
                    " disturbance='repetitive' (Theorem 3) or 'nonrepetitive' (Theorem 4)")
     prog, _ = indirect_ilc_lmi(process, L, K1, K2, disturbance=disturbance, radius=r, w_bound=w_bound)
