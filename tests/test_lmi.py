@@ -103,6 +103,7 @@ def test_cvxopt_options_are_restored(user_cvxopt_options):
     assert cvxopt.solvers.options == user_cvxopt_options
 
 
+@pytest.mark.filterwarnings("ignore::ilc_control.exceptions.InaccurateSolutionWarning")
 def test_iterations_are_capped(monkeypatch):
     # With a cap of 2 interior-point iterations no design can be reached; the result must be
     # an error (or a warned, still certified, solution) - never a silent success.

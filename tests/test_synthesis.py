@@ -27,6 +27,14 @@ def inner(proc):
 
 @pytest.fixture(scope="module")
 def designs(proc, inner, inner_nominal):
+    # (70)'s minimum is approached as W grows (ERRATA A9): CVXOPT may end that stage 'unknown' and
+    # the library warns; the back-off solve and the certificate decide, and are asserted below.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        return _designs(proc, inner, inner_nominal)
+
+
+def _designs(proc, inner, inner_nominal):
     return {
         ("indirect", "none"): ilc.design_indirect_ilc(proc, inner_nominal),
         ("indirect", "repetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="repetitive"),
