@@ -25,7 +25,8 @@ from .composite import Composite
 from .exceptions import DimensionError, InfeasibleDesignError
 from .gains import DirectGains, IndirectGains
 
-__all__ = ["RepetitiveProcess", "repetitive_form", "stability_along_trial", "analyse_xi",
+__all__ = ["RepetitiveProcess", "repetitive_form", "stability_along_trial", "analyse_xi", "lifted_map",
+           "finite_trial_convergence",
            "lyapunov_test", "PointAnalysis", "StabilityReport"]
 
 
@@ -291,3 +292,45 @@ def stability_along_trial(process, gains, *, radius=None, grid=21, frequencies=2
         lyap_v = lyapunov_test([repetitive_form(process, g, -r).Xi, repetitive_form(process, g, r).Xi], n_state)
     return StabilityReport(law=law, radius=r, nominal=nominal, points=tuple(pts),
                            lyapunov_nominal=lyap_nom, lyapunov_vertices=lyap_v)
+
+
+def lifted_map(process, gains, kappa=0.0):
+    """The trial-to-trial error map over one finite trial as a matrix: ``e_k+1 = G_T e_k``.
+
+    ``G_T`` is the lower-triangular Toeplitz matrix of the Markov parameters of
+    ``G(z)`` (``D`` on the diagonal), exact for a Delta repeated on every trial and
+    no disturbance change; samples ``t = 0..alpha``.
+    """
+    g = getattr(gains, "gains", gains)
+    rp = repetitive_form(process, g, kappa)
+    if rp.D.shape != (1, 1):
+        raise DimensionError(f"lifted_map: implemented for one output, got {rp.D.shape[0]}")
+    T = process.samples
+    h = np.empty(T)
+    h[0] = rp.D[0, 0]
+    x = rp.B[:, 0].copy()
+    for i in range(1, T):
+        h[i] = (rp.C @ x)[0]
+        x = rp.A @ x
+    idx = np.subtract.outer(np.arange(T), np.arange(T))
+    return np.where(idx >= 0, h[np.clip(idx, 0, None)], 0.0)
+
+
+def finite_trial_convergence(process, gains, kappa=0.0):
+    """Convergence over the finite trial length (the lifted view).
+
+    Returns ``(spectral_radius, norm)`` of :func:`lifted_map`: the error converges
+    from trial to trial iff the spectral radius (= ``|D|``) is below 1, and
+    monotonically in l2 iff the norm is below 1. Stability along the trial is the
+    stronger, trial-length-independent property; its ``max |G(e^jw)|`` bounds this norm.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> rho, norm = ilc.repetitive.finite_trial_convergence(
+    ...     ilc.cases.injection_molding(), ilc.cases.paper_gains(1, "indirect"))
+    >>> bool(rho < 1 and norm < 1)
+    True
+    """
+    G = lifted_map(process, gains, kappa)
+    return float(np.max(np.abs(np.diag(G)))), float(np.linalg.norm(G, 2))

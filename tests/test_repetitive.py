@@ -76,6 +76,9 @@ def test_instability_along_the_trial_shows_in_simulation(proc):
     res = ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, "direct")).run(
         trials=12, uncertainty="fixed", kappa=0.5, model="delay_free")
     assert res.rms[10] > 1000 * res.rms[0]
+    # the lifted view agrees: convergent over 200 samples (|D| < 1), but not monotone (norm > 1)
+    rho, norm = ilc.repetitive.finite_trial_convergence(proc, ilc.cases.paper_gains(2, "direct"), 0.5)
+    assert rho < 1 < norm
     ok = ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, "direct")).run(
         trials=12, uncertainty="fixed", kappa=0.3, model="delay_free")
     assert ilc.stability_along_trial(proc, ilc.cases.paper_gains(2, "direct"), radius=0.3,
@@ -92,3 +95,19 @@ def test_bad_input(proc):
         lyapunov_test([np.eye(2), np.eye(3)], 1)
     with pytest.raises(ValueError, match="n_state"):
         lyapunov_test(np.eye(2), 2)
+
+
+@pytest.mark.parametrize("law", ["indirect", "direct"])
+def test_lifted_map_is_the_simulated_trial_to_trial_map(proc, law):
+    from ilc_control.repetitive import finite_trial_convergence, lifted_map
+    g = ilc.cases.paper_gains(2, law)
+    Loop = ilc.ILCLoop if law == "indirect" else ilc.DirectILCLoop
+    res = Loop(proc, g).run(trials=3, uncertainty="fixed", kappa=0.2, model="delay_free")
+    G = lifted_map(proc, g, 0.2)
+    np.testing.assert_allclose(G @ res.errors[1], res.errors[2], atol=1e-9 * np.abs(res.errors[2]).max())
+    rho, norm = finite_trial_convergence(proc, g, 0.2)
+    assert rho == pytest.approx(abs(ilc.repetitive_form(proc, g, 0.2).D[0, 0]))
+    # a finite section of the Toeplitz operator is bounded by the frequency-response peak
+    pt = ilc.stability_along_trial(proc, g, radius=0, lyapunov=False).nominal
+    G0 = lifted_map(proc, g)
+    assert np.linalg.norm(G0, 2) <= pt.max_gain_G * (1 + 1e-9)
