@@ -291,6 +291,9 @@ class LMIProgram:
                 warnings.warn(f"{self.title}: the minimisation ended '{first}' (an optimum approached,"
                               " not attained); its value is used for the back-off solve",
                               InaccurateSolutionWarning, stacklevel=3)
+            if P.value is None:
+                raise InfeasibleDesignError(f"{self.title}: minimise: the solver returned no value"
+                                            f" (status '{first}')", status=first)
             best = float(P.value)
             t0 = time.perf_counter()
             limit = best * (1 + backoff) + 1e-9 * max(1.0, abs(best))
