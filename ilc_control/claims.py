@@ -91,7 +91,7 @@ def case2_faster(r):
                                 + " (direct is as fast or faster for " + "; ".join(bad) + ")")}
 
 
-def _level(r, measured, paper):
+def _level(measured, paper):
     ok = measured is not None and abs(measured - paper) <= REL_TOL * abs(paper)
     return "holds" if ok else "does not hold"
 
@@ -104,7 +104,7 @@ def gamma_c(r):
     return {"measured": (f"corrected (14): gamma_c = {_fmt(d['gamma_c'], 6)} (lower bound |C Bd| ="
                          f" {_fmt(r['designs']['markov_d_to_er'])}); (14) as printed: {printed};"
                          f" true H-infinity norm of the paper's own inner loop: {_fmt(inner_true)}"),
-            "verdict": _level(r, d["gamma_c"], paper)}
+            "verdict": _level(d["gamma_c"], paper)}
 
 
 def gamma_d(r):
@@ -114,7 +114,7 @@ def gamma_d(r):
     return {"measured": (f"corrected (70): gamma_d = {_fmt(d['gamma'], 6)}; the paper's Case 3 direct gains are"
                          f" {'' if pa['stable_over_uncertainty_set'] else 'not '}stable along the trial over the"
                          f" uncertainty set (worst max rho(G) = {_fmt(pa['worst']['max_rho_G'])})"),
-            "verdict": _level(r, d["gamma"], paper)}
+            "verdict": _level(d["gamma"], paper)}
 
 
 def gamma_ilc(r):
@@ -123,7 +123,7 @@ def gamma_ilc(r):
     alt = r["paper"]["gains"]["case3/indirect"]["theorem4_gamma_with_its_inner_loop"]
     return {"measured": (f"Theorem 4 on the corrected inner loop: gamma = {_fmt(d['gamma'], 6)};"
                          f" on the paper's inner loop (L, K1, K2 of Case 3): gamma = {_fmt(alt, 6)}"),
-            "verdict": "holds" if any(_level(r, g, paper) == "holds" for g in (d["gamma"], alt))
+            "verdict": "holds" if any(_level(g, paper) == "holds" for g in (d["gamma"], alt))
             else "does not hold"}
 
 
