@@ -3,7 +3,7 @@
 Run by hand: ``python benchmarks/bench_kernel.py``. Both sides simulate the paper's
 indirect scheme (Case 2 gains, tau = 4, 200-sample trials, kappa(t) repeated on every
 trial, repetitive disturbance). python-control runs the loop as a ``ct.nlsys``
-(``ilc_control.closedloop.time_varying_loop``) through ``ct.input_output_response``,
+(``ilc_control.laws.closedloop.time_varying_loop``) through ``ct.input_output_response``,
 one call per trial with the PD set-point update in numpy between trials; the kernel
 runs every trial (and every realisation) in one compiled call.
 """
@@ -14,7 +14,7 @@ import control as ct
 import numpy as np
 
 import ilc_control as ilc
-from ilc_control.closedloop import time_varying_loop
+from ilc_control.laws.closedloop import time_varying_loop
 
 TRIALS = 30
 

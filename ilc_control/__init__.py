@@ -3,16 +3,20 @@
 A companion to python-control: models are ``control.StateSpace`` objects and
 trials come back as ``control.TimeResponseData``.
 
-Layers (a module imports only those before it): exceptions, _validation ->
-uncertainty -> plant -> signals -> gains -> cases -> composite, closedloop ->
-simulate -> metrics -> results -> loop -> lmi (the only PICOS user) -> repetitive ->
-synthesis -> claims, report, figures, reproduce -> plot (matplotlib, on demand) ->
-__main__. (repetitive runs its optional Lyapunov LMI through lmi; synthesis calls
-repetitive for its independent checks.)
+The package is laid out by role; a module imports only from its own layer or the ones
+before it (``tests/test_layout.py`` checks this):
+
+``exceptions``, ``_validation`` -> ``plot`` (matplotlib only) -> ``model`` (plant, delay,
+uncertainty, signals, BatchProcess) -> ``laws`` (the law objects and every system built
+from them) -> ``sim`` (the compiled kernel, results, metrics, the ILC loops) -> ``lmi``
+(the only PICOS user) -> ``analysis`` (stability along the trial, Lyapunov test,
+H-infinity norm) -> ``design`` (the LMI designs and their one result type) -> ``paper``
+(the case study, published gains, claims, report, figures, reproduce) -> ``__main__``.
 
 Names are loaded on first use (PEP 562), so ``import ilc_control`` imports neither
 PICOS nor matplotlib, nor python-control (which imports matplotlib itself): the
 command line and a user who only wants, say, the case data pay for what they use.
+``__init__.pyi`` declares the same names for type checkers and IDEs.
 """
 
 import importlib
@@ -24,37 +28,58 @@ __version__ = "0.1.0"
 
 # public name -> module that defines it
 _LAZY = {
-    "BatchProcess": "plant",
-    "add_input_delay": "plant",
-    "plant_from_tf": "plant",
-    "NormBoundedUncertainty": "uncertainty",
-    "Disturbance": "signals",
-    "IndirectGains": "gains",
-    "DirectGains": "gains",
-    "inner_closed_loop": "closedloop",
-    "ILCLoop": "loop",
-    "DirectILCLoop": "loop",
-    "TrialResult": "results",
-    "repetitive_form": "repetitive",
-    "stability_along_trial": "repetitive",
-    "design_inner_loop": "synthesis",
-    "design_indirect_ilc": "synthesis",
-    "design_direct_ilc": "synthesis",
+    "BatchProcess": "model.process",
+    "add_input_delay": "model.plant",
+    "plant_from_tf": "model.plant",
+    "NormBoundedUncertainty": "model.uncertainty",
+    "kappa_grid": "model.uncertainty",
+    "Disturbance": "model.signals",
+    "InnerLaw": "laws.indirect",
+    "IndirectLaw": "laws.indirect",
+    "DirectLaw": "laws.direct",
+    "IndirectGains": "laws",
+    "DirectGains": "laws",
+    "law_from_dict": "laws.base",
+    "inner_closed_loop": "laws.forms",
+    "repetitive_form": "laws.forms",
+    "lifted_map": "laws.forms",
+    "ILCLoop": "sim.loop",
+    "DirectILCLoop": "sim.loop",
+    "TrialResult": "sim.results",
+    "stability_along_trial": "analysis.stability",
+    "finite_trial_convergence": "analysis.stability",
+    "lyapunov_test": "analysis.lyapunov",
+    "Design": "design.result",
+    "design_inner_loop": "design.inner",
+    "design_indirect_ilc": "design.indirect",
+    "design_direct_ilc": "design.direct",
+    "reproduce": "paper.reproduce",
 }
-_SUBMODULES = ("cases", "metrics", "signals", "plot", "simulate", "closedloop", "uncertainty",
-               "plant", "gains", "loop", "results", "repetitive", "synthesis", "lmi")
+# public submodule name -> module path (the first four are shorthands kept from the flat layout)
+_SUBMODULES = {
+    "cases": "paper.cases",
+    "metrics": "sim.metrics",
+    "signals": "model.signals",
+    "plot": "plot",
+    "model": "model",
+    "laws": "laws",
+    "sim": "sim",
+    "lmi": "lmi",
+    "analysis": "analysis",
+    "design": "design",
+    "paper": "paper",
+}
+_EXCEPTIONS = ["CertificateError", "DimensionError", "InaccurateSolutionWarning", "InfeasibleDesignError",
+               "NotDiscreteTimeError", "SolverNotAvailableError"]
 
-__all__ = sorted(
-    list(_LAZY) + ["cases", "metrics", "signals", "CertificateError", "DimensionError",
-                   "InaccurateSolutionWarning", "InfeasibleDesignError", "NotDiscreteTimeError",
-                   "SolverNotAvailableError"])
+__all__ = sorted(list(_LAZY) + list(_SUBMODULES) + _EXCEPTIONS)
 
 
 def __getattr__(name):
     if name in _LAZY:
         value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     elif name in _SUBMODULES:
-        value = importlib.import_module(f".{name}", __name__)
+        value = importlib.import_module(f".{_SUBMODULES[name]}", __name__)
     else:
         raise AttributeError(f"module 'ilc_control' has no attribute {name!r}")
     globals()[name] = value

@@ -53,7 +53,7 @@ def _reproduce(args):
     import time
 
     from .exceptions import InfeasibleDesignError
-    from .reproduce import reproduce
+    from .paper.reproduce import reproduce
 
     t0 = time.perf_counter()
     try:

@@ -9,10 +9,6 @@ import numpy as np
 __all__ = ["plot_result", "plot_rms", "plot_trials"]
 
 
-def _mean_over_realisations(result, arr):
-    return arr.mean(axis=0) if result.multiple else arr
-
-
 def plot_rms(results, *, ax=None, labels=None, threshold=None, logy=True):
     """RMS (57) against trial number for one or several results.
 

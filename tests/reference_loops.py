@@ -1,14 +1,14 @@
 """Run one trial of the causal loop through python-control, for checking the kernel.
 
-The loop is ``ilc_control.closedloop.time_varying_loop``, a ``ct.nlsys`` written
+The loop is ``ilc_control.laws.closedloop.time_varying_loop``, a ``ct.nlsys`` written
 with numpy and simulated by ``ct.input_output_response``: it shares no code with
-the compiled kernel in ``ilc_control.simulate``.
+the compiled kernel in ``ilc_control.sim.kernel``.
 """
 
 import control as ct
 import numpy as np
 
-from ilc_control.closedloop import time_varying_loop
+from ilc_control.laws.closedloop import time_varying_loop
 
 
 def run_trial(process, L, Kp, kappa, w, d):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.simulate import simulate_indirect
+from ilc_control.sim.kernel import simulate_indirect
 
 from reference_loops import run_trial
 
@@ -206,7 +206,7 @@ def test_run_rejects_bad_input(proc, kwargs, exc, words):
 
 
 def test_loop_rejects_bad_construction(proc):
-    with pytest.raises(TypeError, match="IndirectGains"):
+    with pytest.raises(TypeError, match="IndirectLaw"):
         ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "direct"))
     with pytest.raises(TypeError, match="BatchProcess"):
         ilc.DirectILCLoop("plant", ilc.cases.paper_gains(1, "direct"))

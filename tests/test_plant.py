@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.cases import PLANT_DEN, PLANT_NUM
+from ilc_control.paper.cases import PLANT_DEN, PLANT_NUM
 
 
 def _freq(sys, w):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.repetitive import analyse_xi, lyapunov_test
+from ilc_control.analysis import analyse_xi, lyapunov_test
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_instability_along_the_trial_shows_in_simulation(proc):
         trials=12, uncertainty="fixed", kappa=0.5, model="delay_free")
     assert res.rms[10] > 1000 * res.rms[0]
     # the lifted view agrees: convergent over 200 samples (|D| < 1), but not monotone (norm > 1)
-    rho, norm = ilc.repetitive.finite_trial_convergence(proc, ilc.cases.paper_gains(2, "direct"), 0.5)
+    rho, norm = ilc.finite_trial_convergence(proc, ilc.cases.paper_gains(2, "direct"), 0.5)
     assert rho < 1 < norm
     ok = ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, "direct")).run(
         trials=12, uncertainty="fixed", kappa=0.3, model="delay_free")
@@ -87,7 +87,7 @@ def test_instability_along_the_trial_shows_in_simulation(proc):
 
 
 def test_bad_input(proc):
-    with pytest.raises(TypeError, match="IndirectGains or DirectGains"):
+    with pytest.raises(TypeError, match="IndirectLaw or DirectLaw"):
         ilc.repetitive_form(proc, "gains")
     with pytest.raises(ValueError, match="radius"):
         ilc.stability_along_trial(proc, ilc.cases.paper_gains(1, "direct"), radius=-1)
@@ -99,7 +99,7 @@ def test_bad_input(proc):
 
 @pytest.mark.parametrize("law", ["indirect", "direct"])
 def test_lifted_map_is_the_simulated_trial_to_trial_map(proc, law):
-    from ilc_control.repetitive import finite_trial_convergence, lifted_map
+    from ilc_control import finite_trial_convergence, lifted_map
     g = ilc.cases.paper_gains(2, law)
     Loop = ilc.ILCLoop if law == "indirect" else ilc.DirectILCLoop
     res = Loop(proc, g).run(trials=3, uncertainty="fixed", kappa=0.2, model="delay_free")

@@ -7,7 +7,7 @@ import re
 import pytest
 
 import ilc_control as ilc
-from ilc_control import claims
+from ilc_control.paper import claims
 from ilc_control.__main__ import main
 
 SIM_KEYS = {"case", "law", "gains", "tau", "uncertainty", "kappa", "disturbance", "model", "realisations",
@@ -81,11 +81,11 @@ def test_report_has_the_claims_table(run):
 
 
 def test_a_failed_design_exits_non_zero(tmp_path, monkeypatch, capsys):
-    import ilc_control.synthesis as synthesis
+    import ilc_control.paper.designs as designs
 
     def broken(*args, **kwargs):
         raise ilc.InfeasibleDesignError("no solution", status="infeasible")
 
-    monkeypatch.setattr(synthesis, "design_inner_loop", broken)
+    monkeypatch.setattr(designs, "design_inner_loop", broken)
     assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 1
     assert "error: a design failed (infeasible)" in capsys.readouterr().err

@@ -61,7 +61,7 @@ def test_inner_loop_is_certified_and_checked(request, proc, fixture):
     for k in ([0.0] if not d.robust else [-0.5, 0.5]):
         dA, dB = proc.uncertainty.perturbation(k)
         A = proc.A
-        Kt = d.Ktilde
+        Kt = np.hstack([d.law.K2 - d.law.K1 @ proc.C, -d.law.K1 @ proc.C])   # (13), written out
         n = A.shape[0]
         Ahat = np.block([[A + proc.B @ Kt[:, :n], proc.B @ Kt[:, n:] + d.L @ proc.C],
                          [dA + dB @ Kt[:, :n], A + dA + dB @ Kt[:, n:] - d.L @ proc.C]])
@@ -180,7 +180,7 @@ def test_no_inner_loop_for_an_unstabilisable_plant(proc):
     (lambda p, i: ilc.design_inner_loop(p, radius=-1), ValueError, "radius"),
     (lambda p, i: ilc.design_inner_loop(p, w_bound=0), ValueError, "w_bound"),
     (lambda p, i: ilc.design_inner_loop(p, gamma=2), TypeError, "gamma"),
-    (lambda p, i: ilc.design_indirect_ilc(p, "gains"), TypeError, "InnerLoopDesign"),
+    (lambda p, i: ilc.design_indirect_ilc(p, "gains"), TypeError, "InnerLaw"),
     (lambda p, i: ilc.design_indirect_ilc(p, ilc.IndirectGains(L=[1, 2, 3], K1=1, K2=[1, 2], K3=0, K4=0)),
      ilc.DimensionError, r"L: expected shape \(2, 1\) for this process, got \(3, 1\)"),
     (lambda p, i: ilc.design_indirect_ilc(p, i, disturbance="loud"), ValueError, "disturbance"),

@@ -15,23 +15,12 @@ import numpy as np
 
 from ..exceptions import DimensionError
 
-__all__ = ["NumericOps", "PicosOps", "block_sizes"]
+__all__ = ["NumericOps", "PicosOps"]
 
 
 def _shape(x):
     s = tuple(x.shape)
     return s if len(s) == 2 else (s + (1, 1))[:2]
-
-
-def block_sizes(blocks):
-    """Row sizes of an upper-triangular block list (from the diagonal blocks)."""
-    sizes = []
-    for i, row in enumerate(blocks):
-        diag = row[0] if len(row) == len(blocks) - i else None
-        if diag is None:
-            raise DimensionError(f"block row {i}: a diagonal block is needed to know its size")
-        sizes.append(_shape(diag)[0])
-    return sizes
 
 
 class _Ops:

@@ -68,9 +68,14 @@ class Certificate:
     holds: bool
 
     @property
-    def worst(self):
+    def worst(self) -> float:
         """The largest (least negative) of ``max_eigenvalues``."""
         return max(self.max_eigenvalues.values())
+
+    def to_dict(self) -> dict:
+        """Plain numbers, for JSON."""
+        return {"holds": self.holds, "margin": self.margin, "worst_max_eigenvalue": self.worst,
+                "max_eigenvalues": dict(self.max_eigenvalues), "bounds_ok": self.bounds_ok}
 
     def __str__(self):
         state = "holds" if self.holds else "FAILS"

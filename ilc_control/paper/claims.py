@@ -6,18 +6,21 @@ always be recomputed from the file; nothing here is typed in. A verdict is
 with every claim. Non-finite numbers (a diverged loop) are ``None`` in the file.
 """
 
+from .specs import SimSpec
+
 __all__ = ["evaluate", "CLAIMS"]
 
 REL_TOL = 0.01   # a reported level "is reproduced" within 1 %
 
 
-def _sim(r, case, law, gains, tau, mode, model="causal"):
-    return r["simulations"][f"case{case}/{law}/{gains}/tau{tau}/{mode}/{model}"]
+def _sim(r, case, law, gains, tau, mode_id, model="causal"):
+    return r["simulations"][SimSpec(case, law, gains, tau, "none", None, model).with_mode(mode_id).key]
 
 
 def _modes(r):
-    return [k.split("/")[4] for k in r["simulations"] if k.startswith("case2/indirect/paper/tau4/")
-            and k.endswith("/causal")]
+    """The uncertainty modes of the reproduction (as run for Case 2, indirect, paper's gains)."""
+    specs = [SimSpec.from_key(k) for k in r["simulations"]]
+    return [s.mode_id for s in specs if (s.case, s.law, s.gains, s.tau, s.model) == (2, "indirect", "paper", 4, "causal")]
 
 
 def _fmt(x, digits=4):

@@ -5,8 +5,8 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .._validation import as_int
 from . import metrics
-from ._validation import as_int
 
 __all__ = ["TrialResult"]
 
@@ -125,14 +125,7 @@ class TrialResult:
             title=f"{self.law} ILC, trial {trial}", sysname=f"{self.law} ILC ({self.model})",
             issiso=y.shape[0] == 1 and u.shape[0] == 1)
 
-    def summary(self):
-        """A short text summary: what was run and the RMS of the first and last trials."""
-        r = self.rms if not self.multiple else self.rms.mean(axis=0)
-        return (f"{self.law} ILC ({self.model}, tau={self.tau}, uncertainty={self.uncertainty}, "
-                f"disturbance={self.disturbance}): RMS trial 0 = {r[0]:.4g}, "
-                f"trial {self.trials - 1} = {r[-1]:.4g}")
-
     def plot(self, **kwargs):
         """RMS against trial and outputs against the reference; see :func:`ilc_control.plot.plot_result`."""
-        from .plot import plot_result  # matplotlib only when a picture is asked for
+        from ..plot import plot_result  # matplotlib only when a picture is asked for
         return plot_result(self, **kwargs)

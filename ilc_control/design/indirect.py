@@ -15,109 +15,82 @@ The LMIs are symmetric under flipping the sign of the variable multiplying e_k(t
 (ERRATA A9): the paper's K3 ~ K4 is this property.
 """
 
-from dataclasses import dataclass, field
+from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..gains import IndirectGains
-from ..lmi import Certificate, LMIProgram, LMISolution
-from ..repetitive import stability_along_trial
-from .common import W_BOUND, Composite, check_process, ilc_radius, require_checks
+from ..analysis import stability_along_trial
+from ..laws import IndirectLaw, InnerLaw, as_law
+from ..laws.composite import Composite
+from ..lmi import LMIProgram
+from ..model import DISTURBANCE_KINDS, BatchProcess
+from .common import W_BOUND, check_process, ilc_radius, recorded, require_checks
+from .result import Design
 
-__all__ = ["design_indirect_ilc", "IndirectILCDesign", "DISTURBANCE_MODES"]
+__all__ = ["design_indirect_ilc", "indirect_ilc_lmi"]
 
-DISTURBANCE_MODES = ("none", "repetitive", "nonrepetitive")
 _THEOREM = {"none": "Theorem 2 (31)", "repetitive": "Theorem 3 (35)", "nonrepetitive": "Theorem 4 (45)"}
 
 
-@dataclass(frozen=True, eq=False)
-class IndirectILCDesign:
-    """A certified PD-law design (Theorems 2-4) on top of an inner loop.
-
-    ``gains`` (an :class:`IndirectGains`) goes straight into :class:`ILCLoop`.
-    ``gamma`` is Theorem 4's certified H-infinity level (None for Theorems 2-3).
-    ``analysis`` is the independent :func:`stability_along_trial` report of the gains.
-    """
-
-    K3: np.ndarray
-    K4: np.ndarray
-    gains: IndirectGains
-    theorem: str
-    disturbance: str
-    radius: float
-    gamma: float | None
-    certificate: Certificate
-    solution: LMISolution
-    analysis: object
-    checks: dict = field(default_factory=dict)
-
-    @property
-    def K(self):
-        return self.K3 - self.K4
-
-    def __repr__(self):
-        g = "" if self.gamma is None else f", gamma={self.gamma:.6g}"
-        return (f"IndirectILCDesign({self.theorem}, K3={self.K3.ravel()}, K4={self.K4.ravel()}{g}, "
-                f"{self.certificate})")
-
-
-def _inner_gains(inner, process):
-    for name in ("L", "K1", "K2"):
-        if not hasattr(inner, name):
-            raise TypeError(f"inner: expected an InnerLoopDesign or gains with L, K1, K2; got "
-                            f"{type(inner).__name__}")
-    p = process.n_outputs
-    # validates shapes against the process, with messages naming both
-    g = IndirectGains(L=inner.L, K1=inner.K1, K2=inner.K2, K3=np.zeros((p, p)), K4=np.zeros((p, p))).check(process)
-    return g.L, g.K1, g.K2
-
-
-def indirect_ilc_lmi(process, L, K1, K2, *, disturbance, radius, w_bound=W_BOUND):
-    """The LMI program of Theorem 2, 3 or 4 for fixed inner gains."""
+def indirect_ilc_lmi(process: BatchProcess, inner: InnerLaw, *, disturbance: str, radius: float,
+                     w_bound: float = W_BOUND) -> tuple[LMIProgram, np.ndarray]:
+    """The LMI program of Theorem 2, 3 or 4 for a fixed inner law; also returns ``A_tilde``."""
     c = Composite.of(process, radius)
-    n2, p, nd, q = 2 * c.n, c.p, c.nd, c.q
     C = process.C
-    Kt = np.hstack([K2 - K1 @ C, -K1 @ C])
-    Lt = np.block([[np.zeros((c.n, c.n)), L @ C], [np.zeros((c.n, c.n)), -L @ C]])
-    At = c.closed_loop_A(Kt, Lt)
+    Kt = inner.Ktilde(C)
+    At = c.closed_loop_A(Kt, inner.Ltilde(C))
+    if disturbance == "none":
+        return _theorem2(c, At, inner.K1), At
+    return _theorems34(c, At, Kt, inner.K1, nonrep=disturbance == "nonrepetitive", w_bound=w_bound), At
+
+
+def _theorem2(c: Composite, At: np.ndarray, K1: np.ndarray) -> LMIProgram:
+    n2, p = 2 * c.n, c.p
+    BK = c.B1 @ K1                      # B1 K1, (2n, p)
+    Ct = c.Ct
+    prog = LMIProgram(_THEOREM["none"])
+    prog.symmetric("W1", n2)
+    prog.symmetric("W2", p)
+    prog.symmetric("W3", p)
+    prog.matrix("R1", p, p)
+    prog.matrix("R2", p, p)
+
+    def psi1(v, o):
+        AW = o.mm(o.c(At), v.W1)
+        B1 = o.mm(o.c(BK), v.R1)
+        B0 = o.mm(o.c(BK), v.R2)
+        return o.sym([[-v.W1, None, None, AW, B1, B0],
+                      [-v.W2, None, None, None, v.W3],
+                      [-v.W3, -o.mm(o.c(Ct), AW), -o.mm(o.c(Ct), B1), v.W3 - o.mm(o.c(Ct), B0)],
+                      [-v.W1, None, None],
+                      [-v.W2, None],
+                      [-v.W3]], name="(31)")
+
+    prog.lmi("(31)", psi1)
+    for name in ("W1", "W2", "W3"):
+        prog.positive(f"{name} > 0", lambda v, o, name=name: getattr(v, name))
+        # The LMI is homogeneous: normalise.
+        prog.bound(f"{name} <= I", lambda v, o, name=name: getattr(v, name), 1.0)
+    return prog
+
+
+def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *, nonrep: bool,
+                w_bound: float) -> LMIProgram:
+    n2, p, nd, q = 2 * c.n, c.p, c.nd, c.q
     BK = c.B1 @ K1                      # B1 K1, (2n, p)
     F = c.F1 + c.Fb @ Kt
     FbK = c.Fb @ K1
     Ct = c.Ct
-    prog = LMIProgram(_THEOREM[disturbance])
-    if disturbance == "none":
-        prog.symmetric("W1", n2)
-        prog.symmetric("W2", p)
-        prog.symmetric("W3", p)
-        prog.matrix("R1", p, p)
-        prog.matrix("R2", p, p)
-
-        def psi1(v, o):
-            AW = o.mm(o.c(At), v.W1)
-            B1 = o.mm(o.c(BK), v.R1)
-            B0 = o.mm(o.c(BK), v.R2)
-            return o.sym([[-v.W1, None, None, AW, B1, B0],
-                          [-v.W2, None, None, None, v.W3],
-                          [-v.W3, -o.mm(o.c(Ct), AW), -o.mm(o.c(Ct), B1), v.W3 - o.mm(o.c(Ct), B0)],
-                          [-v.W1, None, None],
-                          [-v.W2, None],
-                          [-v.W3]], name="(31)")
-
-        prog.lmi("(31)", psi1)
-        for name in ("W1", "W2", "W3"):
-            prog.positive(f"{name} > 0", lambda v, o, name=name: getattr(v, name))
-            # The LMI is homogeneous: normalise.
-            prog.bound(f"{name} <= I", lambda v, o, name=name: getattr(v, name), 1.0)
-        return prog, At
-
+    prog = LMIProgram(_THEOREM["nonrepetitive" if nonrep else "repetitive"])
     prog.symmetric("W", n2)
     prog.matrix("Q1", p, p)
     prog.matrix("Q2", p, p)
     prog.symmetric("Q3", p)
     prog.symmetric("Q4", p)
     prog.scalar("eps")
-    nonrep = disturbance == "nonrepetitive"
     if nonrep:
         prog.scalar("rho")
 
@@ -160,17 +133,18 @@ def indirect_ilc_lmi(process, L, K1, K2, *, disturbance, radius, w_bound=W_BOUND
     bound = w_bound if nonrep else 1.0   # (35) is homogeneous: normalise; (45) is not
     prog.bound(f"W <= {bound:g} I", lambda v, o: v.W, bound)
     prog.bound(f"Q4 <= {bound:g} I", lambda v, o: v.Q4, bound)
-    return prog, At
+    return prog
 
 
-def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bound=W_BOUND,
-                        solver="cvxopt"):
+@recorded
+def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str = "none",
+                        radius: float | None = None, w_bound: float = W_BOUND, solver: str = "cvxopt") -> Design:
     """Design K3, K4 of the PD law (23) for a given inner loop (L, K1, K2).
 
     Parameters
     ----------
     process : BatchProcess
-    inner : InnerLoopDesign or IndirectGains
+    inner : InnerLaw, IndirectLaw, or a design result carrying one
         Supplies L, K1, K2 (Theorem 1, or the paper's published values).
     disturbance : {"none", "repetitive", "nonrepetitive"}
         Theorem 2 (nominal), Theorem 3 (uncertainty, repetitive disturbance) or
@@ -180,7 +154,10 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
 
     Returns
     -------
-    IndirectILCDesign
+    Design
+        ``law`` is an :class:`ilc_control.IndirectLaw`; ``gamma`` is Theorem 4's certified
+        H-infinity level (None for Theorems 2-3); ``analysis`` the independent
+        :func:`stability_along_trial` report of the gains.
 
     Examples
     --------
@@ -192,12 +169,14 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
     True
     """
     check_process(process)
-    choice("disturbance", disturbance, DISTURBANCE_MODES)
+    choice("disturbance", disturbance, DISTURBANCE_KINDS)
     w_bound = as_positive_float("w_bound", w_bound)
-    L, K1, K2 = _inner_gains(inner, process)
+    inner_law = as_law(inner, InnerLaw, "inner").check(process)
+    if isinstance(inner_law, IndirectLaw):
+        inner_law = inner_law.inner
     r = ilc_radius(process, disturbance, radius, "Theorem 2 is nominal; for uncertainty use"
                    " disturbance='repetitive' (Theorem 3) or 'nonrepetitive' (Theorem 4)")
-    prog, _ = indirect_ilc_lmi(process, L, K1, K2, disturbance=disturbance, radius=r, w_bound=w_bound)
+    prog, _ = indirect_ilc_lmi(process, inner_law, disturbance=disturbance, radius=r, w_bound=w_bound)
     nonrep = disturbance == "nonrepetitive"
     sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
     val = sol.values
@@ -208,20 +187,18 @@ def design_indirect_ilc(process, inner, *, disturbance="none", radius=None, w_bo
         Q4inv = np.linalg.inv(val["Q4"])
         K = val["Q1"] @ Q4inv
         K4 = val["Q2"] @ Q4inv
-    K3 = K + K4
-    gains = IndirectGains(L=L, K1=K1, K2=K2, K3=K3, K4=K4,
-                          source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
+    law = IndirectLaw(inner_law.L, inner_law.K1, inner_law.K2, K + K4, K4,
+                      source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
     gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
     # Spectral and frequency tests only: the design itself is already an LMI certificate.
-    analysis = stability_along_trial(process, gains, radius=r, lyapunov=False)
+    analysis = stability_along_trial(process, law, radius=r, lyapunov=False)
     checks = {"stable along the trial (nominal)": analysis.nominal.stable}
     if r > 0:
         checks["stable along the trial over the uncertainty set"] = analysis.stable
     if nonrep:
         checks["2D H-infinity (frequency grid) <= gamma"] = bool(
-            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
+            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))  # type: ignore[operator]
     require_checks(checks, _THEOREM[disturbance])
-    return IndirectILCDesign(K3=K3, K4=K4, gains=gains, theorem=_THEOREM[disturbance],
-                             disturbance=disturbance, radius=r, gamma=gamma,
-                             certificate=sol.certificate, solution=sol, analysis=analysis,
-                             checks=checks)
+    return Design(law=law, lmi=_THEOREM[disturbance], radius=r, gamma=gamma, certificate=sol.certificate,
+                  checks=checks, solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
+                  disturbance=disturbance, analysis=analysis)

@@ -1,10 +1,14 @@
-"""The paper's composite matrices (13), shared by the LMI designs and the repetitive-process analysis."""
+"""The paper's composite matrices (13): the one place they are built.
+
+The laws use them for their delay-free closed loops and repetitive-process forms, the
+LMIs of the designs for their blocks.
+"""
 
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Composite"]
+__all__ = ["Composite", "observer_term"]
 
 
 @dataclass(frozen=True)
@@ -31,7 +35,7 @@ class Composite:
     radius: float
 
     @classmethod
-    def of(cls, process, radius):
+    def of(cls, process, radius: float) -> "Composite":
         A, B, C, Bd = process.A, process.B, process.C, process.Bd
         n, m = B.shape
         p, nd = C.shape[0], Bd.shape[1]
@@ -52,8 +56,19 @@ class Composite:
                    Fb=np.asarray(Fb, dtype=float),
                    radius=radius)
 
-    def closed_loop_A(self, Ktilde, Ltilde, kappa=0.0):
+    def B1_at(self, kappa: float) -> np.ndarray:
+        """``B1 + [0; dB]``: the plant's input matrix in (13) at a frozen ``Delta = kappa I``."""
+        return self.B1 + self.D0u @ (float(kappa) * np.eye(self.q)) @ self.Fb
+
+    def closed_loop_A(self, Ktilde: np.ndarray, Ltilde: np.ndarray, kappa: float | np.ndarray = 0.0) -> np.ndarray:
         """``A_hat = A1 + B1 K~ + L~ + [0; D] Delta (F1 + Fb K~)`` for ``Delta = kappa I`` (or a matrix)."""
         A = self.A1 + self.B1 @ Ktilde + Ltilde
         Delta = kappa if np.ndim(kappa) == 2 else float(kappa) * np.eye(self.q)
         return A + self.D0u @ Delta @ (self.F1 + self.Fb @ Ktilde)
+
+
+def observer_term(L: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``L~ = [[0, L C], [0, -L C]]`` of (13) and (62): the observer's part of ``A_hat``."""
+    LC = L @ C
+    Z = np.zeros((LC.shape[0], LC.shape[0]))
+    return np.block([[Z, LC], [Z, -LC]])

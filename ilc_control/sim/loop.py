@@ -1,38 +1,29 @@
-"""ILC loops: the indirect scheme (inner H-infinity loop + PD set-point law) and the direct law (60).
+"""ILC loops: the indirect scheme (inner loop + PD set-point law) and the direct law (60).
 
 Both run on the causal delayed plant of ERRATA B2-B3 by default; ``model="delay_free"``
-runs the paper's delay-free models (11) / (61) instead, for comparison.
+runs the paper's delay-free models (11) / (61) instead, for comparison. The loops ask
+their law for everything specific to it (gains, closed loops).
 """
 
-import numbers
+from __future__ import annotations
 
+import numbers
+from typing import Any
+
+import control as ct
 import numpy as np
 
-from ._validation import as_int, choice
-from .exceptions import DimensionError
-from .closedloop import feedback_closed_loop, inner_closed_loop
-from .gains import DirectGains, IndirectGains
-from .plant import BatchProcess
+from .._validation import as_int, choice
+from ..exceptions import DimensionError
+from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
+from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
+from .kernel import simulate_direct, simulate_indirect
 from .results import TrialResult
-from .signals import DISTURBANCE_KINDS, Disturbance, make_disturbance
-from .simulate import simulate_direct, simulate_indirect
-from .uncertainty import UNCERTAINTY_MODES
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
 
-MODELS = ("causal", "delay_free")
 
-
-def _gains_of(gains, kind):
-    # Accept a design result (anything with a .gains attribute) as well as the gains.
-    g = getattr(gains, "gains", gains)
-    if not isinstance(g, kind):
-        raise TypeError(f"gains: expected {kind.__name__} (or a design result carrying one),"
-                        f" got {type(gains).__name__}")
-    return g
-
-
-def _disturbance(process, disturbance):
+def _disturbance(process: BatchProcess, disturbance: Any) -> Disturbance:
     T, nd = process.samples, process.n_disturbances
     if disturbance is None:
         return make_disturbance("none", samples=T, channels=nd)
@@ -45,25 +36,38 @@ def _disturbance(process, disturbance):
         d = Disturbance(disturbance, label="custom repetitive")
     if d.signal.shape != (nd, T):
         raise DimensionError(f"disturbance: expected a signal of shape ({nd}, {T}) for this process,"
-                         f" got {d.signal.shape}")
+                             f" got {d.signal.shape}")
     return d
 
 
 class _Loop:
-    law = ""
-    _gain_type = object
+    law_name = ""
+    _law_type: type = object
 
-    def __init__(self, process, gains):
+    def __init__(self, process: BatchProcess, gains: Any) -> None:
         if not isinstance(process, BatchProcess):
             raise TypeError(f"process: expected a BatchProcess, got {type(process).__name__}")
         self.process = process
-        self.gains = _gains_of(gains, self._gain_type).check(process)
+        self.law = as_law(gains, self._law_type).check(process)
 
-    def __repr__(self):
+    @property
+    def gains(self) -> Any:
+        """The law this loop runs (its earlier name)."""
+        return self.law
+
+    def __repr__(self) -> str:
         return f"{type(self).__name__}(process={self.process.name or 'BatchProcess'!r}, tau={self.process.tau})"
 
-    def run(self, trials, *, uncertainty="none", kappa=None, disturbance=None,
-            realisations=None, seed=None, model="causal"):
+    def closed_loop(self, model: str = "causal") -> ct.StateSpace:
+        """The nominal loop within one trial as a ``control.StateSpace`` (see the law's ``closed_loop``)."""
+        return self.law.closed_loop(self.process, model=model)
+
+    def _simulate(self, kap: np.ndarray, d: np.ndarray, trials: int, delay_free: bool) -> tuple:
+        raise NotImplementedError  # pragma: no cover - each loop defines it
+
+    def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
+            disturbance: Any = None, realisations: int | None = None,
+            seed: int | np.random.Generator | None = None, model: str = "causal") -> TrialResult:
         """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
 
         Parameters
@@ -71,7 +75,7 @@ class _Loop:
         trials : int
         uncertainty : {"none", "fixed", "repeated", "fresh"}
             How ``Delta(t) = kappa(t) I`` varies (ERRATA C5); see
-            :mod:`ilc_control.uncertainty`.
+            :mod:`ilc_control.model.uncertainty`.
         kappa : float, optional
             The constant kappa for ``uncertainty="fixed"``.
         disturbance : None, {"none", "repetitive", "nonrepetitive"}, array_like or Disturbance
@@ -113,10 +117,10 @@ class _Loop:
                                            realisations=M, kappa=kappa, rng=rng)
         d = dist.realise(trials=trials, realisations=M, rng=rng)
         y, u, s = self._simulate(kap, d, trials, model == "delay_free")
-        label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"
+        label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap.setflags(write=False)
         return TrialResult.from_kernel(
-            process=proc, y=y, u=u, s=s, multiple=multiple, law=self.law, model=model,
+            process=proc, y=y, u=u, s=s, multiple=multiple, law=self.law_name, model=model,
             uncertainty=label, disturbance=dist.label, kappa=kap,
             seed=seed if isinstance(seed, numbers.Integral) else None)
 
@@ -131,7 +135,7 @@ class ILCLoop(_Loop):
     Parameters
     ----------
     process : BatchProcess
-    gains : IndirectGains, or a design result with a ``.gains`` attribute
+    gains : IndirectLaw, or a design result carrying one
 
     Examples
     --------
@@ -142,23 +146,15 @@ class ILCLoop(_Loop):
     ((5,), 3)
     """
 
-    law = "indirect"
-    _gain_type = IndirectGains
+    law_name = "indirect"
+    _law_type = IndirectLaw
 
     def _simulate(self, kap, d, trials, delay_free):
-        return simulate_indirect(self.process, self.gains, kap, d, trials, delay_free=delay_free)
-
-    def closed_loop(self, model="causal"):
-        """The nominal inner loop as a ``control.StateSpace`` (see :func:`ilc_control.inner_closed_loop`)."""
-        return inner_closed_loop(self.process, self.gains, model=model)
+        return simulate_indirect(self.process, self.law, kap, d, trials, delay_free=delay_free)
 
 
 class DirectILCLoop(_Loop):
-    """The direct-type law (60), on the causal delayed plant:
-
-    ``u_k+1(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t)) + Kd2 e_k(t + tau) + Kd3 (e_k(t+tau+1) - e_k(t+tau))``,
-    ``u_0 = 0``, with ``x_p`` the tau-step prediction from the observer with gain ``Ld``
-    (ERRATA A8: the difference is between trials at the same time).
+    """The direct-type law (60) on the causal delayed plant (see :class:`ilc_control.DirectLaw`).
 
     Examples
     --------
@@ -169,19 +165,9 @@ class DirectILCLoop(_Loop):
     6
     """
 
-    law = "direct"
-    _gain_type = DirectGains
+    law_name = "direct"
+    _law_type = DirectLaw
 
     def _simulate(self, kap, d, trials, delay_free):
-        y, u = simulate_direct(self.process, self.gains, kap, d, trials, delay_free=delay_free)
+        y, u = simulate_direct(self.process, self.law, kap, d, trials, delay_free=delay_free)
         return y, u, None
-
-    def closed_loop(self):
-        """The nominal loop within one trial ``k >= 1`` as a ``control.StateSpace``.
-
-        Input ``w`` is the law's feed-forward part,
-        ``u_k(t) - Kd1 x_p,k(t) + Kd2 e_k(t+tau) + Kd3 (...)``, so that
-        ``u_k+1(t) = w(t) + Kd1 x_p,k+1(t)``.
-        """
-        m = self.process.n_inputs
-        return feedback_closed_loop(self.process, self.gains.Ld, np.eye(m), self.gains.Kd1)

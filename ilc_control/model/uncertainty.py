@@ -16,12 +16,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_int, as_matrix, as_positive_float, choice
-from .exceptions import DimensionError
+from .._validation import as_int, as_matrix, as_positive_float, choice
+from ..exceptions import DimensionError
 
-__all__ = ["NormBoundedUncertainty", "UNCERTAINTY_MODES"]
+__all__ = ["NormBoundedUncertainty", "UNCERTAINTY_MODES", "kappa_grid"]
 
 UNCERTAINTY_MODES = ("none", "fixed", "repeated", "fresh")
+
+
+def kappa_grid(radius: float, points: int = 21) -> np.ndarray:
+    """Frozen ``Delta = kappa I`` values over ``[-radius, radius]``: the vertices, 0, and an even grid.
+
+    The one grid every analysis over the uncertainty set uses. Values are rounded to 14
+    decimals so that grid points and vertices that agree to round-off appear once.
+
+    Examples
+    --------
+    >>> from ilc_control.model.uncertainty import kappa_grid
+    >>> kappa_grid(0.5, 5).tolist()
+    [-0.5, -0.25, 0.0, 0.25, 0.5]
+    >>> kappa_grid(0.0).tolist()
+    [0.0]
+    """
+    r = as_positive_float("radius", radius, allow_zero=True)
+    points = as_int("points", points, minimum=2)
+    if r == 0:
+        return np.array([0.0])
+    return np.array(sorted(set(np.round(np.concatenate([[-r, 0.0, r], np.linspace(-r, r, points)]), 14))))
 
 
 @dataclass(frozen=True)
@@ -69,10 +90,6 @@ class NormBoundedUncertainty:
                 f"uncertainty: expected D with {n} rows and Fb with {m} columns for this plant,"
                 f" got D {self.D.shape} and Fb {self.Fb.shape}")
 
-    def with_radius(self, radius):
-        """The same structure with another radius."""
-        return NormBoundedUncertainty(self.D, self.Fa, self.Fb, radius)
-
     @property
     def dA_unit(self):
         """``D Fa``: the state perturbation per unit kappa (Delta = kappa I)."""
@@ -104,8 +121,7 @@ class NormBoundedUncertainty:
 
     def grid(self, points=21):
         """An even grid of frozen kappa values over ``[-radius, radius]``."""
-        points = as_int("points", points, minimum=2)
-        return np.linspace(-self.radius, self.radius, points)
+        return kappa_grid(self.radius, points)
 
     def realise(self, mode, *, trials, samples, realisations=1, kappa=None, rng=None):
         """Draw kappa(t) for a simulation.

@@ -8,46 +8,30 @@ structure of ERRATA A2: ``W1 = diag(W11, W22)`` with ``C W22 = N C``,
 the corrections of ERRATA A7 (``F1 W1``; ``-eps C~ D0``; ``(F1 W1 + Fb Z)^T``).
 """
 
-from dataclasses import dataclass, field
+from __future__ import annotations
 
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..gains import DirectGains
-from ..lmi import Certificate, LMIProgram, LMISolution, NumericOps
-from ..repetitive import stability_along_trial
-from .common import W_BOUND, Composite, check_process, ilc_radius, require_checks
-from .indirect import DISTURBANCE_MODES
+from ..analysis import stability_along_trial
+from ..laws import DirectLaw
+from ..laws.composite import Composite
+from ..lmi import LMIProgram, NumericOps
+from ..model import DISTURBANCE_KINDS, BatchProcess
+from .common import W_BOUND, check_process, ilc_radius, recorded, require_checks
+from .result import Design
 from .structure import OutputStructure
 
-__all__ = ["design_direct_ilc", "DirectILCDesign"]
+__all__ = ["design_direct_ilc", "direct_ilc_lmi"]
 
 _LMI = {"none": "(66)", "repetitive": "(68)", "nonrepetitive": "(70)"}
 
 
-@dataclass(frozen=True, eq=False)
-class DirectILCDesign:
-    """A certified direct-type design; ``gains`` goes into :class:`DirectILCLoop`."""
-
-    gains: DirectGains
-    lmi: str
-    disturbance: str
-    radius: float
-    gamma: float | None
-    certificate: Certificate
-    solution: LMISolution
-    analysis: object
-    recovery_error: float
-    checks: dict = field(default_factory=dict)
-
-    def __repr__(self):
-        g = self.gains
-        gm = "" if self.gamma is None else f", gamma_d={self.gamma:.6g}"
-        return (f"DirectILCDesign({self.lmi}, Kd1={g.Kd1.ravel()}, Kd2={g.Kd2.ravel()}, "
-                f"Kd3={g.Kd3.ravel()}, Ld={g.Ld.ravel()}{gm}, {self.certificate})")
-
-
-def direct_ilc_lmi(process, *, disturbance, radius, w_bound=W_BOUND):
+def direct_ilc_lmi(process: BatchProcess, *, disturbance: str, radius: float,
+                   w_bound: float = W_BOUND) -> tuple[LMIProgram, OutputStructure, tuple]:
+    """The LMI program of (66), (68) or (70), its variable structure and the structured W1, Z, Rd."""
+    # Over 60 lines on purpose: the three LMIs share their blocks, and keeping the block
+    # layout of (66)/(68)/(70) in one place lets it be read against the paper line by line.
     c = Composite.of(process, radius)
     st = OutputStructure(process.C)
     n, m, p, nd, q = c.n, c.m, c.p, c.nd, c.q
@@ -122,7 +106,9 @@ def direct_ilc_lmi(process, *, disturbance, radius, w_bound=W_BOUND):
     return prog, st, (W1, Zf, Rd)
 
 
-def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOUND, solver="cvxopt"):
+@recorded
+def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radius: float | None = None,
+                      w_bound: float = W_BOUND, solver: str = "cvxopt") -> Design:
     """Design the direct-type law (60) by (66), (68) or (70).
 
     Parameters
@@ -136,7 +122,8 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
 
     Returns
     -------
-    DirectILCDesign
+    Design
+        ``law`` is an :class:`ilc_control.DirectLaw`; ``gamma`` is gamma_d for (70).
 
     Examples
     --------
@@ -146,7 +133,7 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
     True
     """
     check_process(process)
-    choice("disturbance", disturbance, DISTURBANCE_MODES)
+    choice("disturbance", disturbance, DISTURBANCE_KINDS)
     w_bound = as_positive_float("w_bound", w_bound)
     r = ilc_radius(process, disturbance, radius,
                    "(66) is nominal; for uncertainty use disturbance='repetitive' (68) or 'nonrepetitive' (70)")
@@ -155,31 +142,28 @@ def design_direct_ilc(process, *, disturbance="none", radius=None, w_bound=W_BOU
     sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
     val = sol.values
     C = process.C
-    Ninv = np.linalg.inv(st.N(val, "W22_"))
-    Ld = val["Yd"] @ Ninv
-    Kd1 = np.linalg.solve(val["W11"].T, val["Z1"].T).T
     Kd = val["G1"] @ np.linalg.inv(val["W2"])
     Kd3 = val["G2"] @ np.linalg.inv(val["W3"])
-    gains = DirectGains(Ld=Ld, Kd1=Kd1, Kd2=Kd + Kd3, Kd3=Kd3,
-                        source=f"designed: {_LMI[disturbance]}, radius {r:g}")
+    law = DirectLaw(Ld=val["Yd"] @ np.linalg.inv(st.N(val, "W22_")),
+                    Kd1=np.linalg.solve(val["W11"].T, val["Z1"].T).T, Kd2=Kd + Kd3, Kd3=Kd3,
+                    source=f"designed: {_LMI[disturbance]}, radius {r:g}")
     o = NumericOps()
     v = prog.numeric(val)
     Winv = np.linalg.inv(W1f(v, o))
-    n = process.n_states
-    LC = Ld @ C
-    rec = max(np.max(np.abs(Zf(v, o) @ Winv - np.hstack([Kd1, np.zeros_like(Kd1)]))),
-              np.max(np.abs(Rdf(v, o) @ Winv - np.block([[np.zeros((n, n)), LC], [np.zeros((n, n)), -LC]]))))
-    rec /= max(1.0, np.max(np.abs(Kd1)), np.max(np.abs(LC)))
+    Kt, Lt = law.Ktilde(C), law.Ltilde(C)
+    rec = max(np.max(np.abs(Zf(v, o) @ Winv - Kt)), np.max(np.abs(Rdf(v, o) @ Winv - Lt)))
+    rec /= max(1.0, np.max(np.abs(law.Kd1)), np.max(np.abs(law.Ld @ C)))
     gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
     # Spectral and frequency tests only: the design itself is already an LMI certificate.
-    analysis = stability_along_trial(process, gains, radius=r, lyapunov=False)
+    analysis = stability_along_trial(process, law, radius=r, lyapunov=False)
     checks = {"recovery exact": bool(rec < 1e-10),
               "stable along the trial (nominal)": analysis.nominal.stable}
     if r > 0:
         checks["stable along the trial over the uncertainty set"] = analysis.stable
     if nonrep:
-        checks["2D H-infinity (frequency grid) <= gamma_d"] = bool(analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
+        checks["2D H-infinity (frequency grid) <= gamma_d"] = bool(
+            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))  # type: ignore[operator]
     require_checks(checks, _LMI[disturbance])
-    return DirectILCDesign(gains=gains, lmi=_LMI[disturbance], disturbance=disturbance, radius=r,
-                           gamma=gamma, certificate=sol.certificate, solution=sol, analysis=analysis,
-                           recovery_error=float(rec), checks=checks)
+    return Design(law=law, lmi=_LMI[disturbance], radius=r, gamma=gamma, certificate=sol.certificate,
+                  checks=checks, solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
+                  disturbance=disturbance, analysis=analysis, measures={"recovery_error": float(rec)})

@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 from scipy.signal import lfilter
 
-from ._validation import as_int, as_positive_float, as_signal, choice
+from .._validation import as_int, as_positive_float, as_signal, choice
 
 __all__ = [
     "paper_reference",

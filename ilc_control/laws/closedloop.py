@@ -1,37 +1,38 @@
-"""The nominal inner closed loop as python-control objects.
+"""The loops within one trial as python-control objects, for any law of the form
+``u(t) = W w(t) + Kp x_p(t)`` (observer, tau-step predictor, predicted-state feedback).
 
-Two forms, both LTI (nominal, ``Delta = 0``):
+The indirect law is ``W = K1``, ``w = y_r``, ``Kp = K2 - K1 C``; the direct law (60) within
+one trial is ``W = I`` (``w`` its feed-forward) and ``Kp = Kd1``. The laws
+(:mod:`ilc_control.laws.indirect`, :mod:`ilc_control.laws.direct`) call these builders;
+nothing else does.
 
-* ``"causal"``: the implementable loop of ERRATA B2 on the plant with a true
-  input delay. States ``[x; u(t-tau) .. u(t-1); xh]``; inputs
-  ``[w; d]`` with ``w(t) = y_r(t + tau)`` (the set-point, read tau samples ahead,
-  which is possible because ILC fixes it before the trial); outputs
-  ``[y; u(t - tau)]`` (the input as it reaches the plant).
-* ``"delay_free"``: the paper's model (11), state ``xi = [xh; e_hat]``, inputs
-  ``[y_r; d]``, outputs ``[y; u]``.
-
-The causal form needs to start ``tau`` samples before ``t = 0`` (the pre-trial
-commands, ERRATA B3): simulate it from rest on ``t = -tau .. alpha``.
+* :func:`causal_loop`: the implementable loop of ERRATA B2 on the plant with a true
+  input delay, nominal. States ``[x; u(t-tau) .. u(t-1); xh]``; inputs ``[w; d]`` with
+  ``w(t)`` the feed-forward of the command issued at ``t`` (for the indirect law the
+  set-point ``y_r(t + tau)``, known because ILC fixes it before the trial); outputs
+  ``[y; u(t - tau)]`` (the input as it reaches the plant). It starts ``tau`` samples
+  before ``t = 0`` (the pre-trial commands, ERRATA B3): simulate it from rest on
+  ``t = -tau .. alpha``.
+* :func:`delay_free_loop`: the paper's delay-free models (11) / (61), nominal, state
+  ``xi = [xh; x - xh]``, inputs ``[w; d]``, outputs ``[y; u]``.
+* :func:`time_varying_loop`: the causal loop on the uncertain plant, one realisation of
+  ``kappa(t)``, as a ``ct.nlsys``.
 """
 
 import control as ct
 import numpy as np
 
-from ._validation import choice
+from .composite import Composite
 
-__all__ = ["inner_closed_loop", "feedback_closed_loop", "time_varying_loop"]
+__all__ = ["causal_loop", "delay_free_loop", "time_varying_loop"]
 
 
-def feedback_closed_loop(process, L, W, Kp, *, tau=None):
-    """Causal loop with the law ``u(t) = W w(t) + Kp x_p(t)`` (predicted-state feedback).
-
-    The indirect law is ``W = K1``, ``Kp = K2 - K1 C``; the direct law (60) within
-    one trial is ``W = I`` (its feed-forward) and ``Kp = Kd1``.
-    """
+def causal_loop(process, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> ct.StateSpace:
+    """The nominal causal loop with the law ``u(t) = W w(t) + Kp x_p(t)``."""
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     n, m = B.shape
     p, nd = C.shape[0], Bd.shape[1]
-    tau = process.tau if tau is None else tau
+    tau = process.tau
     W = np.asarray(W, dtype=float)
     Kp = np.asarray(Kp, dtype=float)
     nw = W.shape[1]
@@ -83,56 +84,32 @@ def feedback_closed_loop(process, L, W, Kp, *, tau=None):
                  name="causal closed loop")
 
 
-def inner_closed_loop(process, gains, *, model="causal"):
-    """The nominal inner loop (observer, predictor, K1/K2 law) as a ``control.StateSpace``.
+def delay_free_loop(process, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,
+                    name: str, w_name: str = "w") -> ct.StateSpace:
+    """The nominal delay-free model: ``xi(t+1) = (A1 + B1 K~ + L~) xi + B1 W w + Bd_hat d``.
 
-    Parameters
-    ----------
-    process : BatchProcess
-    gains : IndirectGains
-    model : {"causal", "delay_free"}
-
-    Examples
-    --------
-    >>> import ilc_control as ilc
-    >>> proc = ilc.cases.injection_molding(tau=4)
-    >>> cl = ilc.inner_closed_loop(proc, ilc.cases.paper_gains(1, "indirect"))
-    >>> cl.nstates, cl.ninputs, cl.noutputs
-    (8, 2, 2)
+    ``u = K~ xi + W w``, ``y = C~ xi`` with ``xi = [xh; x - xh]``: (11) for the indirect law
+    (``W = K1``, ``w = y_r``), (61) within one trial for the direct law (``W = I``).
     """
-    choice("model", model, ("causal", "delay_free"))
-    gains.check(process)
-    A, B, C, Bd = process.A, process.B, process.C, process.Bd
-    L, K1, K2 = gains.L, gains.K1, gains.K2
-    if model == "causal":
-        return feedback_closed_loop(process, L, K1, K2 - K1 @ C)
-    n = A.shape[0]
-    nd = Bd.shape[1]
-    # (11) with Delta = 0: xi = [xh; e_hat], u = K1 (y_r - C~ xi) + K2 xh.
-    Ahat = np.block([[A + B @ K2 - B @ K1 @ C, -B @ K1 @ C + L @ C],
-                     [np.zeros((n, n)), A - L @ C]])
-    Bhat = np.hstack([np.vstack([B @ K1, np.zeros((n, K1.shape[1]))]),
-                      np.vstack([np.zeros((n, nd)), Bd])])
-    Ct = np.hstack([C, C])
-    Cu = np.hstack([K2 - K1 @ C, -K1 @ C])
-    Dhat = np.vstack([np.zeros((C.shape[0], Bhat.shape[1])),
-                      np.hstack([K1, np.zeros((K1.shape[0], nd))])])
-    p, m = C.shape[0], B.shape[1]
-    return ct.ss(Ahat, Bhat, np.vstack([Ct, Cu]), Dhat, process.plant.dt,
-                 states=[f"xh[{i}]" for i in range(n)] + [f"eh[{i}]" for i in range(n)],
-                 inputs=[f"y_r[{i}]" for i in range(p)] + [f"d[{i}]" for i in range(nd)],
-                 outputs=[f"y[{i}]" for i in range(p)] + [f"u[{i}]" for i in range(m)],
-                 name="delay-free closed loop (11)")
+    c = Composite.of(process, 0.0)
+    nw = W.shape[1]
+    Bhat = np.hstack([c.B1 @ W, c.Bdh])
+    Dhat = np.vstack([np.zeros((c.p, nw + c.nd)), np.hstack([W, np.zeros((c.m, c.nd))])])
+    return ct.ss(c.closed_loop_A(Ktilde, Ltilde), Bhat, np.vstack([c.Ct, Ktilde]), Dhat, process.plant.dt,
+                 states=[f"xh[{i}]" for i in range(c.n)] + [f"eh[{i}]" for i in range(c.n)],
+                 inputs=[f"{w_name}[{i}]" for i in range(nw)] + [f"d[{i}]" for i in range(c.nd)],
+                 outputs=[f"y[{i}]" for i in range(c.p)] + [f"u[{i}]" for i in range(c.m)],
+                 name=name)
 
 
-def time_varying_loop(process, L, Kp, kappa):
+def time_varying_loop(process, L: np.ndarray, Kp: np.ndarray, kappa: np.ndarray) -> ct.NonlinearIOSystem:
     """The causal loop ``u(t) = w(t) + Kp x_p(t)`` on the uncertain plant as a ``control.nlsys``.
 
     The same loop the compiled kernel runs, written the python-control way (one
     realisation of ``kappa(t)``), so that python-control can check it and a user
     can take it further. The indirect law is ``w = K1 y_r(t + tau)``,
     ``Kp = K2 - K1 C``; the direct law (60) is ``Kp = Kd1`` with the feed-forward
-    of :meth:`DirectILCLoop.closed_loop`.
+    of :meth:`ilc_control.DirectLaw.closed_loop`.
 
     Time runs from the first pre-trial command: simulation time ``s = t + tau``.
     State ``[x; u(t - tau) .. u(t - 1); xh]``; inputs ``[w; d]``; outputs

@@ -1,0 +1,206 @@
+"""Stability along the trial of any ILC law (designed or published), nominally and over the uncertainty set.
+
+For a law's repetitive process (28)/(63) (:meth:`repetitive_form` of the law), stability
+along the trial holds iff ``rho(A) < 1``, ``rho(D) < 1`` and ``rho(G(e^jw)) < 1`` for all
+w, ``G(z) = C (zI - A)^-1 B + D`` (the trial-to-trial error map). The 2D Lyapunov test (30)
+(:mod:`ilc_control.analysis.lyapunov`) needs a block-diagonal ``S = diag(S_state, S_pass)``
+(ERRATA A5): with a full S it only proves ``rho(Xi) < 1``.
+
+Everything is evaluated nominally and over the uncertainty set: the frozen
+``Delta = kappa I`` of :func:`ilc_control.model.uncertainty.kappa_grid` (vertices included).
+These are statements about the paper's delay-free model, the one the LMIs certify.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_int
+from ..laws import DirectLaw, IndirectLaw, as_law
+from ..model import kappa_grid
+from .lyapunov import lyapunov_test
+
+__all__ = ["stability_along_trial", "analyse_xi", "finite_trial_convergence", "PointAnalysis",
+           "StabilityReport"]
+
+
+@dataclass(frozen=True)
+class PointAnalysis:
+    """Stability along the trial of one frozen realisation.
+
+    ``state_radius`` = rho(A); ``pass_radius`` = rho(D); ``max_rho_G`` = max_w rho(G(e^jw));
+    ``max_gain_G`` = max_w ||G(e^jw)|| (below 1: the error contracts in l2 from trial to trial);
+    ``hinf_2d`` = sup over both frequencies of the map from the disturbance change to the error.
+    """
+
+    kappa: float
+    state_radius: float
+    pass_radius: float
+    max_rho_G: float
+    max_gain_G: float
+    gain_at_dc: float
+    hinf_2d: float
+
+    @property
+    def stable(self):
+        return bool(self.state_radius < 1 and self.pass_radius < 1 and self.max_rho_G < 1)
+
+
+def _freq_responses(A, B, C, D, w):
+    z = np.exp(1j * w)[:, None, None]
+    M = z * np.eye(A.shape[0])[None] - A[None]
+    X = np.linalg.solve(M, np.broadcast_to(B, (w.size,) + B.shape))
+    return C[None] @ X + D[None]
+
+
+def analyse_xi(A, B, C, D, Bw=None, Dw=None, *, frequencies=2048, kappa=0.0):
+    """Stability-along-the-trial measures of ``Xi = [[A, B], [C, D]]``."""
+    w = np.linspace(0.0, np.pi, as_int("frequencies", frequencies, minimum=8))
+    rhoA = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    rhoD = float(np.max(np.abs(np.linalg.eigvals(D))))
+    if rhoA >= 1:
+        return PointAnalysis(kappa, rhoA, rhoD, np.inf, np.inf, np.inf, np.inf)
+    G = _freq_responses(A, B, C, D, w)
+    rhoG = np.max(np.abs(np.linalg.eigvals(G)), axis=-1)
+    gainG = np.linalg.norm(G, 2, axis=(-2, -1))
+    h2d = np.inf
+    if Bw is not None:
+        H = _freq_responses(A, Bw, C, Dw, w)
+        if gainG.max() >= 1 and G.shape[-1] == 1:
+            h2d = np.inf
+        elif G.shape[-1] == 1:
+            # sup over the trial frequency theta of |H| / |1 - e^{j theta} G| is |H| / (1 - |G|)
+            h2d = float(np.max(np.abs(H[:, 0, :]).max(axis=-1) / np.maximum(1 - np.abs(G[:, 0, 0]), 0)))
+        else:
+            theta = np.linspace(0, 2 * np.pi, 257)[:, None, None, None]
+            Mt = np.eye(G.shape[-1]) - np.exp(1j * theta) * G[None]
+            h2d = float(np.max(np.linalg.norm(np.linalg.solve(Mt, np.broadcast_to(H, Mt.shape[:2] + H.shape[1:])),
+                                              2, axis=(-2, -1))))
+    return PointAnalysis(kappa, rhoA, rhoD, float(rhoG.max()), float(gainG.max()),
+                         float(gainG[0]), h2d)
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Stability along the trial of one set of gains, nominally and over the uncertainty set."""
+
+    law: str
+    radius: float
+    nominal: PointAnalysis
+    points: tuple
+    lyapunov_nominal: tuple
+    lyapunov_vertices: tuple | None
+
+    @property
+    def worst(self):
+        """The realisation with the largest ``max_rho_G`` (state instability counts as inf)."""
+        return max(self.points, key=lambda pt: (pt.state_radius >= 1, pt.max_rho_G))
+
+    @property
+    def stable(self):
+        """Stable along the trial at every point analysed."""
+        return all(pt.stable for pt in self.points)
+
+    def to_dict(self) -> dict:
+        """The measures the reproduction records, as plain numbers."""
+        w, nom = self.worst, self.nominal
+        return {"radius": self.radius,
+                "nominal": {"state_radius": nom.state_radius, "pass_radius": nom.pass_radius,
+                            "max_rho_G": nom.max_rho_G, "max_gain_G": nom.max_gain_G,
+                            "hinf_2d": nom.hinf_2d, "stable": nom.stable},
+                "worst": {"kappa": w.kappa, "state_radius": w.state_radius, "max_rho_G": w.max_rho_G,
+                          "stable": w.stable},
+                "stable_over_uncertainty_set": self.stable}
+
+    def summary(self) -> str:
+        """A few lines of text: the nominal measures, the worst point, the Lyapunov tests."""
+        w = self.worst
+        lines = [f"{self.law} law, radius {self.radius:g}:",
+                 f"  nominal: rho(A) = {self.nominal.state_radius:.4f}, rho(D) = {self.nominal.pass_radius:.4f},"
+                 f" max rho(G) = {self.nominal.max_rho_G:.4f}, max |G| = {self.nominal.max_gain_G:.4f}"
+                 f" -> {'stable' if self.nominal.stable else 'NOT stable'} along the trial",
+                 f"  Lyapunov (30), block-diagonal S: nominal {'feasible' if self.lyapunov_nominal[0] else 'infeasible'}"]
+        if self.radius > 0:
+            lines.append(
+                f"  over the uncertainty set ({len(self.points)} frozen kappa in [-{self.radius:g}, {self.radius:g}]):"
+                f" worst kappa = {w.kappa:+.3f}: rho(A) = {w.state_radius:.4f}, max rho(G) = {w.max_rho_G:.4f}"
+                f" -> {'stable' if self.stable else 'NOT stable'}")
+            if self.lyapunov_vertices is not None:
+                lines.append(f"  Lyapunov (30) with one S for both vertices: "
+                             f"{'feasible' if self.lyapunov_vertices[0] else 'infeasible'}")
+        return "\n".join(lines)
+
+
+def stability_along_trial(process: Any, gains: Any, *, radius: float | None = None, grid: int = 21,
+                          frequencies: int = 2048, lyapunov: bool = True) -> StabilityReport:
+    """Analyse stability along the trial of any gains: spectral, frequency and LMI tests.
+
+    Parameters
+    ----------
+    process : BatchProcess
+    gains : IndirectLaw or DirectLaw, or a design result carrying one
+    radius : float, optional
+        Uncertainty radius to analyse over (default the process's own; 0: nominal only).
+    grid : int
+        Number of frozen kappa values on [-radius, radius] (vertices always included).
+    lyapunov : bool
+        Also run the LMI test (30) (needs PICOS).
+
+    Returns
+    -------
+    StabilityReport
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding()
+    >>> rep = ilc.stability_along_trial(proc, ilc.cases.paper_gains(1, "indirect"), radius=0)
+    >>> rep.nominal.stable
+    True
+    """
+    law = as_law(gains, (IndirectLaw, DirectLaw))
+    r = process.radius if radius is None else float(radius)
+    if r < 0 or not np.isfinite(r):
+        raise ValueError(f"radius: expected a finite number >= 0, got {radius}")
+    if r > 0 and process.uncertainty is None:
+        raise ValueError("radius: this process has no uncertainty description")
+    pts = []
+    nominal = None
+    for k in kappa_grid(r, as_int("grid", grid, minimum=2)):
+        rp = law.repetitive_form(process, k)
+        pt = analyse_xi(rp.A, rp.B, rp.C, rp.D, rp.Bw, rp.Dw, frequencies=frequencies, kappa=k)
+        pts.append(pt)
+        if k == 0:
+            nominal = pt
+    Xi0 = law.repetitive_form(process)
+    lyap_nom = lyapunov_test(Xi0.Xi, Xi0.n_state) if lyapunov else (None, None)
+    lyap_v = None
+    if lyapunov and r > 0:
+        lyap_v = lyapunov_test([law.repetitive_form(process, -r).Xi, law.repetitive_form(process, r).Xi],
+                               Xi0.n_state)
+    assert nominal is not None   # kappa = 0 is always on the grid
+    return StabilityReport(law=law.KIND, radius=r, nominal=nominal, points=tuple(pts),
+                           lyapunov_nominal=lyap_nom, lyapunov_vertices=lyap_v)
+
+
+def finite_trial_convergence(process: Any, gains: Any, kappa: float = 0.0) -> tuple[float, float]:
+    """Convergence over the finite trial length (the lifted view).
+
+    Returns ``(spectral_radius, norm)`` of the law's lifted map: the error converges
+    from trial to trial iff the spectral radius (= ``|D|``) is below 1, and
+    monotonically in l2 iff the norm is below 1. Stability along the trial is the
+    stronger, trial-length-independent property; its ``max |G(e^jw)|`` bounds this norm.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> rho, norm = ilc.finite_trial_convergence(
+    ...     ilc.cases.injection_molding(), ilc.cases.paper_gains(1, "indirect"))
+    >>> bool(rho < 1 and norm < 1)
+    True
+    """
+    G = as_law(gains, (IndirectLaw, DirectLaw)).lifted_map(process, kappa)
+    return float(np.max(np.abs(np.diag(G)))), float(np.linalg.norm(G, 2))

@@ -1,0 +1,13 @@
+"""LMI designs: Theorem 1 (inner loop), Theorems 2-4 (indirect PD ILC), (66)/(68)/(70) (direct ILC).
+
+Every design returns a :class:`Design`: the law, the certified level, the certificate,
+the independent checks, the solver's status and warnings, and the time taken.
+"""
+
+from .common import W_BOUND
+from .direct import design_direct_ilc
+from .indirect import design_indirect_ilc
+from .inner import design_inner_loop
+from .result import Design
+
+__all__ = ["Design", "design_direct_ilc", "design_indirect_ilc", "design_inner_loop", "W_BOUND"]

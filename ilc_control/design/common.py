@@ -1,0 +1,84 @@
+"""What the designs share: argument checks, the radius a design uses, the W bound, and the
+wrapper that times a design and records its warnings."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from .._validation import as_positive_float
+from ..exceptions import CertificateError
+from ..model import BatchProcess
+
+__all__ = ["W_BOUND", "check_process", "radius_of", "ilc_radius", "require_checks", "recorded"]
+
+#: Upper bound on the Lyapunov-type variables (ERRATA A9); reported when active.
+W_BOUND = 1e4
+
+
+def check_process(process: Any) -> BatchProcess:
+    if not isinstance(process, BatchProcess):
+        raise TypeError(f"process: expected a BatchProcess, got {type(process).__name__}")
+    return process
+
+
+def radius_of(process: BatchProcess, radius: float | None, robust: bool = True) -> float:
+    """The uncertainty radius a design uses: the process's own unless given (ERRATA A10)."""
+    if not robust:
+        return 0.0
+    if radius is None:
+        return process.radius
+    r = as_positive_float("radius", radius, allow_zero=True)
+    if r > 0 and process.uncertainty is None:
+        raise ValueError("radius: this process has no uncertainty description (D, Fa, Fb)")
+    return r
+
+
+def ilc_radius(process: BatchProcess, disturbance: str, radius: float | None, nominal_hint: str) -> float:
+    """Radius of an ILC design: 0 for the nominal LMI (disturbance "none"), else the process's own."""
+    if disturbance == "none":
+        if radius not in (None, 0, 0.0):
+            raise ValueError(f"radius: {nominal_hint}")
+        return 0.0
+    return radius_of(process, radius)
+
+
+def require_checks(checks: dict[str, bool], name: str) -> None:
+    """A certified design whose independent checks fail is not a design."""
+    if not all(checks.values()):
+        failed = ", ".join(k for k, ok in checks.items() if not ok)
+        raise CertificateError(f"{name}: the certified design fails its independent checks: {failed}",
+                               status="check failed")
+
+
+def _module_of(filename: str) -> str:
+    parts = Path(filename).with_suffix("").parts
+    return ".".join(parts[parts.index("ilc_control"):]) if "ilc_control" in parts else Path(filename).stem
+
+
+def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run a design function, time it, and keep the warnings it raised on the result.
+
+    The warnings (for example a minimum approached but not attained, ERRATA A9) are
+    emitted again to the caller as well, so nothing is hidden.
+    """
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        caught: list = []
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                design = fn(*args, **kwargs)
+        finally:
+            for w in caught:
+                # the original module, so that the caller's warning filters apply as they would have
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, module=_module_of(w.filename))
+        return dataclasses.replace(design, warnings=tuple(str(w.message) for w in caught),
+                                   elapsed=time.perf_counter() - t0)
+
+    wrapper.__name__, wrapper.__qualname__, wrapper.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
+    wrapper.__wrapped__ = fn  # type: ignore[attr-defined]
+    return wrapper

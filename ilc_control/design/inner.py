@@ -1,0 +1,181 @@
+"""Theorem 1: the robust H-infinity inner loop (observer gain L, feedback K1, K2).
+
+The LMI solved by default is (14) corrected as ERRATA A1 says: block (2, 4) is
+``W C~^T``. As printed (``C~^T``) the problem is invariant under
+``(W, P, R, eps, rho) -> (tW, tP, tR, t eps, rho / t)``, so its infimum is 0 and never
+attained; ``formulation="as_printed"`` builds it anyway, for teaching, and its
+rho_c then falls with the bound put on W.
+
+Gains are recovered exactly through the structure of ERRATA A2:
+``W = diag(W11, W22)``, ``C W22 = N C``, ``P = [P1, -M C]``, ``R = [[0, Z C], [0, -Z C]]``,
+so ``L = Z N^-1``, ``K1 = M N^-1``, ``K2 = P1 W11^-1 + K1 C``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_int, as_positive_float, choice
+from ..analysis import hinf_norm
+from ..laws import InnerLaw
+from ..laws.composite import Composite
+from ..lmi import LMIProgram, NumericOps
+from ..model import BatchProcess, kappa_grid
+from .common import W_BOUND, check_process, radius_of, recorded, require_checks
+from .result import Design
+from .structure import OutputStructure
+
+__all__ = ["design_inner_loop", "inner_loop_lmi"]
+
+FORMULATIONS = ("corrected", "as_printed")
+
+
+def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "corrected",
+                   w_bound: float = W_BOUND) -> tuple[LMIProgram, OutputStructure, tuple]:
+    """The LMI program of Theorem 1 (robust if ``radius > 0``), with its structure."""
+    c = Composite.of(process, radius)
+    st = OutputStructure(process.C)
+    n, m, p, nd, q = c.n, c.m, c.p, c.nd, c.q
+    C = process.C
+    robust = radius > 0
+    prog = LMIProgram(f"Theorem 1 ({formulation}{', robust' if robust else ', nominal'})")
+    prog.symmetric("W11", n)
+    st.declare(prog, "W22_")
+    prog.matrix("P1", m, n)
+    prog.matrix("M", m, p)
+    prog.matrix("Z", n, p)
+    prog.scalar("rho")
+    if robust:
+        prog.scalar("eps")
+
+    def W(v, o):
+        return st.W(v, o, "W22_")
+
+    def P(v, o):
+        return o.block([[v.P1, -o.mm(v.M, o.c(C))]])
+
+    def R(v, o):
+        return st.observer_term(v.Z, o)
+
+    def big(v, o):
+        Wv = W(v, o)
+        AW = o.mm(o.c(c.A1), Wv) + o.mm(o.c(c.B1), P(v, o)) + R(v, o)
+        WCt = o.c(c.Ct.T) if formulation == "as_printed" else o.mm(Wv, o.c(c.Ct.T))
+        if not robust:
+            return o.sym([[-Wv, AW, o.c(c.Bdh), None],
+                          [-Wv, None, WCt],
+                          [-v.rho * o.eye(nd), None],
+                          [-o.eye(p)]], name="(14)")
+        FW = o.mm(o.c(c.F1), Wv) + o.mm(o.c(c.Fb), P(v, o))
+        return o.sym([[-Wv, AW, o.c(c.Bdh), None, None, v.eps * o.c(c.D0)],
+                      [-Wv, None, WCt, FW.T, None],
+                      [-v.rho * o.eye(nd), None, None, None],
+                      [-o.eye(p), None, None],
+                      [-v.eps * o.eye(q), None],
+                      [-v.eps * o.eye(q)]], name="(14)")
+
+    prog.lmi("(14)" if robust else "(14) with Delta = 0", big)
+    prog.positive("W > 0", W)
+    if robust:
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    prog.bound(f"W <= {w_bound:g} I", W, w_bound)
+    return prog, st, (W, P, R)
+
+
+@recorded
+def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: float | None = None,
+                      formulation: str = "corrected", w_bound: float = W_BOUND, solver: str = "cvxopt",
+                      kappa_grid: int = 21) -> Design:
+    """Theorem 1: minimise rho_c = gamma_c^2 over the robust H-infinity LMI (14).
+
+    Parameters
+    ----------
+    process : BatchProcess
+    robust : bool
+        False: the nominal form (Delta = 0), the loop the paper designs with (22)
+        for Case 1; (22) is (14) without the uncertainty rows and columns.
+    radius : float, optional
+        Uncertainty radius; default the process's own (ERRATA A10).
+    formulation : {"corrected", "as_printed"}
+        ``"as_printed"`` reproduces the paper's (14) and its artifact (ERRATA A1).
+    w_bound : float
+        ``W <= w_bound I``, which makes boundary optima attainable (ERRATA A9).
+    kappa_grid : int
+        Points of the frozen-kappa grid the independent checks use.
+
+    Returns
+    -------
+    Design
+        ``law`` is an :class:`ilc_control.InnerLaw`; ``gamma`` is gamma_c; ``closed_loop``
+        the nominal loop (12) ``d -> e_r``; ``measures`` holds its true H-infinity norm
+        (``hinf_norm``, never above ``gamma``), the largest spectral radius of ``A_hat`` over
+        the frozen-kappa grid (``spectral_radius``), the largest frozen-kappa H-infinity norm
+        (``frozen_hinf_max``, which the LMI bounds by ``gamma`` too) and the relative error
+        of the gain recovery (15) (``recovery_error``, zero to round-off).
+
+    Raises
+    ------
+    InfeasibleDesignError, CertificateError, SolverNotAvailableError
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> inner = ilc.design_inner_loop(ilc.cases.injection_molding())
+    >>> inner.gamma >= 1 and inner.hinf_norm <= inner.gamma and inner.certificate.holds
+    True
+    """
+    check_process(process)
+    choice("formulation", formulation, FORMULATIONS)
+    w_bound = as_positive_float("w_bound", w_bound)
+    points = as_int("kappa_grid", kappa_grid, minimum=2)
+    r = radius_of(process, radius, robust)
+    prog, st, (Wf, Pf, Rf) = inner_loop_lmi(process, radius=r, formulation=formulation, w_bound=w_bound)
+    sol = prog.solve(minimise=lambda v, o: v.rho, solver=solver)
+    val = sol.values
+    C = process.C
+    Ninv = np.linalg.inv(st.N(val, "W22_"))
+    K1 = val["M"] @ Ninv
+    law = InnerLaw(val["Z"] @ Ninv, K1, np.linalg.solve(val["W11"].T, val["P1"].T).T + K1 @ C,
+                   source=f"designed: Theorem 1 (14) {formulation}, radius {r:g}")
+    # Exactness of recovery (15): P W^-1 and R W^-1 in the required shapes.
+    o = NumericOps()
+    v = prog.numeric(val)
+    Winv = np.linalg.inv(Wf(v, o))
+    Kt, Lt = law.Ktilde(C), law.Ltilde(C)
+    rec = max(np.max(np.abs(Pf(v, o) @ Winv - Kt)), np.max(np.abs(Rf(v, o) @ Winv - Lt)))
+    rho = float(val["rho"].reshape(-1)[0])
+    gamma = float(np.sqrt(rho))
+    cl = law.disturbance_loop(process)
+    measures = _frozen_measures(process, law, r, points)
+    measures.update(hinf_norm=hinf_norm(cl), recovery_error=float(rec / max(1.0, np.max(np.abs(Kt)),
+                                                                            np.max(np.abs(Lt)))),
+                    w_bound=w_bound)
+    checks = {
+        "hinf_norm <= gamma": bool(measures["hinf_norm"] <= gamma * (1 + 1e-6)),
+        "stable over the uncertainty set": bool(measures["spectral_radius"] < 1),
+        "recovery exact": bool(measures["recovery_error"] < 1e-10),
+    }
+    if formulation == "corrected":
+        checks["frozen-kappa H-infinity <= gamma"] = bool(measures["frozen_hinf_max"] <= gamma * (1 + 1e-6))
+        require_checks(checks, "Theorem 1")
+    elif not checks["hinf_norm <= gamma"]:
+        warnings.warn(
+            f"(14) as printed: its gamma_c = {gamma:.4g} is not an H-infinity bound (the true norm is"
+            f" {measures['hinf_norm']:.4g}); rho_c only reflects the bound W <= {w_bound:g} I (ERRATA A1)",
+            UserWarning, stacklevel=3)
+    return Design(law=law, lmi=f"Theorem 1 (14) {formulation}" + (", Delta = 0" if r == 0 else ""),
+                  radius=r, gamma=gamma, certificate=sol.certificate, checks=checks, solution=sol,
+                  closed_loop=cl, measures=measures, formulation=formulation)
+
+
+def _frozen_measures(process: BatchProcess, law: InnerLaw, radius: float, points: int) -> dict[str, float]:
+    """Largest spectral radius and H-infinity norm of the inner loop (12) over frozen Delta = kappa I."""
+    radii, frozen = [], []
+    for k in kappa_grid(radius, points):
+        sys_k = law.disturbance_loop(process, k)
+        radii.append(np.max(np.abs(np.linalg.eigvals(sys_k.A))))
+        frozen.append(hinf_norm(sys_k))
+    return {"spectral_radius": float(max(radii)), "frozen_hinf_max": float(max(frozen))}

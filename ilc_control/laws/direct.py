@@ -1,0 +1,102 @@
+"""The direct-type law (60): observer ``Ld``, ``Kd1`` on the predicted state, ``Kd2, Kd3`` PD on e_k.
+
+``u_k+1(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t)) + Kd2 e_k(t + tau) + Kd3 (e_k(t+tau+1) - e_k(t+tau))``,
+``u_0 = 0``, with ``x_p`` the tau-step prediction from the observer with gain ``Ld``
+(ERRATA A8: the difference is between trials at the same time). Shapes: ``Ld`` (n, p),
+``Kd1`` (m, n), ``Kd2`` and ``Kd3`` (m, p).
+"""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from .._validation import choice
+from .base import Law
+from .closedloop import causal_loop, delay_free_loop, time_varying_loop
+from .composite import Composite, observer_term
+from .indirect import MODELS
+from .repetitive import RepetitiveProcess, repetitive_process
+
+__all__ = ["DirectLaw"]
+
+
+@dataclass(frozen=True, eq=False)
+class DirectLaw(Law):
+    """The direct-type ILC law (60).
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> g = ilc.DirectLaw(Ld=[1.4021, -0.4633], Kd1=[-1.2286, -0.7253], Kd2=0.5735, Kd3=0.4089)
+    >>> g.Kd1.shape, g.Ld.shape
+    ((1, 2), (2, 1))
+    """
+
+    Ld: np.ndarray
+    Kd1: np.ndarray
+    Kd2: np.ndarray
+    Kd3: np.ndarray
+    source: str = field(default="", compare=False, kw_only=True)
+
+    KIND = "direct"
+    GAINS = ("Ld", "Kd1", "Kd2", "Kd3")
+    COLUMNS = ("Ld",)
+
+    def __post_init__(self) -> None:
+        self._validate_gains()
+
+    def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
+        n, m, p = process.n_states, process.n_inputs, process.n_outputs
+        return {"Ld": (n, p), "Kd1": (m, n), "Kd2": (m, p), "Kd3": (m, p)}
+
+    @property
+    def Kd(self) -> np.ndarray:
+        """``Kd2 - Kd3``, the coefficient of e_k(t-1) in (62)."""
+        return self.Kd2 - self.Kd3
+
+    def Ktilde(self, C: np.ndarray) -> np.ndarray:
+        """``K~d = [Kd1, 0]`` of (62)."""
+        return np.hstack([self.Kd1, np.zeros((self.Kd1.shape[0], C.shape[1]))])
+
+    def Ltilde(self, C: np.ndarray) -> np.ndarray:
+        """``L~d = [[0, Ld C], [0, -Ld C]]`` of (62)."""
+        return observer_term(self.Ld, C)
+
+    def A_hat(self, process: Any, kappa: float | np.ndarray = 0.0) -> np.ndarray:
+        """``A^d`` of (62) at a frozen ``Delta = kappa I``."""
+        self.check(process)
+        c = Composite.of(process, process.radius)
+        return c.closed_loop_A(self.Ktilde(process.C), self.Ltilde(process.C), kappa)
+
+    def closed_loop(self, process: Any, model: str = "causal") -> ct.StateSpace:
+        """The nominal loop within one trial ``k >= 1`` as a ``control.StateSpace``.
+
+        Input ``w`` is the law's feed-forward part,
+        ``u_k(t) - Kd1 x_p,k(t) + Kd2 e_k(t+tau) + Kd3 (...)``, so that
+        ``u_k+1(t) = w(t) + Kd1 x_p,k+1(t)``. ``model="causal"``: the loop that runs, with the
+        true delay; ``"delay_free"``: the paper's model (61).
+        """
+        choice("model", model, MODELS)
+        self.check(process)
+        eye = np.eye(process.n_inputs)
+        if model == "causal":
+            return causal_loop(process, self.Ld, eye, self.Kd1)
+        return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), eye,
+                               name="delay-free closed loop (61)")
+
+    def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
+        """The causal loop within one trial on the uncertain plant, one realisation ``kappa(t)``."""
+        self.check(process)
+        return time_varying_loop(process, self.Ld, self.Kd1, kappa)
+
+    def repetitive_form(self, process: Any, kappa: float = 0.0) -> RepetitiveProcess:
+        """The repetitive process (63) at a frozen ``Delta = kappa I``."""
+        c = Composite.of(process, process.radius)
+        B1 = c.B1_at(kappa)
+        return repetitive_process(c, self.A_hat(process, kappa), B1 @ self.Kd, B1 @ self.Kd3, kappa)
+
+    def lifted_map(self, process: Any, kappa: float = 0.0) -> np.ndarray:
+        """The trial-to-trial error map over one finite trial as a matrix, ``e_k+1 = G_T e_k``."""
+        return self.repetitive_form(process, kappa).lifted(process.samples)

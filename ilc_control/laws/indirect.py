@@ -1,0 +1,155 @@
+"""The indirect (two-loop) scheme of Fig. 1: the inner law (observer ``L``, feedback ``K1, K2``)
+and, on top of it, the PD set-point law (23) (``K3, K4``).
+
+Shapes (n states, m inputs, p outputs): ``L`` (n, p), ``K1`` (m, p), ``K2`` (m, n),
+``K3`` and ``K4`` (p, p). Scalars and 1-D rows are accepted where the shape is
+unambiguous, so ``IndirectLaw(L=[1.3762, -0.9085], K1=1.0637, ...)`` works for the case study.
+
+Inner law, causal form of (9) (ERRATA B2): ``u(t) = K1 (y_r(t + tau) - C x_p(t)) + K2 x_p(t)``;
+outer law (23): ``y_r,k+1(t) = y_r,k(t) + K3 e_k(t) + K4 (e_k(t+1) - e_k(t))``, ``y_r,0 = 0``.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from .._validation import choice
+from .base import Law
+from .closedloop import causal_loop, delay_free_loop, time_varying_loop
+from .composite import Composite, observer_term
+from .repetitive import RepetitiveProcess, repetitive_process
+
+__all__ = ["InnerLaw", "IndirectLaw", "MODELS"]
+
+#: The two forms of every closed loop: the loop that runs, and the paper's delay-free model.
+MODELS = ("causal", "delay_free")
+
+
+@dataclass(frozen=True, eq=False)
+class InnerLaw(Law):
+    """The inner loop of the indirect scheme: observer gain ``L`` and feedback ``K1, K2`` (Theorem 1).
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> inner = ilc.cases.paper_gains(2, "indirect").inner
+    >>> cl = inner.closed_loop(proc)          # the causal loop: plant, input register, observer
+    >>> cl.nstates, cl.ninputs, cl.noutputs
+    (8, 2, 2)
+    """
+
+    L: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    source: str = field(default="", compare=False, kw_only=True)
+
+    KIND = "inner"
+    GAINS = ("L", "K1", "K2")
+    COLUMNS = ("L",)
+
+    def __post_init__(self) -> None:
+        self._validate_gains()
+
+    def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
+        n, m, p = process.n_states, process.n_inputs, process.n_outputs
+        return {"L": (n, p), "K1": (m, p), "K2": (m, n)}
+
+    def Ktilde(self, C: np.ndarray) -> np.ndarray:
+        """``K~ = [K2 - K1 C, -K1 C]`` of (13)."""
+        return np.hstack([self.K2 - self.K1 @ C, -self.K1 @ C])
+
+    def Ltilde(self, C: np.ndarray) -> np.ndarray:
+        """``L~ = [[0, L C], [0, -L C]]`` of (13)."""
+        return observer_term(self.L, C)
+
+    def A_hat(self, process: Any, kappa: float | np.ndarray = 0.0) -> np.ndarray:
+        """``A_hat`` of (11)/(12) at a frozen ``Delta = kappa I`` (or a full Delta matrix)."""
+        self.check(process)
+        c = Composite.of(process, process.radius)
+        return c.closed_loop_A(self.Ktilde(process.C), self.Ltilde(process.C), kappa)
+
+    def disturbance_loop(self, process: Any, kappa: float | np.ndarray = 0.0) -> ct.StateSpace:
+        """The inner loop (12), ``d -> e_r``, at a frozen ``Delta = kappa I``: what Theorem 1 certifies.
+
+        Examples
+        --------
+        >>> import control as ct, ilc_control as ilc
+        >>> g = ilc.cases.paper_gains(2, "indirect")
+        >>> sys = g.disturbance_loop(ilc.cases.injection_molding())
+        >>> round(float(ct.norm(sys, "inf")), 3)   # the paper's "gamma_c = 5.2622e-5" loop
+        3.591
+        """
+        c = Composite.of(process, process.radius)
+        return ct.ss(self.A_hat(process, kappa), c.Bdh, -c.Ct, np.zeros((c.p, c.nd)), process.plant.dt,
+                     inputs=[f"d[{i}]" for i in range(c.nd)], outputs=[f"e_r[{i}]" for i in range(c.p)],
+                     name="inner loop (12), d -> e_r")
+
+    def closed_loop(self, process: Any, model: str = "causal") -> ct.StateSpace:
+        """The nominal inner loop as a ``control.StateSpace``, inputs ``[y_r; d]``, outputs ``[y; u]``.
+
+        ``model="causal"``: the loop that runs, with the true delay (states
+        ``[x; u(t-tau) .. u(t-1); xh]``, the set-point input read tau samples ahead);
+        ``"delay_free"``: the paper's model (11).
+        """
+        choice("model", model, MODELS)
+        self.check(process)
+        if model == "causal":
+            return causal_loop(process, self.L, self.K1, self.K2 - self.K1 @ process.C)
+        return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1,
+                               name="delay-free closed loop (11)", w_name="y_r")
+
+    def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
+        """The causal loop on the uncertain plant for one realisation ``kappa(t)``, as a ``ct.nlsys``.
+
+        Its input ``w`` is ``K1 y_r(t + tau)``.
+        """
+        self.check(process)
+        return time_varying_loop(process, self.L, self.K2 - self.K1 @ process.C, kappa)
+
+
+@dataclass(frozen=True, eq=False)
+class IndirectLaw(InnerLaw):
+    """The whole indirect scheme: the inner law and the PD set-point law (23).
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> g = ilc.IndirectLaw(L=[1.3762, -0.9085], K1=1.0637, K2=[-0.0048, -0.5203], K3=0.7335, K4=0.5930)
+    >>> g.K   # K = K3 - K4, the coefficient of e_k(t-1) in (25)
+    array([[0.1405]])
+    >>> g.repetitive_form(ilc.cases.injection_molding()).Xi.shape
+    (6, 6)
+    """
+
+    K3: np.ndarray
+    K4: np.ndarray
+
+    KIND = "indirect"
+    GAINS = ("L", "K1", "K2", "K3", "K4")
+
+    def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
+        p = process.n_outputs
+        return {**super().shapes(process), "K3": (p, p), "K4": (p, p)}
+
+    @property
+    def K(self) -> np.ndarray:
+        """``K3 - K4``."""
+        return self.K3 - self.K4
+
+    @property
+    def inner(self) -> InnerLaw:
+        """The inner law alone (``L, K1, K2``)."""
+        return InnerLaw(self.L, self.K1, self.K2, source=self.source)
+
+    def repetitive_form(self, process: Any, kappa: float = 0.0) -> RepetitiveProcess:
+        """The repetitive process (28) at a frozen ``Delta = kappa I``."""
+        c = Composite.of(process, process.radius)
+        Bh = c.B1_at(kappa) @ self.K1
+        return repetitive_process(c, self.A_hat(process, kappa), Bh @ self.K, Bh @ self.K4, kappa)
+
+    def lifted_map(self, process: Any, kappa: float = 0.0) -> np.ndarray:
+        """The trial-to-trial error map over one finite trial as a matrix, ``e_k+1 = G_T e_k``."""
+        return self.repetitive_form(process, kappa).lifted(process.samples)

@@ -1,0 +1,130 @@
+"""BatchProcess: the data every design and simulation starts from."""
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from .._validation import as_int, as_matrix, as_signal
+from ..exceptions import DimensionError
+from .plant import add_input_delay, require_discrete
+from .uncertainty import NormBoundedUncertainty
+
+__all__ = ["BatchProcess"]
+
+
+@dataclass(frozen=True)
+class BatchProcess:
+    """A batch process with input delay: the data every design and simulation starts from.
+
+    ``x(t+1) = (A + dA(t)) x(t) + (B + dB(t)) u(t - tau) + Bd d(t)``, ``y = C x``,
+    run for trials of ``alpha + 1`` samples ``t = 0..alpha`` from rest.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Nominal delay-free plant, discrete time, strictly proper (``D = 0``).
+    Bd : array_like, shape (n, nd)
+        Disturbance input matrix.
+    tau : int
+        Input delay in samples (``>= 0``).
+    alpha : int
+        Trial length: samples run ``t = 0..alpha``.
+    reference : array_like, shape (alpha + 1,) or (p, alpha + 1)
+        Reference trajectory ``r_d(t)`` (already prefiltered, if a prefilter is used).
+    uncertainty : NormBoundedUncertainty or None
+        The model uncertainty description (4), or None for a nominal process.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc, dataclasses
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> proc.A.shape, proc.tau, proc.alpha
+    ((2, 2), 4, 200)
+    >>> dataclasses.replace(proc, tau=10).tau
+    10
+    """
+
+    plant: ct.StateSpace
+    Bd: np.ndarray
+    tau: int
+    alpha: int
+    reference: np.ndarray
+    uncertainty: NormBoundedUncertainty | None = None
+    name: str = field(default="", compare=False)
+
+    def __post_init__(self):
+        require_discrete("plant", self.plant)
+        if not isinstance(self.plant, ct.StateSpace):
+            raise TypeError(f"plant: expected a control.StateSpace, got {type(self.plant).__name__}")
+        n, m, p = self.plant.nstates, self.plant.ninputs, self.plant.noutputs
+        if np.any(self.plant.D != 0):
+            raise ValueError("plant: expected a strictly proper plant (D = 0): y(t) = C x(t) in (3)")
+        if p != m:
+            raise DimensionError(
+                f"plant: the set-point laws need as many inputs as outputs, got {m} inputs, {p} outputs")
+        object.__setattr__(self, "Bd", as_matrix("Bd", self.Bd, (n, None)))
+        object.__setattr__(self, "tau", as_int("tau", self.tau, minimum=0))
+        object.__setattr__(self, "alpha", as_int("alpha", self.alpha, minimum=2))
+        ref = as_signal("reference", self.reference, self.alpha + 1, p)
+        object.__setattr__(self, "reference", ref[0] if p == 1 else ref)
+        if self.uncertainty is not None:
+            if not isinstance(self.uncertainty, NormBoundedUncertainty):
+                raise TypeError(
+                    "uncertainty: expected a NormBoundedUncertainty or None, got "
+                    f"{type(self.uncertainty).__name__}")
+            self.uncertainty.check_plant(n, m)
+
+    # Shorthands used throughout the package and in notebooks.
+    @property
+    def A(self):
+        return self.plant.A
+
+    @property
+    def B(self):
+        return self.plant.B
+
+    @property
+    def C(self):
+        return self.plant.C
+
+    @property
+    def n_states(self):
+        return self.plant.nstates
+
+    @property
+    def n_inputs(self):
+        return self.plant.ninputs
+
+    @property
+    def n_outputs(self):
+        return self.plant.noutputs
+
+    @property
+    def n_disturbances(self):
+        return self.Bd.shape[1]
+
+    @property
+    def samples(self):
+        """Samples per trial, ``alpha + 1`` (t = 0..alpha)."""
+        return self.alpha + 1
+
+    @property
+    def reference_2d(self):
+        """The reference as a ``(p, alpha + 1)`` array."""
+        return np.atleast_2d(self.reference)
+
+    @property
+    def reference_level(self):
+        """Largest absolute reference value, the scale for relative RMS thresholds."""
+        return float(np.max(np.abs(self.reference)))
+
+    @property
+    def delayed_plant(self):
+        """The nominal plant with its input delay, as a ``control.StateSpace``."""
+        return add_input_delay(self.plant, self.tau)
+
+    @property
+    def radius(self):
+        """The uncertainty radius (0 for a nominal process)."""
+        return 0.0 if self.uncertainty is None else self.uncertainty.radius

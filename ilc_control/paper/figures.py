@@ -1,0 +1,135 @@
+"""The reproduction's figures: the equivalents of the paper's Figs. 2-14, and two more.
+
+Each figure says in its title which gains (the paper's or the corrected-LMI design),
+which delay, which uncertainty mode and which disturbance it shows. Figures are built
+on ``matplotlib.figure.Figure`` objects, never through pyplot's global state.
+"""
+
+from matplotlib.figure import Figure
+
+from ..plot import plot_rms, plot_trials
+from .specs import FIGURE_MODE, SimSpec
+
+__all__ = ["write_figures"]
+
+
+def _key(case, law, gains, tau, mode_id, model="causal"):
+    return SimSpec(case, law, gains, tau, "none", None, model).with_mode(mode_id)
+
+
+class _Writer:
+    """Saves figures into ``out`` through the reproduction's progress ``step``; keeps their captions."""
+
+    def __init__(self, sims, out, settings, step):
+        self.sims, self.out, self.settings, self.step = sims, out, settings, step
+        self.dpi = 60 if settings.quick else 110
+        self.thr = 1e-3 * next(iter(sims.values())).reference_level
+        self.written = []
+
+    def save(self, fig, name, caption):
+        self.step(f"figure {name}", lambda: fig.savefig(self.out / name, dpi=self.dpi))
+        self.written.append({"file": name, "caption": caption})
+
+    def trials_fig(self, key, signal, name, caption, title):
+        fig = Figure(figsize=(7, 4), layout="constrained")
+        plot_trials(self.sims[key], signal=signal, ax=fig.subplots(), title=title)
+        self.save(fig, name, caption)
+
+    def rms_fig(self, keys, labels, name, caption, title):
+        fig = Figure(figsize=(7, 4), layout="constrained")
+        ax = fig.subplots()
+        plot_rms([self.sims[k] for k in keys], labels=labels, ax=ax, threshold=self.thr)
+        ax.set_title(title, fontsize="medium")
+        self.save(fig, name, caption)
+
+
+_LABELS = ["indirect, paper's gains", "direct, paper's gains", "indirect, corrected LMIs", "direct, corrected LMIs"]
+
+
+def _both_gains(case, tau, mode):
+    return [_key(case, law, g, tau, mode) for g in ("paper", "designed") for law in ("indirect", "direct")]
+
+
+def _case1(w):
+    """Figs. 2-3."""
+    fig = Figure(figsize=(11, 4), layout="constrained")
+    a1, a2 = fig.subplots(1, 2)
+    k = _key(1, "indirect", "paper", 4, "none")
+    plot_trials(w.sims[k], ax=a1, title="Case 1, indirect, paper's gains: outputs")
+    plot_trials(w.sims[k], signal="inputs", ax=a2, title="Case 1, indirect, paper's gains: inputs")
+    w.save(fig, "fig02_case1_indirect.png",
+           "Fig. 2: Case 1 (nominal, no disturbance, tau = 4), indirect law with the paper's gains.")
+    w.rms_fig(_both_gains(1, 4, "none"), _LABELS, "fig03_case1_rms.png",
+              "Fig. 3: Case 1 RMS against trial, indirect vs direct; dotted: 0.1 % of the reference level.",
+              "Case 1 (nominal, tau = 4): RMS against trial")
+
+
+def _case2(w, mode):
+    """Figs. 4-7."""
+    t2 = f"Case 2 (tau = 4, 10 sin(t), kappa {mode})"
+    w.trials_fig(_key(2, "indirect", "paper", 4, mode), "outputs", "fig04_case2_indirect_outputs.png",
+                 f"Fig. 4: Case 2 outputs, indirect law, paper's gains; uncertainty mode '{mode}' (realisation 0).",
+                 t2 + ": indirect outputs")
+    w.trials_fig(_key(2, "indirect", "paper", 4, mode), "inputs", "fig05_case2_indirect_inputs.png",
+                 f"Fig. 5: Case 2 inputs, indirect law, paper's gains; uncertainty mode '{mode}'.",
+                 t2 + ": indirect inputs")
+    w.trials_fig(_key(2, "direct", "paper", 4, mode), "outputs", "fig06_case2_direct_outputs.png",
+                 f"Fig. 6: Case 2 outputs, direct law, paper's gains; uncertainty mode '{mode}'.",
+                 t2 + ": direct outputs")
+    w.rms_fig(_both_gains(2, 4, mode), _LABELS, "fig07_case2_rms.png",
+              f"Fig. 7: Case 2 RMS against trial (mean over {w.settings.realisations} realisations, band min-max),"
+              f" uncertainty mode '{mode}'.", t2 + ": RMS")
+
+
+def _case3(w, mode):
+    """Figs. 8-14."""
+    for tau, figs in ((4, ("fig08", "fig09", "fig10", "fig13")), (10, ("fig11", "fig12", None, "fig14"))):
+        t3 = f"Case 3 (tau = {tau}, 10 sin(t) + w, kappa {mode})"
+        key = _key(3, "indirect", "paper", tau, mode)
+        w.trials_fig(key, "outputs", f"{figs[0]}_case3_tau{tau}_indirect_outputs.png",
+                     f"Case 3 outputs, indirect law, paper's gains, tau = {tau}; mode '{mode}'.",
+                     t3 + ": indirect outputs")
+        w.trials_fig(key, "inputs", f"{figs[1]}_case3_tau{tau}_indirect_inputs.png",
+                     f"Case 3 inputs, indirect law, paper's gains, tau = {tau}; mode '{mode}'.",
+                     t3 + ": indirect inputs")
+        if figs[2]:
+            w.trials_fig(_key(3, "direct", "paper", tau, mode), "outputs",
+                         f"{figs[2]}_case3_tau{tau}_direct_outputs.png",
+                         f"Case 3 outputs, direct law, paper's gains, tau = {tau}; mode '{mode}'.",
+                         t3 + ": direct outputs")
+        w.rms_fig(_both_gains(3, tau, mode), _LABELS, f"{figs[3]}_case3_tau{tau}_rms.png",
+                  f"Case 3 RMS against trial, tau = {tau} (mean and min-max band), mode '{mode}'.", t3 + ": RMS")
+
+
+def _modes_and_delay(w):
+    """The uncertainty modes (ERRATA C5) and the delay the LMIs do not see."""
+    fig = Figure(figsize=(12, 4), layout="constrained")
+    modes = sorted({s.mode_id for s in w.sims if (s.case, s.law, s.gains, s.tau) == (2, "indirect", "paper", 4)})
+    for ax, case in zip(fig.subplots(1, 2), (2, 3)):
+        plot_rms([w.sims[_key(case, "indirect", "paper", 4, m)] for m in modes], labels=modes, ax=ax,
+                 threshold=w.thr)
+        ax.set_title(f"Case {case}, indirect, paper's gains, tau = 4: every uncertainty mode", fontsize="medium")
+    w.save(fig, "fig15_uncertainty_modes.png",
+           "How kappa(t) varies decides whether anything converges (ERRATA C5).")
+    fig = Figure(figsize=(12, 4), layout="constrained")
+    for ax, law in zip(fig.subplots(1, 2), ("indirect", "direct")):
+        ks = [_key(2, law, "designed", 4, m, model) for m in ("repeated", "fixed+0.5")
+              for model in ("causal", "delay_free")]
+        plot_rms([w.sims[k] for k in ks], labels=["repeated, causal", "repeated, delay-free (11)",
+                                                  "kappa = +0.5, causal", "kappa = +0.5, delay-free (11)"],
+                 ax=ax, threshold=w.thr)
+        ax.set_title(f"Case 2, {law}, corrected-LMI gains: the LMIs certify the delay-free model",
+                     fontsize="medium")
+    w.save(fig, "fig16_delay_matters.png",
+           "The LMIs see no delay (ERRATA B1): with uncertainty the causal delayed loop and the delay-free"
+           " model part ways.")
+
+
+def write_figures(sims, out, settings, step):
+    """Write every figure into ``out``; returns ``[{"file", "caption"}]``."""
+    w = _Writer(sims, out, settings, step)
+    _case1(w)
+    _case2(w, FIGURE_MODE)
+    _case3(w, FIGURE_MODE)
+    _modes_and_delay(w)
+    return w.written

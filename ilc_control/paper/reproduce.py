@@ -1,0 +1,151 @@
+"""Reproduce Section 5 of the paper end to end: designs, simulations, figures, report, claims.
+
+``reproduce(out)`` designs the indirect law (Theorem 1 with Theorems 2, 3, 4) and the
+direct law ((66), (68), (70)) with the corrected LMIs for Cases 1-3, simulates them and
+the paper's published gains on the causal delayed loop (Case 3 for tau = 4 and 10),
+under every uncertainty mode of ERRATA C5, judges the claims of Section 5
+(:mod:`ilc_control.claims`) and writes ``results.json``, ``report.md`` and the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_int
+from ..sim import DirectILCLoop, ILCLoop, TrialResult
+from ..sim.metrics import trials_to
+from . import cases, claims
+from .designs import design_all
+from .specs import FIGURE_MODE, SimSpec, simulation_specs
+
+__all__ = ["reproduce", "Settings", "SCHEMA"]
+
+SCHEMA = "ilc-control/reproduce/1"
+
+
+@dataclass(frozen=True)
+class Settings:
+    trials: int = 30
+    seed: int = 0
+    realisations: int = 50
+    quick: bool = False
+
+    @classmethod
+    def make(cls, *, trials: int | None = None, seed: int = 0, quick: bool = False,
+             realisations: int | None = None) -> Settings:
+        trials = as_int("trials", trials if trials is not None else (8 if quick else 30), minimum=2)
+        realisations = as_int("realisations", realisations if realisations is not None else (3 if quick else 50),
+                              minimum=1)
+        return cls(trials=trials, seed=as_int("seed", seed), realisations=realisations, quick=bool(quick))
+
+
+def _finite(x: Any) -> Any:
+    """JSON has no inf or nan: write them as null (and say so in the schema)."""
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (float, np.floating)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _finite(x.tolist())
+    return x
+
+
+def _summary(spec: SimSpec, res: TrialResult, ref: float) -> dict[str, Any]:
+    rms = res.rms
+    mean = rms.mean(axis=0)
+    last = min(5, res.trials)
+    return {
+        "case": spec.case, "law": spec.law, "gains": spec.gains, "tau": spec.tau, "uncertainty": spec.mode,
+        "kappa": spec.kappa, "disturbance": res.disturbance, "model": spec.model, "realisations": res.realisations,
+        "rms_mean": mean.tolist(), "rms_min": rms.min(axis=0).tolist(), "rms_max": rms.max(axis=0).tolist(),
+        "trials_to": {"1%": trials_to(mean, 0.01 * ref, sustained=True),
+                      "0.1%": trials_to(mean, 0.001 * ref, sustained=True)},
+        "final_rms_mean": float(mean[-last:].mean()),
+        "final_rms_max": float(rms[:, -1].max()),
+        "bounded": bool(np.all(np.isfinite(rms)) and rms[:, -1].max() < ref),
+    }
+
+
+def simulate_all(objects: dict, settings: Settings) -> tuple[dict[SimSpec, TrialResult], dict[str, Any]]:
+    """Every simulation of :func:`simulation_specs`; returns the results by spec and their JSON summaries."""
+    procs = {tau: cases.injection_molding(tau=tau) for tau in (4, 10)}
+    ref = procs[4].reference_level
+    results, summaries = {}, {}
+    for spec in simulation_specs():
+        g = cases.paper_gains(spec.case, spec.law) if spec.gains == "paper" else objects[(spec.case, spec.law)]
+        Loop = ILCLoop if spec.law == "indirect" else DirectILCLoop
+        random = spec.mode in ("repeated", "fresh") or spec.disturbance == "nonrepetitive"
+        with np.errstate(over="ignore", invalid="ignore"):
+            res = Loop(procs[spec.tau], g).run(trials=settings.trials, uncertainty=spec.mode, kappa=spec.kappa,
+                                               disturbance=spec.disturbance,
+                                               realisations=settings.realisations if random else 1,
+                                               seed=settings.seed, model=spec.model)
+            results[spec] = res
+            summaries[spec.key] = _summary(spec, res, ref)
+    return results, summaries
+
+
+def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
+              quick: bool = False, realisations: int | None = None, progress: bool = True,
+              figures: bool = True) -> dict[str, Any]:
+    """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
+
+    Returns the results dictionary (the content of ``results.json``).
+    """
+    from tqdm.auto import tqdm
+
+    settings = Settings.make(trials=trials, seed=seed, quick=quick, realisations=realisations)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    proc = cases.injection_molding(tau=4)
+    # 18 design steps, the simulations, 15 figures
+    bar = tqdm(total=19 + (15 if figures else 0), desc="reproduce", disable=not progress, unit="step")
+    timings = {}
+
+    def step(name, fn):
+        bar.set_postfix_str(name[:40])
+        t = time.perf_counter()
+        value = fn()
+        timings[name] = time.perf_counter() - t
+        bar.update(1)
+        return value
+
+    try:
+        designs, paper, objects = design_all(proc, step)
+        sims, summaries = step("simulations", lambda: simulate_all(objects, settings))
+        results = {
+            "schema": SCHEMA,
+            "settings": {"trials": settings.trials, "seed": settings.seed, "realisations": settings.realisations,
+                         "quick": settings.quick, "reference_level": proc.reference_level,
+                         "thresholds": {"1%": 0.01 * proc.reference_level, "0.1%": 0.001 * proc.reference_level},
+                         "figure_uncertainty_mode": FIGURE_MODE, "python": platform.python_version()},
+            "designs": designs,
+            "paper": {"gains": paper, "levels": {f"case{c}": v for c, v in cases.PAPER_LEVELS.items()}},
+            "simulations": summaries,
+        }
+        clean = _finite(results)
+        # verdicts from the very numbers written to results.json (non-finite -> null)
+        clean["claims"] = claims.evaluate(clean)
+        if figures:
+            from .figures import write_figures
+            clean["figures"] = write_figures(sims, out, settings, step)
+        clean["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+        clean["elapsed_s"] = round(time.perf_counter() - t0, 3)
+        (out / "results.json").write_text(json.dumps(clean, indent=1, allow_nan=False))
+        from .report import write_report
+        write_report(clean, out / "report.md")
+    finally:
+        bar.close()
+    return clean
