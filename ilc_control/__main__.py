@@ -1,5 +1,7 @@
 """Command line: ``python -m ilc_control reproduce`` (the whole of Section 5) and ``simulate`` (one case)."""
 
+from __future__ import annotations
+
 import argparse
 import sys
 from pathlib import Path
@@ -71,7 +73,7 @@ def _reproduce(args):
     return 0
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ilc_control",
                                      description="ilc-control: ILC for batch processes with input delay")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -95,7 +97,7 @@ def build_parser():
     return parser
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

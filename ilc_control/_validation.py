@@ -5,14 +5,22 @@ user sees ``B: expected shape (2, 1), got (1, 2)`` rather than a numpy
 broadcasting error three calls deeper.
 """
 
+from __future__ import annotations
+
 import numbers
+from typing import Any
 
 import numpy as np
 
 from .exceptions import DimensionError
 
+#: The type of a matrix field of the model and law dataclasses: any array_like when the
+#: object is built, a read-only float ``numpy.ndarray`` once it has been validated.
+Matrix = Any
 
-def as_matrix(name, value, shape=None, *, allow_empty=False):
+
+def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None] | None = None, *,
+              allow_empty: bool = False) -> np.ndarray:
     """Return ``value`` as a finite, read-only 2-D float array.
 
     Scalars become 1x1 matrices and 1-D arrays become columns only when
@@ -45,7 +53,7 @@ def as_matrix(name, value, shape=None, *, allow_empty=False):
     return arr
 
 
-def as_signal(name, value, length, channels=None):
+def as_signal(name: str, value: Any, length: int, channels: int | None = None) -> np.ndarray:
     """Return a finite signal as a read-only ``(channels, length)`` array.
 
     A 1-D array is one channel.
@@ -68,7 +76,7 @@ def as_signal(name, value, length, channels=None):
     return arr
 
 
-def as_int(name, value, *, minimum=None):
+def as_int(name: str, value: Any, *, minimum: int | None = None) -> int:
     """Return ``value`` as a Python int, refusing floats, bools and strings."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name}: expected an integer, got {value!r} ({type(value).__name__})")
@@ -78,7 +86,7 @@ def as_int(name, value, *, minimum=None):
     return value
 
 
-def as_positive_float(name, value, *, allow_zero=False):
+def as_positive_float(name: str, value: Any, *, allow_zero: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name}: expected a real number, got {value!r} ({type(value).__name__})")
     value = float(value)
@@ -88,7 +96,7 @@ def as_positive_float(name, value, *, allow_zero=False):
     return value
 
 
-def choice(name, value, options):
+def choice(name: str, value: Any, options: tuple[str, ...] | list[str]) -> str:
     """Check that ``value`` is one of ``options`` (strings)."""
     if not isinstance(value, str) or value not in options:
         raise ValueError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")

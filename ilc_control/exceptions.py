@@ -5,6 +5,10 @@ a wrong shape is a ``ValueError``, a design that has no solution is a
 ``RuntimeError``, a missing solver is an ``ImportError``.
 """
 
+from __future__ import annotations
+
+
+
 __all__ = [
     "DimensionError",
     "NotDiscreteTimeError",
@@ -34,7 +38,7 @@ class InfeasibleDesignError(RuntimeError):
         solution that does not satisfy the LMI when re-evaluated.
     """
 
-    def __init__(self, message, status=None):
+    def __init__(self, message: str, status: str | None = None) -> None:
         super().__init__(message)
         self.status = status
 

@@ -3,13 +3,18 @@
 Functions take result objects and return the figure; they never change rcParams.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import matplotlib.pyplot as plt
 import numpy as np
 
 __all__ = ["plot_result", "plot_rms", "plot_trials"]
 
 
-def plot_rms(results, *, ax=None, labels=None, threshold=None, logy=True):
+def plot_rms(results: Any, *, ax: Any = None, labels: list[str] | None = None, threshold: float | None = None,
+             logy: bool = True) -> Any:
     """RMS (57) against trial number for one or several results.
 
     With several realisations the mean is drawn, and the band between the
@@ -42,7 +47,8 @@ def _default_trials(result):
     return sorted({k for k in (0, 1, 2, 3) if k < result.trials} | {result.trials - 1})
 
 
-def plot_trials(result, *, signal="outputs", trials=None, realisation=0, ax=None, title=None):
+def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | None = None, realisation: int = 0,
+                ax: Any = None, title: str | None = None) -> Any:
     """One signal (``"outputs"``, ``"inputs"``, ``"setpoints"`` or ``"errors"``) of selected trials.
 
     Outputs are drawn against the reference.
@@ -72,7 +78,8 @@ def plot_trials(result, *, signal="outputs", trials=None, realisation=0, ax=None
     return ax
 
 
-def plot_result(result, *, trials=None, realisation=0, figure=None):
+def plot_result(result: Any, *, trials: list[int] | None = None, realisation: int = 0,
+                figure: Any = None) -> Any:
     """Two panels: RMS against trial, and outputs of selected trials against the reference.
 
     Parameters

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..exceptions import DimensionError, InfeasibleDesignError
 from ..lmi import LMIProgram
+from ..lmi.program import Builder
 
 __all__ = ["lyapunov_test"]
 
@@ -51,8 +52,11 @@ def lyapunov_test(Xis: np.ndarray | Sequence[np.ndarray], n_state: int, *, block
 
         def S(v, o):
             return v.S
+    def at(X: np.ndarray) -> Builder:
+        return lambda v, o: o.sym([[-S(v, o), o.mm(o.c(X).T, S(v, o))], [-S(v, o)]])
+
     for i, X in enumerate(Xis):
-        prog.lmi(f"(30) at Xi[{i}]", lambda v, o, X=X: o.sym([[-S(v, o), o.mm(o.c(X).T, S(v, o))], [-S(v, o)]]))
+        prog.lmi(f"(30) at Xi[{i}]", at(X))
     prog.positive("S > 0", S)
     prog.bound("S <= I", S, 1.0)
     try:

@@ -45,7 +45,7 @@ class PointAnalysis:
     hinf_2d: float
 
     @property
-    def stable(self):
+    def stable(self) -> bool:
         return bool(self.state_radius < 1 and self.pass_radius < 1 and self.max_rho_G < 1)
 
 
@@ -56,7 +56,8 @@ def _freq_responses(A, B, C, D, w):
     return C[None] @ X + D[None]
 
 
-def analyse_xi(A, B, C, D, Bw=None, Dw=None, *, frequencies=2048, kappa=0.0):
+def analyse_xi(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, Bw: np.ndarray | None = None,
+               Dw: np.ndarray | None = None, *, frequencies: int = 2048, kappa: float = 0.0) -> PointAnalysis:
     """Stability-along-the-trial measures of ``Xi = [[A, B], [C, D]]``."""
     w = np.linspace(0.0, np.pi, as_int("frequencies", frequencies, minimum=8))
     rhoA = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
@@ -95,12 +96,12 @@ class StabilityReport:
     lyapunov_vertices: tuple | None
 
     @property
-    def worst(self):
+    def worst(self) -> PointAnalysis:
         """The realisation with the largest ``max_rho_G`` (state instability counts as inf)."""
         return max(self.points, key=lambda pt: (pt.state_radius >= 1, pt.max_rho_G))
 
     @property
-    def stable(self):
+    def stable(self) -> bool:
         """Stable along the trial at every point analysed."""
         return all(pt.stable for pt in self.points)
 

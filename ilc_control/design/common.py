@@ -9,11 +9,16 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
-from .._validation import as_positive_float
-from ..exceptions import CertificateError
-from ..model import BatchProcess
+import numpy as np
 
-__all__ = ["W_BOUND", "check_process", "radius_of", "ilc_radius", "require_checks", "recorded"]
+from .._validation import as_positive_float
+from ..analysis import stability_along_trial
+from ..exceptions import CertificateError
+from ..lmi import LMISolution
+from ..model import BatchProcess
+from .result import Design
+
+__all__ = ["W_BOUND", "check_process", "radius_of", "ilc_radius", "require_checks", "recorded", "ilc_design"]
 
 #: Upper bound on the Lyapunov-type variables (ERRATA A9); reported when active.
 W_BOUND = 1e4
@@ -82,3 +87,27 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
     wrapper.__name__, wrapper.__qualname__, wrapper.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
     wrapper.__wrapped__ = fn  # type: ignore[attr-defined]
     return wrapper
+
+
+def ilc_design(process: BatchProcess, law: Any, sol: LMISolution, *, lmi: str, radius: float, disturbance: str,
+               level: str, checks: dict[str, bool] | None = None,
+               measures: dict[str, float] | None = None) -> Design:
+    """The result of a learning-law design (Theorems 2-4, (66)/(68)/(70)), after its independent checks.
+
+    ``level`` names the certified level (``"gamma"`` or ``"gamma_d"``) that (45) / (70)
+    minimise; ``checks`` are the design's own checks, run before the common ones.
+    """
+    nonrep = disturbance == "nonrepetitive"
+    gamma = float(np.sqrt(sol.values["rho"].reshape(-1)[0])) if nonrep else None
+    # Spectral and frequency tests only: the design itself is already an LMI certificate.
+    analysis = stability_along_trial(process, law, radius=radius, lyapunov=False)
+    checks = dict(checks or {})
+    checks["stable along the trial (nominal)"] = analysis.nominal.stable
+    if radius > 0:
+        checks["stable along the trial over the uncertainty set"] = analysis.stable
+    if gamma is not None:
+        checks[f"2D H-infinity (frequency grid) <= {level}"] = bool(analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
+    require_checks(checks, lmi)
+    return Design(law=law, lmi=lmi, radius=radius, gamma=gamma, certificate=sol.certificate, checks=checks,
+                  solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
+                  disturbance=disturbance, analysis=analysis, measures=dict(measures or {}))

@@ -13,12 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..analysis import stability_along_trial
 from ..laws import DirectLaw
 from ..laws.composite import Composite
 from ..lmi import LMIProgram, NumericOps
 from ..model import DISTURBANCE_KINDS, BatchProcess
-from .common import W_BOUND, check_process, ilc_radius, recorded, require_checks
+from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
 from .result import Design
 from .structure import OutputStructure
 
@@ -153,17 +152,5 @@ def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radiu
     Kt, Lt = law.Ktilde(C), law.Ltilde(C)
     rec = max(np.max(np.abs(Zf(v, o) @ Winv - Kt)), np.max(np.abs(Rdf(v, o) @ Winv - Lt)))
     rec /= max(1.0, np.max(np.abs(law.Kd1)), np.max(np.abs(law.Ld @ C)))
-    gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
-    # Spectral and frequency tests only: the design itself is already an LMI certificate.
-    analysis = stability_along_trial(process, law, radius=r, lyapunov=False)
-    checks = {"recovery exact": bool(rec < 1e-10),
-              "stable along the trial (nominal)": analysis.nominal.stable}
-    if r > 0:
-        checks["stable along the trial over the uncertainty set"] = analysis.stable
-    if nonrep:
-        checks["2D H-infinity (frequency grid) <= gamma_d"] = bool(
-            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))  # type: ignore[operator]
-    require_checks(checks, _LMI[disturbance])
-    return Design(law=law, lmi=_LMI[disturbance], radius=r, gamma=gamma, certificate=sol.certificate,
-                  checks=checks, solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
-                  disturbance=disturbance, analysis=analysis, measures={"recovery_error": float(rec)})
+    return ilc_design(process, law, sol, lmi=_LMI[disturbance], radius=r, disturbance=disturbance, level="gamma_d",
+                      checks={"recovery exact": bool(rec < 1e-10)}, measures={"recovery_error": float(rec)})

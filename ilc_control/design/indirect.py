@@ -22,12 +22,12 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..analysis import stability_along_trial
 from ..laws import IndirectLaw, InnerLaw, as_law
 from ..laws.composite import Composite
 from ..lmi import LMIProgram
+from ..lmi.program import Builder
 from ..model import DISTURBANCE_KINDS, BatchProcess
-from .common import W_BOUND, check_process, ilc_radius, recorded, require_checks
+from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
 from .result import Design
 
 __all__ = ["design_indirect_ilc", "indirect_ilc_lmi"]
@@ -71,10 +71,15 @@ def _theorem2(c: Composite, At: np.ndarray, K1: np.ndarray) -> LMIProgram:
 
     prog.lmi("(31)", psi1)
     for name in ("W1", "W2", "W3"):
-        prog.positive(f"{name} > 0", lambda v, o, name=name: getattr(v, name))
+        prog.positive(f"{name} > 0", _variable(name))
         # The LMI is homogeneous: normalise.
-        prog.bound(f"{name} <= I", lambda v, o, name=name: getattr(v, name), 1.0)
+        prog.bound(f"{name} <= I", _variable(name), 1.0)
     return prog
+
+
+def _variable(name: str) -> Builder:
+    """The builder of one variable: ``fn(v, ops) = v.<name>``."""
+    return lambda v, o: getattr(v, name)
 
 
 def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *, nonrep: bool,
@@ -189,16 +194,5 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
         K4 = val["Q2"] @ Q4inv
     law = IndirectLaw(inner_law.L, inner_law.K1, inner_law.K2, K + K4, K4,
                       source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
-    gamma = float(np.sqrt(val["rho"].reshape(-1)[0])) if nonrep else None
-    # Spectral and frequency tests only: the design itself is already an LMI certificate.
-    analysis = stability_along_trial(process, law, radius=r, lyapunov=False)
-    checks = {"stable along the trial (nominal)": analysis.nominal.stable}
-    if r > 0:
-        checks["stable along the trial over the uncertainty set"] = analysis.stable
-    if nonrep:
-        checks["2D H-infinity (frequency grid) <= gamma"] = bool(
-            analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))  # type: ignore[operator]
-    require_checks(checks, _THEOREM[disturbance])
-    return Design(law=law, lmi=_THEOREM[disturbance], radius=r, gamma=gamma, certificate=sol.certificate,
-                  checks=checks, solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
-                  disturbance=disturbance, analysis=analysis)
+    return ilc_design(process, law, sol, lmi=_THEOREM[disturbance], radius=r, disturbance=disturbance,
+                      level="gamma")

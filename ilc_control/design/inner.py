@@ -152,7 +152,7 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     measures = _frozen_measures(process, law, r, points)
     measures.update(hinf_norm=hinf_norm(cl), recovery_error=float(rec / max(1.0, np.max(np.abs(Kt)),
                                                                             np.max(np.abs(Lt)))),
-                    w_bound=w_bound)
+                    w_bound=w_bound, rho=rho)
     checks = {
         "hinf_norm <= gamma": bool(measures["hinf_norm"] <= gamma * (1 + 1e-6)),
         "stable over the uncertainty set": bool(measures["spectral_radius"] < 1),

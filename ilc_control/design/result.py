@@ -98,6 +98,8 @@ class Design:
     @property
     def rho(self) -> float | None:
         """``gamma ** 2``, the variable the LMI minimises."""
+        if "rho" in self.measures:     # the LMI's own variable, when the design kept it
+            return self.measures["rho"]
         return None if self.gamma is None else self.gamma ** 2
 
     @property

@@ -7,6 +7,10 @@ such ``W22`` is ``V diag(X, Y) V^T`` with ``X, Y`` symmetric, and then
 ``N = U S X S^-1 U^T``. For ``C = [1 0]`` this is ``W22 = diag(n, w)``, ``N = n``.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
 
 from ..exceptions import DimensionError
@@ -17,7 +21,7 @@ __all__ = ["OutputStructure"]
 class OutputStructure:
     """The change of basis that turns ``C W22 = N C`` into a block-diagonal ``W22``."""
 
-    def __init__(self, C):
+    def __init__(self, C: np.ndarray) -> None:
         C = np.atleast_2d(np.asarray(C, dtype=float))
         p, n = C.shape
         U, s, Vt = np.linalg.svd(C)
@@ -28,13 +32,13 @@ class OutputStructure:
         self.US = U * s             # U diag(s)
         self.US_inv = np.linalg.inv(self.US)
 
-    def declare(self, prog, prefix):
+    def declare(self, prog: Any, prefix: str) -> None:
         """Declare the free symmetric blocks ``{prefix}X`` (p x p) and ``{prefix}Y``."""
         prog.symmetric(prefix + "X", self.p)
         if self.n > self.p:
             prog.symmetric(prefix + "Y", self.n - self.p)
 
-    def W22(self, v, o, prefix):
+    def W22(self, v: Any, o: Any, prefix: str) -> Any:
         X = getattr(v, prefix + "X")
         if self.n == self.p:
             inner = X
@@ -43,16 +47,16 @@ class OutputStructure:
                              [o.zeros(self.n - self.p, self.p), getattr(v, prefix + "Y")]])
         return o.mm(o.c(self.V), inner, o.c(self.V.T))
 
-    def W(self, v, o, prefix):
+    def W(self, v: Any, o: Any, prefix: str) -> Any:
         """``diag(W11, W22)``, the structured Lyapunov variable of Theorem 1 and (66)-(70)."""
         n = self.n
         return o.block([[v.W11, o.zeros(n, n)], [o.zeros(n, n), self.W22(v, o, prefix)]])
 
-    def observer_term(self, Z, o):
+    def observer_term(self, Z: Any, o: Any) -> Any:
         """``[[0, Z C], [0, -Z C]]``: the structured ``R`` (Theorem 1) or ``R_d`` ((66)-(70))."""
         ZC = o.mm(Z, o.c(self.C))
         return o.block([[o.zeros(self.n, self.n), ZC], [o.zeros(self.n, self.n), -ZC]])
 
-    def N(self, values, prefix):
+    def N(self, values: dict[str, np.ndarray], prefix: str) -> np.ndarray:
         """``N`` with ``C W22 = N C`` at the solution."""
         return self.US @ values[prefix + "X"] @ self.US_inv

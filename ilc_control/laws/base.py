@@ -93,7 +93,9 @@ class Law:
         missing = [n for n in cls.GAINS if n not in data]
         if missing:
             raise ValueError(f"data: missing gains {', '.join(missing)} for the {cls.KIND} law")
-        return cls(**{n: data[n] for n in cls.GAINS}, source=str(data.get("source", "")))
+        kwargs: dict[str, Any] = {n: data[n] for n in cls.GAINS}
+        kwargs["source"] = str(data.get("source", ""))
+        return cls(**kwargs)
 
 
 def law_from_dict(data: dict[str, Any]) -> Law:

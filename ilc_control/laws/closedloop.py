@@ -19,6 +19,10 @@ nothing else does.
   ``kappa(t)``, as a ``ct.nlsys``.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import control as ct
 import numpy as np
 
@@ -27,7 +31,7 @@ from .composite import Composite
 __all__ = ["causal_loop", "delay_free_loop", "time_varying_loop"]
 
 
-def causal_loop(process, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> ct.StateSpace:
+def causal_loop(process: Any, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> ct.StateSpace:
     """The nominal causal loop with the law ``u(t) = W w(t) + Kp x_p(t)``."""
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     n, m = B.shape
@@ -84,7 +88,7 @@ def causal_loop(process, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> ct.Sta
                  name="causal closed loop")
 
 
-def delay_free_loop(process, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,
+def delay_free_loop(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,
                     name: str, w_name: str = "w") -> ct.StateSpace:
     """The nominal delay-free model: ``xi(t+1) = (A1 + B1 K~ + L~) xi + B1 W w + Bd_hat d``.
 
@@ -102,7 +106,7 @@ def delay_free_loop(process, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarr
                  name=name)
 
 
-def time_varying_loop(process, L: np.ndarray, Kp: np.ndarray, kappa: np.ndarray) -> ct.NonlinearIOSystem:
+def time_varying_loop(process: Any, L: np.ndarray, Kp: np.ndarray, kappa: np.ndarray) -> ct.NonlinearIOSystem:
     """The causal loop ``u(t) = w(t) + Kp x_p(t)`` on the uncertain plant as a ``control.nlsys``.
 
     The same loop the compiled kernel runs, written the python-control way (one

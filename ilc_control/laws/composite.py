@@ -4,6 +4,10 @@ The laws use them for their delay-free closed loops and repetitive-process forms
 LMIs of the designs for their blocks.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +39,7 @@ class Composite:
     radius: float
 
     @classmethod
-    def of(cls, process, radius: float) -> "Composite":
+    def of(cls, process: Any, radius: float) -> "Composite":
         A, B, C, Bd = process.A, process.B, process.C, process.Bd
         n, m = B.shape
         p, nd = C.shape[0], Bd.shape[1]

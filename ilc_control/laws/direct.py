@@ -7,12 +7,12 @@
 """
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
 
-from .._validation import choice
+from .._validation import Matrix, choice
 from .base import Law
 from .closedloop import causal_loop, delay_free_loop, time_varying_loop
 from .composite import Composite, observer_term
@@ -34,15 +34,15 @@ class DirectLaw(Law):
     ((1, 2), (2, 1))
     """
 
-    Ld: np.ndarray
-    Kd1: np.ndarray
-    Kd2: np.ndarray
-    Kd3: np.ndarray
+    Ld: Matrix
+    Kd1: Matrix
+    Kd2: Matrix
+    Kd3: Matrix
     source: str = field(default="", compare=False, kw_only=True)
 
-    KIND = "direct"
-    GAINS = ("Ld", "Kd1", "Kd2", "Kd3")
-    COLUMNS = ("Ld",)
+    KIND: ClassVar[str] = "direct"
+    GAINS: ClassVar[tuple[str, ...]] = ("Ld", "Kd1", "Kd2", "Kd3")
+    COLUMNS: ClassVar[tuple[str, ...]] = ("Ld",)
 
     def __post_init__(self) -> None:
         self._validate_gains()

@@ -10,12 +10,12 @@ outer law (23): ``y_r,k+1(t) = y_r,k(t) + K3 e_k(t) + K4 (e_k(t+1) - e_k(t))``, 
 """
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
 
-from .._validation import choice
+from .._validation import Matrix, choice
 from .base import Law
 from .closedloop import causal_loop, delay_free_loop, time_varying_loop
 from .composite import Composite, observer_term
@@ -41,14 +41,14 @@ class InnerLaw(Law):
     (8, 2, 2)
     """
 
-    L: np.ndarray
-    K1: np.ndarray
-    K2: np.ndarray
+    L: Matrix
+    K1: Matrix
+    K2: Matrix
     source: str = field(default="", compare=False, kw_only=True)
 
-    KIND = "inner"
-    GAINS = ("L", "K1", "K2")
-    COLUMNS = ("L",)
+    KIND: ClassVar[str] = "inner"
+    GAINS: ClassVar[tuple[str, ...]] = ("L", "K1", "K2")
+    COLUMNS: ClassVar[tuple[str, ...]] = ("L",)
 
     def __post_init__(self) -> None:
         self._validate_gains()
@@ -124,11 +124,11 @@ class IndirectLaw(InnerLaw):
     (6, 6)
     """
 
-    K3: np.ndarray
-    K4: np.ndarray
+    K3: Matrix
+    K4: Matrix
 
-    KIND = "indirect"
-    GAINS = ("L", "K1", "K2", "K3", "K4")
+    KIND: ClassVar[str] = "indirect"
+    GAINS: ClassVar[tuple[str, ...]] = ("L", "K1", "K2", "K3", "K4")
 
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         p = process.n_outputs

@@ -9,6 +9,10 @@ product), ``ops.zeros``, ``ops.eye``, ``ops.block`` and ``ops.sym``, plus ``+``,
 ``-``, ``.T`` and ``*`` by a scalar.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 from functools import reduce
 
 import numpy as np
@@ -66,39 +70,39 @@ class _Ops:
 class NumericOps(_Ops):
     """Evaluate builders with numpy arrays."""
 
-    def mm(self, *factors):
+    def mm(self, *factors: Any) -> Any:
         return reduce(lambda a, b: a @ b, factors)
 
-    def c(self, a):
+    def c(self, a: Any) -> Any:
         return np.atleast_2d(np.asarray(a, dtype=float))
 
-    def zeros(self, r, c):
+    def zeros(self, r: int, c: int) -> Any:
         return np.zeros((r, c))
 
-    def eye(self, n):
+    def eye(self, n: int) -> Any:
         return np.eye(n)
 
-    def block(self, rows):
+    def block(self, rows: list) -> Any:
         return np.block([[np.atleast_2d(np.asarray(b, dtype=float)) for b in row] for row in rows])
 
 
 class PicosOps(_Ops):
     """Evaluate builders with PICOS expressions."""
 
-    def __init__(self, picos):
+    def __init__(self, picos: Any) -> None:
         self.picos = picos
 
-    def mm(self, *factors):
+    def mm(self, *factors: Any) -> Any:
         return reduce(lambda a, b: a * b, factors)
 
-    def c(self, a):
+    def c(self, a: Any) -> Any:
         return self.picos.Constant(np.atleast_2d(np.asarray(a, dtype=float)))
 
-    def zeros(self, r, c):
+    def zeros(self, r: int, c: int) -> Any:
         return self.picos.Constant(np.zeros((r, c)))
 
-    def eye(self, n):
+    def eye(self, n: int) -> Any:
         return self.picos.Constant(np.eye(n))
 
-    def block(self, rows):
+    def block(self, rows: list) -> Any:
         return self.picos.block(rows)

@@ -12,16 +12,22 @@ numpy from the returned numbers, its largest eigenvalue, and whether it is at mo
 margins of some of the paper's LMIs are thin relative to their entries).
 """
 
+from __future__ import annotations
+
 import time
 import warnings
 from dataclasses import dataclass, field
 from types import SimpleNamespace
+from typing import Any, Callable
 
 import numpy as np
 
 from ..exceptions import (CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
                           SolverNotAvailableError)
 from .blocks import NumericOps, PicosOps
+
+#: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
+Builder = Callable[[Any, Any], Any]
 
 __all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "available_solvers"]
 
@@ -32,7 +38,7 @@ MAX_ITERATIONS = 200
 MIN_MARGIN = 1e-9
 
 
-def import_picos():
+def import_picos() -> Any:
     """Import PICOS (and check CVXOPT), raising :class:`SolverNotAvailableError` if missing."""
     try:
         import picos
@@ -42,7 +48,7 @@ def import_picos():
     return picos
 
 
-def available_solvers():
+def available_solvers() -> list[str]:
     """Names of the conic solvers PICOS finds installed."""
     return sorted(import_picos().available_solvers())
 
@@ -120,21 +126,21 @@ class LMIProgram:
     True
     """
 
-    def __init__(self, title):
+    def __init__(self, title: str) -> None:
         self.title = title
-        self._vars = {}
-        self._lmis = []
-        self._positive = []
-        self._bounds = []
+        self._vars: dict[str, tuple[str, int, int]] = {}
+        self._lmis: list[tuple[str, Builder]] = []
+        self._positive: list[tuple[str, Builder]] = []
+        self._bounds: list[tuple[str, Builder, float]] = []
 
     # -- variables ---------------------------------------------------------
-    def symmetric(self, name, n):
+    def symmetric(self, name: str, n: int) -> None:
         self._add_var(name, ("symmetric", int(n), int(n)))
 
-    def matrix(self, name, rows, cols):
+    def matrix(self, name: str, rows: int, cols: int) -> None:
         self._add_var(name, ("full", int(rows), int(cols)))
 
-    def scalar(self, name):
+    def scalar(self, name: str) -> None:
         self._add_var(name, ("scalar", 1, 1))
 
     def _add_var(self, name, spec):
@@ -143,29 +149,29 @@ class LMIProgram:
         self._vars[name] = spec
 
     # -- constraints -------------------------------------------------------
-    def lmi(self, name, fn):
+    def lmi(self, name: str, fn: Builder) -> None:
         """``fn(v, ops) < 0`` (strictly, with the margin)."""
         self._lmis.append((name, fn))
 
-    def positive(self, name, fn):
+    def positive(self, name: str, fn: Builder) -> None:
         """``fn(v, ops) > 0`` (strictly, with the margin)."""
         self._positive.append((name, fn))
 
-    def bound(self, name, fn, upper):
+    def bound(self, name: str, fn: Builder, upper: float) -> None:
         """``fn(v, ops) <= upper I``: keeps optima attainable (ERRATA A9); not strict."""
         self._bounds.append((name, fn, float(upper)))
 
     # -- evaluation --------------------------------------------------------
-    def numeric(self, values):
+    def numeric(self, values: dict[str, Any]) -> SimpleNamespace:
         """The variables at ``values`` as a namespace for builders (scalars as floats)."""
         return SimpleNamespace(**{k: (float(np.asarray(x).reshape(-1)[0]) if self._vars[k][0] == "scalar"
                                       else np.asarray(x, dtype=float)) for k, x in values.items()})
 
-    def evaluate(self, values):
+    def evaluate(self, values: dict[str, Any]) -> dict[str, tuple]:
         """Every constraint matrix at ``values`` (numpy); used for the certificate."""
         ops = NumericOps()
         v = self.numeric(values)
-        out = {}
+        out: dict[str, tuple] = {}
         for name, fn in self._lmis:
             out[name] = ("<0", fn(v, ops))
         for name, fn in self._positive:
@@ -174,7 +180,7 @@ class LMIProgram:
             out[name] = ("<=", fn(v, ops), upper)
         return out
 
-    def certify(self, values, margin):
+    def certify(self, values: dict[str, Any], margin: float) -> Certificate:
         """Re-check all constraints at ``values`` in numpy."""
         eig = {}
         bounds_ok = True
@@ -252,7 +258,8 @@ class LMIProgram:
                        float(getattr(sol, "searchTime", float("nan")) or float("nan"))))
         return sol, elapsed
 
-    def solve(self, *, minimise=None, solver="cvxopt", margin=1e-7, backoff=1e-3):
+    def solve(self, *, minimise: Builder | None = None, solver: str = "cvxopt", margin: float = 1e-7,
+              backoff: float = 1e-3) -> LMISolution:
         """Solve, back off, and certify.
 
         A solution is returned only if the last solve ends "optimal" and the numpy
@@ -279,7 +286,7 @@ class LMIProgram:
         if solver not in picos.available_solvers():
             raise SolverNotAvailableError(
                 f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
-        stages = []
+        stages: list[tuple] = []
         build = 0.0
         solve_time = 0.0
         objective = None

@@ -5,6 +5,12 @@ observable canonical form (58) (ERRATA C1); ``ct.ss(ct.tf(...))`` gives a
 different one, so :func:`plant_from_tf` builds that form explicitly.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
+import numbers
+
 import control as ct
 import numpy as np
 
@@ -14,7 +20,7 @@ from ..exceptions import DimensionError, NotDiscreteTimeError
 __all__ = ["plant_from_tf", "add_input_delay", "require_discrete"]
 
 
-def require_discrete(name, sys):
+def require_discrete(name: str, sys: Any) -> None:
     """Raise :class:`NotDiscreteTimeError` unless ``sys`` is a discrete-time LTI system."""
     if not isinstance(sys, ct.LTI):
         raise TypeError(f"{name}: expected a control.StateSpace, got {type(sys).__name__}")
@@ -33,7 +39,7 @@ def _coefficients(name, value):
     return arr
 
 
-def plant_from_tf(num, den=None, dt=1):
+def plant_from_tf(num: Any, den: Any = None, dt: float | bool = 1) -> ct.StateSpace:
     """Observable canonical StateSpace of a SISO discrete transfer function P(z^-1).
 
     Parameters
@@ -89,7 +95,7 @@ def plant_from_tf(num, den=None, dt=1):
         raise ValueError(
             "plant_from_tf: den[0] (the z^0 coefficient) is 0, so P(z^-1) is not proper"
             " (it would need future inputs)")
-    if dt is not True and (isinstance(dt, bool) or not np.isscalar(dt) or not dt > 0):
+    if dt is not True and (isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not dt > 0):
         raise NotDiscreteTimeError(f"plant_from_tf: expected dt > 0 or True, got {dt!r}")
     num = num / den[0]
     den = den / den[0]
@@ -110,7 +116,7 @@ def plant_from_tf(num, den=None, dt=1):
     return ct.ss(A, B, C, D, dt)
 
 
-def add_input_delay(sys, tau):
+def add_input_delay(sys: ct.StateSpace, tau: int) -> ct.StateSpace:
     """Append a tau-sample input delay to a discrete StateSpace by state augmentation.
 
     The new state is ``[x; u(t - tau); ...; u(t - 1)]``; its transfer function

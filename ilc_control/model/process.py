@@ -1,11 +1,13 @@
 """BatchProcess: the data every design and simulation starts from."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
 
-from .._validation import as_int, as_matrix, as_signal
+from .._validation import Matrix, as_int, as_matrix, as_signal
 from ..exceptions import DimensionError
 from .plant import add_input_delay, require_discrete
 from .uncertainty import NormBoundedUncertainty
@@ -46,10 +48,10 @@ class BatchProcess:
     """
 
     plant: ct.StateSpace
-    Bd: np.ndarray
+    Bd: Matrix
     tau: int
     alpha: int
-    reference: np.ndarray
+    reference: Matrix
     uncertainty: NormBoundedUncertainty | None = None
     name: str = field(default="", compare=False)
 
@@ -77,54 +79,54 @@ class BatchProcess:
 
     # Shorthands used throughout the package and in notebooks.
     @property
-    def A(self):
+    def A(self) -> np.ndarray:
         return self.plant.A
 
     @property
-    def B(self):
+    def B(self) -> np.ndarray:
         return self.plant.B
 
     @property
-    def C(self):
+    def C(self) -> np.ndarray:
         return self.plant.C
 
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         return self.plant.nstates
 
     @property
-    def n_inputs(self):
+    def n_inputs(self) -> int:
         return self.plant.ninputs
 
     @property
-    def n_outputs(self):
+    def n_outputs(self) -> int:
         return self.plant.noutputs
 
     @property
-    def n_disturbances(self):
+    def n_disturbances(self) -> int:
         return self.Bd.shape[1]
 
     @property
-    def samples(self):
+    def samples(self) -> int:
         """Samples per trial, ``alpha + 1`` (t = 0..alpha)."""
         return self.alpha + 1
 
     @property
-    def reference_2d(self):
+    def reference_2d(self) -> np.ndarray:
         """The reference as a ``(p, alpha + 1)`` array."""
         return np.atleast_2d(self.reference)
 
     @property
-    def reference_level(self):
+    def reference_level(self) -> float:
         """Largest absolute reference value, the scale for relative RMS thresholds."""
         return float(np.max(np.abs(self.reference)))
 
     @property
-    def delayed_plant(self):
+    def delayed_plant(self) -> ct.StateSpace:
         """The nominal plant with its input delay, as a ``control.StateSpace``."""
         return add_input_delay(self.plant, self.tau)
 
     @property
-    def radius(self):
+    def radius(self) -> float:
         """The uncertainty radius (0 for a nominal process)."""
         return 0.0 if self.uncertainty is None else self.uncertainty.radius

@@ -4,6 +4,10 @@ Sample ``t`` of a trial runs ``0..alpha``; ``sin(t)`` is in samples (1 rad per
 sample, ERRATA C3).
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import control as ct
 import numpy as np
 from scipy.signal import lfilter
@@ -25,7 +29,7 @@ _GF_NUM = np.array([0.0, 1.0, 1.0])
 _GF_DEN = np.array([3.0, -1.0])
 
 
-def paper_reference(alpha=200):
+def paper_reference(alpha: int = 200) -> np.ndarray:
     """The raw reference (59) on ``t = 0..alpha`` with ``r(0) = 0``.
 
     ``200`` for ``0 < t <= 100``, a ramp ``200 + 5 (t - 100)`` for
@@ -45,7 +49,7 @@ def paper_reference(alpha=200):
     return r
 
 
-def prefilter():
+def prefilter() -> ct.TransferFunction:
     """The paper's prefilter ``Gf(z) = (z^-1 + z^-2) / (3 - z^-1)`` as a ``control.TransferFunction``.
 
     Its DC gain is 1, so the filtered reference settles on the raw levels.
@@ -54,14 +58,14 @@ def prefilter():
     return ct.tf([1.0, 1.0], [3.0, -1.0, 0.0], 1)
 
 
-def apply_prefilter(signal):
+def apply_prefilter(signal: Any) -> np.ndarray:
     """Filter a signal through Gf from rest (samples before ``t = 0`` are 0, ERRATA C2)."""
     sig = as_signal("signal", signal, np.shape(signal)[-1])
     out = lfilter(_GF_NUM, _GF_DEN, sig, axis=-1)
     return out[0] if np.ndim(signal) == 1 else out
 
 
-def filtered_reference(alpha=200):
+def filtered_reference(alpha: int = 200) -> np.ndarray:
     """The reference the case study tracks: (59) passed through Gf from rest."""
     return apply_prefilter(paper_reference(alpha))
 
@@ -92,25 +96,25 @@ class Disturbance:
     (1, 1, 1, 201)
     """
 
-    def __init__(self, signal, *, bound=0.0, label="custom"):
+    def __init__(self, signal: Any, *, bound: float = 0.0, label: str = "custom") -> None:
         sig = np.asarray(signal, dtype=float)
         self.signal = as_signal("disturbance", sig, sig.shape[-1] if sig.ndim else 0)
         self.bound = as_positive_float("bound", bound, allow_zero=True)
         self.label = str(label)
 
     @property
-    def channels(self):
+    def channels(self) -> int:
         return self.signal.shape[0]
 
     @property
-    def samples(self):
+    def samples(self) -> int:
         return self.signal.shape[1]
 
     @property
-    def repetitive(self):
+    def repetitive(self) -> bool:
         return self.bound == 0
 
-    def realise(self, *, trials, realisations=1, rng=None):
+    def realise(self, *, trials: int, realisations: int = 1, rng: Any = None) -> np.ndarray:
         """Return d as an array of shape (realisations or 1, trials or 1, channels, samples)."""
         trials = as_int("trials", trials, minimum=1)
         realisations = as_int("realisations", realisations, minimum=1)
@@ -126,7 +130,8 @@ class Disturbance:
         return f"Disturbance(label={self.label!r}, channels={self.channels}, bound={self.bound})"
 
 
-def make_disturbance(kind, *, samples, channels=1, amplitude=10.0, bound=5.0):
+def make_disturbance(kind: str, *, samples: int, channels: int = 1, amplitude: float = 10.0,
+                     bound: float = 5.0) -> Disturbance:
     """The paper's disturbances by name.
 
     ``"none"``: zero; ``"repetitive"``: ``amplitude sin(t)`` (Case 2);

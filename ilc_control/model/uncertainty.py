@@ -12,11 +12,15 @@ the paper (ERRATA C5), so it is a named mode, and every result records it:
 ``"fresh"``     kappa(t) drawn afresh on every sample of every trial.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_int, as_matrix, as_positive_float, choice
+from .._validation import Matrix, as_int, as_matrix, as_positive_float, choice
 from ..exceptions import DimensionError
 
 __all__ = ["NormBoundedUncertainty", "UNCERTAINTY_MODES", "kappa_grid"]
@@ -68,9 +72,9 @@ class NormBoundedUncertainty:
     array([0.05, 0.07])
     """
 
-    D: np.ndarray
-    Fa: np.ndarray
-    Fb: np.ndarray
+    D: Matrix
+    Fa: Matrix
+    Fb: Matrix
     radius: float = 1.0
 
     def __post_init__(self):
@@ -83,7 +87,7 @@ class NormBoundedUncertainty:
         object.__setattr__(self, "Fb", Fb)
         object.__setattr__(self, "radius", as_positive_float("radius", self.radius, allow_zero=True))
 
-    def check_plant(self, n, m):
+    def check_plant(self, n: int, m: int) -> None:
         """Raise :class:`DimensionError` unless the matrices fit an n-state, m-input plant."""
         if self.D.shape[0] != n or self.Fb.shape[1] != m:
             raise DimensionError(
@@ -91,16 +95,16 @@ class NormBoundedUncertainty:
                 f" got D {self.D.shape} and Fb {self.Fb.shape}")
 
     @property
-    def dA_unit(self):
+    def dA_unit(self) -> np.ndarray:
         """``D Fa``: the state perturbation per unit kappa (Delta = kappa I)."""
         return self.D @ self.Fa
 
     @property
-    def dB_unit(self):
+    def dB_unit(self) -> np.ndarray:
         """``D Fb``: the input perturbation per unit kappa."""
         return self.D @ self.Fb
 
-    def perturbation(self, delta):
+    def perturbation(self, delta: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(dA, dB)`` for a scalar kappa (Delta = kappa I) or a full Delta matrix."""
         delta = np.asarray(delta, dtype=float)
         q = self.D.shape[1]
@@ -115,15 +119,16 @@ class NormBoundedUncertainty:
                 f"delta: ||Delta|| = {np.linalg.norm(Delta, 2):.4g} exceeds the radius {self.radius:.4g}")
         return self.D @ Delta @ self.Fa, self.D @ Delta @ self.Fb
 
-    def vertices(self):
+    def vertices(self) -> np.ndarray:
         """The kappa values at the vertices of the scalar structure: ``[-radius, radius]``."""
         return np.array([-self.radius, self.radius])
 
-    def grid(self, points=21):
+    def grid(self, points: int = 21) -> np.ndarray:
         """An even grid of frozen kappa values over ``[-radius, radius]``."""
         return kappa_grid(self.radius, points)
 
-    def realise(self, mode, *, trials, samples, realisations=1, kappa=None, rng=None):
+    def realise(self, mode: str, *, trials: int, samples: int, realisations: int = 1, kappa: float | None = None,
+                rng: Any = None) -> np.ndarray:
         """Draw kappa(t) for a simulation.
 
         Returns

@@ -47,7 +47,7 @@ def injection_molding(tau: int = 4, alpha: int = 200) -> BatchProcess:
     )
 
 
-_GAINS = {
+_GAINS: dict[tuple[int, str], IndirectLaw | DirectLaw] = {
     (1, "direct"): DirectLaw(
         Ld=[1.4021, -0.4633], Kd1=[-1.2286, -0.7253], Kd2=0.5735, Kd3=0.4089,
         source="Section 5, Case 1, law (60) designed by (66)-(67)"),

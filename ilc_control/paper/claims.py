@@ -6,6 +6,8 @@ always be recomputed from the file; nothing here is typed in. A verdict is
 with every claim. Non-finite numbers (a diverged loop) are ``None`` in the file.
 """
 
+from __future__ import annotations
+
 from .specs import SimSpec
 
 __all__ = ["evaluate", "CLAIMS"]
@@ -44,7 +46,7 @@ def _modes_text(good, bad):
     return f"when the uncertainty is {', '.join(good)} (not {', '.join(bad)})"
 
 
-def case1_trials(r):
+def case1_trials(r: dict) -> dict:
     t = {(law, g): _sim(r, 1, law, g, 4, "none")["trials_to"]["0.1%"]
          for law in ("indirect", "direct") for g in ("paper", "designed")}
     holds = t[("indirect", "paper")] == 3 and t[("direct", "paper")] == 6
@@ -54,7 +56,7 @@ def case1_trials(r):
             "verdict": "holds" if holds else "does not hold"}
 
 
-def case1_faster(r):
+def case1_faster(r: dict) -> dict:
     t = {(law, g): _sim(r, 1, law, g, 4, "none")["trials_to"]["0.1%"]
          for law in ("indirect", "direct") for g in ("paper", "designed")}
 
@@ -68,7 +70,7 @@ def case1_faster(r):
             "verdict": _verdict(labels, lambda good, bad: "with " + " and ".join(good))}
 
 
-def case2_asymptotic(r):
+def case2_asymptotic(r: dict) -> dict:
     thr = r["settings"]["thresholds"]["0.1%"]
     labels, parts = {}, []
     for mode in _modes(r):
@@ -81,7 +83,7 @@ def case2_asymptotic(r):
             "verdict": _verdict(labels, _modes_text)}
 
 
-def case2_faster(r):
+def case2_faster(r: dict) -> dict:
     labels, parts = {}, []
     for mode in ("repeated", "none"):
         for thr in ("1%", "0.1%"):
@@ -99,7 +101,7 @@ def _level(measured, paper):
     return "holds" if ok else "does not hold"
 
 
-def gamma_c(r):
+def gamma_c(r: dict) -> dict:
     paper = r["paper"]["levels"]["case2"]["gamma_c"]
     d = r["designs"]["inner/robust"]
     printed = ", ".join(f"{_fmt(p['gamma_c'])} with W <= {p['w_bound']:g} I" for p in r["designs"]["inner/as_printed"])
@@ -110,7 +112,7 @@ def gamma_c(r):
             "verdict": _level(d["gamma_c"], paper)}
 
 
-def gamma_d(r):
+def gamma_d(r: dict) -> dict:
     paper = r["paper"]["levels"]["case3"]["gamma_d"]
     d = r["designs"]["case3/direct"]
     pa = r["paper"]["gains"]["case3/direct"]["analysis"]
@@ -120,7 +122,7 @@ def gamma_d(r):
             "verdict": _level(d["gamma"], paper)}
 
 
-def gamma_ilc(r):
+def gamma_ilc(r: dict) -> dict:
     paper = r["paper"]["levels"]["case3"]["gamma"]
     d = r["designs"]["case3/indirect"]
     alt = r["paper"]["gains"]["case3/indirect"]["theorem4_gamma_with_its_inner_loop"]
@@ -130,7 +132,7 @@ def gamma_ilc(r):
             else "does not hold"}
 
 
-def case3_taus(r):
+def case3_taus(r: dict) -> dict:
     labels, parts = {}, []
     for mode in _modes(r):
         works = []
@@ -144,7 +146,7 @@ def case3_taus(r):
             "verdict": _verdict(labels, lambda good, bad: _modes_text(good, bad) + " for both delays")}
 
 
-def published_certified(r):
+def published_certified(r: dict) -> dict:
     labels = {}
     for case in (1, 2, 3):
         for law in ("indirect", "direct"):
@@ -186,7 +188,7 @@ CLAIMS = [
 ]
 
 
-def evaluate(results):
+def evaluate(results: dict) -> list[dict]:
     """Judge every claim from a results dictionary (the content of ``results.json``)."""
     out = []
     for cid, text, paper, criterion, judge in CLAIMS:

@@ -4,6 +4,7 @@ gains analysed as they are: the design half of the reproduction."""
 from __future__ import annotations
 
 import warnings
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
@@ -52,15 +53,18 @@ def design_all(proc: BatchProcess, step: Step) -> tuple[dict, dict, dict]:
                  "inner/robust": step("Theorem 1 (robust)", lambda: design_inner_loop(proc))}
         out.update({name: _inner_entry(d) for name, d in inner.items()})
         for case, law, dist, inner_key in ILC_DESIGNS:
-            if law == "indirect":
-                fn = lambda dist=dist, i=inner[inner_key]: design_indirect_ilc(proc, i, disturbance=dist)  # noqa: E731
-            else:
-                fn = lambda dist=dist: design_direct_ilc(proc, disturbance=dist)  # noqa: E731
-            d = objects[(case, law)] = step(f"Case {case} {law} design", fn)
+            d = objects[(case, law)] = step(f"Case {case} {law} design", _ilc_design(proc, law, dist, inner, inner_key))
             out[f"case{case}/{law}"] = _ilc_entry(d, inner_key)
         out["inner/as_printed"] = [_as_printed(proc, step, bound) for bound in (10.0, 100.0, 1000.0)]
         paper = _paper_gains(proc, step)
     return out, paper, objects
+
+
+def _ilc_design(proc: BatchProcess, law: str, dist: str, inner: dict[str, Design],
+                inner_key: str | None) -> Callable[[], Design]:
+    if inner_key is None:
+        return lambda: design_direct_ilc(proc, disturbance=dist)
+    return lambda: design_indirect_ilc(proc, inner[inner_key], disturbance=dist)
 
 
 def _as_printed(proc: BatchProcess, step: Step, bound: float) -> dict[str, Any]:
@@ -76,7 +80,7 @@ def _paper_gains(proc: BatchProcess, step: Step) -> dict[str, Any]:
     for case in (1, 2, 3):
         for law in ("indirect", "direct"):
             g = cases.paper_gains(case, law)
-            rep = step(f"analyse paper's Case {case} {law}", lambda g=g: stability_along_trial(proc, g))
+            rep = step(f"analyse paper's Case {case} {law}", partial(stability_along_trial, proc, g))
             entry = {"gains": g.gains_dict(), "source": g.source, "analysis": rep.to_dict(),
                      "lyapunov_vertices": bool(rep.lyapunov_vertices[0])}
             if law == "indirect":

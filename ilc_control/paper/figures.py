@@ -5,6 +5,11 @@ which delay, which uncertainty mode and which disturbance it shows. Figures are 
 on ``matplotlib.figure.Figure`` objects, never through pyplot's global state.
 """
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
 from matplotlib.figure import Figure
 
 from ..plot import plot_rms, plot_trials
@@ -125,7 +130,7 @@ def _modes_and_delay(w):
            " model part ways.")
 
 
-def write_figures(sims, out, settings, step):
+def write_figures(sims: dict, out: Path, settings: Any, step: Callable) -> list[dict]:
     """Write every figure into ``out``; returns ``[{"file", "caption"}]``."""
     w = _Writer(sims, out, settings, step)
     _case1(w)

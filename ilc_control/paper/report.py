@@ -1,5 +1,9 @@
 """``report.md``: the reproduction written for a reader of the paper."""
 
+from __future__ import annotations
+
+from pathlib import Path
+
 __all__ = ["write_report"]
 
 
@@ -12,7 +16,7 @@ def _mat(m):
     return "[" + "; ".join(rows) + "]"
 
 
-def write_report(r, path):
+def _claims(r: dict) -> list[str]:
     s = r["settings"]
     lines = [
         "# Reproduction of Section 5 (injection-molding nozzle pressure)",
@@ -31,13 +35,15 @@ def write_report(r, path):
         "| claim | paper | measured | verdict |",
         "|---|---|---|---|",
     ]
-    for c in r["claims"]:
-        lines.append(f"| {c['claim']} | {c['paper']} | {c['measured']} | **{c['verdict']}** |")
-    lines += ["", "Criteria (computed from `results.json`, see `ilc_control/claims.py`):", ""]
-    lines += [f"- `{c['id']}`: {c['criterion']}" for c in r["claims"]]
-    lines += ["", "## Designs (corrected LMIs)", "",
-              "| design | LMI | radius | gains | level | certificate margin | independent checks |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [f"| {c['claim']} | {c['paper']} | {c['measured']} | **{c['verdict']}** |" for c in r["claims"]]
+    lines += ["", "Criteria (computed from `results.json`, see `ilc_control/paper/claims.py`):", ""]
+    return lines + [f"- `{c['id']}`: {c['criterion']}" for c in r["claims"]]
+
+
+def _designs(r: dict) -> list[str]:
+    lines = ["", "## Designs (corrected LMIs)", "",
+             "| design | LMI | radius | gains | level | certificate margin | independent checks |",
+             "|---|---|---|---|---|---|---|"]
     for name, d in r["designs"].items():
         if not isinstance(d, dict) or "certificate" not in d:
             continue
@@ -55,26 +61,43 @@ def write_report(r, path):
     for p in r["designs"]["inner/as_printed"]:
         lines.append(f"- W <= {p['w_bound']:g} I: gamma_c = {_f(p['gamma_c'])}, while the loop's true"
                      f" H-infinity norm is {_f(p['hinf_norm'])}")
-    lines += ["", "## The paper's published gains, analysed as they are", "",
-              "| gains | nominal: max rho(G) | stable nominally | worst over kappa in [-0.5, 0.5] | stable over the set |",
-              "|---|---|---|---|---|"]
+    return lines
+
+
+def _paper_gains(r: dict) -> list[str]:
+    lines = ["", "## The paper's published gains, analysed as they are", "",
+             "| gains | nominal: max rho(G) | stable nominally | worst over kappa in [-0.5, 0.5] | stable over the set |",
+             "|---|---|---|---|---|"]
     for name, p in r["paper"]["gains"].items():
         a = p["analysis"]
         lines.append(f"| {name} | {_f(a['nominal']['max_rho_G'])} | {a['nominal']['stable']} |"
                      f" kappa = {a['worst']['kappa']:+g}: max rho(G) = {_f(a['worst']['max_rho_G'])} |"
                      f" {a['stable_over_uncertainty_set']} |")
-    lines += ["", "## RMS per trial (mean over realisations)", "",
-              "Uncertainty modes (ERRATA C5): `none`; `fixed+-0.5` (constant kappa); `repeated` (random kappa(t),"
-              " the same on every trial); `fresh` (drawn anew every trial).", ""]
-    K = s["trials"]
+    return lines
+
+
+def _rms(r: dict) -> list[str]:
+    lines = ["", "## RMS per trial (mean over realisations)", "",
+             "Uncertainty modes (ERRATA C5): `none`; `fixed+-0.5` (constant kappa); `repeated` (random kappa(t),"
+             " the same on every trial); `fresh` (drawn anew every trial).", ""]
+    K = r["settings"]["trials"]
     show = sorted({0, 1, 2, 3, 5, min(10, K - 1), K - 1})
     lines.append("| simulation | " + " | ".join(f"k={k}" for k in show) + " | to 1 % | to 0.1 % |")
     lines.append("|---|" + "---|" * (len(show) + 2))
     for key, sim in r["simulations"].items():
         vals = " | ".join(_f(sim["rms_mean"][k]) for k in show)
         lines.append(f"| {key} | {vals} | {_f(sim['trials_to']['1%'])} | {_f(sim['trials_to']['0.1%'])} |")
-    if r.get("figures"):
-        lines += ["", "## Figures", ""]
-        for f in r["figures"]:
-            lines += [f"![{f['caption']}]({f['file']})", "", f"*{f['file']}*: {f['caption']}", ""]
+    return lines
+
+
+def _figures(r: dict) -> list[str]:
+    lines = ["", "## Figures", ""] if r.get("figures") else []
+    for f in r.get("figures", []):
+        lines += [f"![{f['caption']}]({f['file']})", "", f"*{f['file']}*: {f['caption']}", ""]
+    return lines
+
+
+def write_report(r: dict, path: Path) -> None:
+    """Write ``report.md`` from a results dictionary (the content of ``results.json``)."""
+    lines = _claims(r) + _designs(r) + _paper_gains(r) + _rms(r) + _figures(r)
     path.write_text("\n".join(lines) + "\n")

@@ -21,13 +21,17 @@ length 1 means "the same for every realisation / trial". Outputs are
 ``(M, K, channels, T)``; inputs are stored as they reach the plant, ``u(t - tau)``.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices"]
 
 
-def predictor_matrices(A, B, tau):
+def predictor_matrices(A: np.ndarray, B: np.ndarray, tau: int) -> tuple[np.ndarray, np.ndarray]:
     """``A^tau`` and ``Phi[j] = A^(tau-1-j) B`` for the tau-step predictor."""
     n, m = B.shape
     Phi = np.zeros((tau, n, m))
@@ -265,7 +269,8 @@ def _common(process, kappa, dist, trials):
     return A, B, C, Bd, dA1, dB1, r, _c(kappa), _c(dist), shape
 
 
-def simulate_indirect(process, gains, kappa, dist, trials, *, delay_free=False):
+def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
+                      delay_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run the indirect scheme; returns ``(outputs, inputs, setpoints)``, each ``(M, K, ch, T)``.
 
     ``delay_free=True`` runs the paper's model (11): no delay, K1 on the measured output.
@@ -281,7 +286,8 @@ def simulate_indirect(process, gains, kappa, dist, trials, *, delay_free=False):
     return y, u, s
 
 
-def simulate_direct(process, gains, kappa, dist, trials, *, delay_free=False):
+def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
+                    delay_free: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Run the direct-type law (60); returns ``(outputs, inputs)``, each ``(M, K, ch, T)``."""
     A, B, C, Bd, dA1, dB1, r, kappa, dist, shape = _common(process, kappa, dist, trials)
     tau = 0 if delay_free else process.tau

@@ -1,11 +1,15 @@
 """Performance measures of ILC experiments: RMS (57) and trials-to-threshold."""
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
 
 __all__ = ["rms", "trials_to"]
 
 
-def rms(errors, *, multichannel=False):
+def rms(errors: Any, *, multichannel: bool = False) -> np.ndarray:
     """RMS tracking error per trial, (57): ``sqrt(1/alpha sum_{t=1}^{alpha} |e_k(t)|^2)``.
 
     Parameters
@@ -30,7 +34,7 @@ def rms(errors, *, multichannel=False):
     return np.sqrt(np.mean(sq, axis=-1))
 
 
-def trials_to(rms_values, threshold, *, sustained=False):
+def trials_to(rms_values: Any, threshold: float, *, sustained: bool = False) -> int | None | np.ndarray:
     """First trial whose RMS is below ``threshold``.
 
     Parameters

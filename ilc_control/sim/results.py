@@ -1,5 +1,9 @@
 """The result of an ILC experiment: every trial's signals, RMS, and python-control views."""
 
+from __future__ import annotations
+
+from typing import Any
+
 from dataclasses import dataclass, field
 
 import control as ct
@@ -61,7 +65,8 @@ class TrialResult:
     rms: np.ndarray = field(init=False)
 
     @classmethod
-    def from_kernel(cls, *, process, y, u, s, multiple, **labels):
+    def from_kernel(cls, *, process: Any, y: np.ndarray, u: np.ndarray, s: np.ndarray | None, multiple: bool,
+                    **labels: Any) -> TrialResult:
         """Build from kernel arrays shaped ``(M, K, channels, T)``."""
         if process.n_outputs == 1:
             y, u, s = _squeeze_channels(y), _squeeze_channels(u), _squeeze_channels(s)
@@ -81,19 +86,20 @@ class TrialResult:
         object.__setattr__(self, "rms", r)
 
     @property
-    def errors(self):
+    def errors(self) -> np.ndarray:
         """``e_k(t) = r_d(t) - y_k(t)``, computed on access (it is as large as the outputs)."""
         return self.reference - self.outputs
 
     @property
-    def trials(self):
+    def trials(self) -> int:
         return self.rms.shape[-1]
 
     @property
-    def realisations(self):
+    def realisations(self) -> int:
         return self.rms.shape[0] if self.multiple else 1
 
-    def trials_to(self, threshold, *, relative=False, sustained=False):
+    def trials_to(self, threshold: float, *, relative: bool = False,
+                  sustained: bool = False) -> int | None | np.ndarray:
         """First trial whose RMS is below ``threshold`` (None / -1 if never).
 
         ``relative=True`` reads the threshold as a fraction of the reference level
@@ -103,7 +109,7 @@ class TrialResult:
         thr = float(threshold) * (self.reference_level if relative else 1.0)
         return metrics.trials_to(self.rms, thr, sustained=sustained)
 
-    def response(self, trial, realisation=None):
+    def response(self, trial: int, realisation: int | None = None) -> ct.TimeResponseData:
         """One trial as a ``control.TimeResponseData`` (outputs y, inputs u as applied)."""
         trial = as_int("trial", trial)
         if not -self.trials <= trial < self.trials:
@@ -125,7 +131,7 @@ class TrialResult:
             title=f"{self.law} ILC, trial {trial}", sysname=f"{self.law} ILC ({self.model})",
             issiso=y.shape[0] == 1 and u.shape[0] == 1)
 
-    def plot(self, **kwargs):
+    def plot(self, **kwargs: Any) -> Any:
         """RMS against trial and outputs against the reference; see :func:`ilc_control.plot.plot_result`."""
         from ..plot import plot_result  # matplotlib only when a picture is asked for
         return plot_result(self, **kwargs)

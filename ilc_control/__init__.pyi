@@ -1,0 +1,49 @@
+"""Type declarations of the names ``ilc_control`` loads lazily (see ``__init__.py``)."""
+
+from . import analysis as analysis
+
+from .paper import cases as cases
+from . import design as design
+from . import laws as laws
+from . import lmi as lmi
+from .sim import metrics as metrics
+from . import model as model
+from . import paper as paper
+from . import plot as plot
+from .model import signals as signals
+from . import sim as sim
+
+from .analysis.lyapunov import lyapunov_test as lyapunov_test
+from .analysis.stability import finite_trial_convergence as finite_trial_convergence
+from .analysis.stability import stability_along_trial as stability_along_trial
+from .design.direct import design_direct_ilc as design_direct_ilc
+from .design.indirect import design_indirect_ilc as design_indirect_ilc
+from .design.inner import design_inner_loop as design_inner_loop
+from .design.result import Design as Design
+from .laws import DirectGains as DirectGains
+from .laws import IndirectGains as IndirectGains
+from .laws.base import law_from_dict as law_from_dict
+from .laws.direct import DirectLaw as DirectLaw
+from .laws.forms import inner_closed_loop as inner_closed_loop
+from .laws.forms import lifted_map as lifted_map
+from .laws.forms import repetitive_form as repetitive_form
+from .laws.indirect import IndirectLaw as IndirectLaw
+from .laws.indirect import InnerLaw as InnerLaw
+from .model.plant import add_input_delay as add_input_delay
+from .model.plant import plant_from_tf as plant_from_tf
+from .model.process import BatchProcess as BatchProcess
+from .model.signals import Disturbance as Disturbance
+from .model.uncertainty import NormBoundedUncertainty as NormBoundedUncertainty
+from .model.uncertainty import kappa_grid as kappa_grid
+from .paper.reproduce import reproduce as reproduce
+from .sim.loop import DirectILCLoop as DirectILCLoop
+from .sim.loop import ILCLoop as ILCLoop
+from .sim.results import TrialResult as TrialResult
+from .exceptions import (CertificateError as CertificateError, DimensionError as DimensionError,
+                         InaccurateSolutionWarning as InaccurateSolutionWarning,
+                         InfeasibleDesignError as InfeasibleDesignError,
+                         NotDiscreteTimeError as NotDiscreteTimeError,
+                         SolverNotAvailableError as SolverNotAvailableError)
+
+__version__: str
+__all__: list[str]
