@@ -14,6 +14,11 @@ from .model import signals as signals
 from . import sim as sim
 
 from .analysis.lyapunov import lyapunov_test as lyapunov_test
+from .analysis.robust import RobustCertificate as RobustCertificate
+from .analysis.robust import certified_radius as certified_radius
+from .analysis.robust import certify as certify
+from .analysis.robust import destabilising_radius as destabilising_radius
+from .analysis.robust import stabilisability_radius as stabilisability_radius
 from .analysis.stability import finite_trial_convergence as finite_trial_convergence
 from .analysis.stability import stability_along_trial as stability_along_trial
 from .design.direct import design_direct_ilc as design_direct_ilc

@@ -1,9 +1,13 @@
-"""Analysis of given gains: stability along the trial (spectral, frequency, Lyapunov (30)),
-the finite-trial (lifted) view, and the H-infinity norm of the designs' checks."""
+"""Analysis of given gains: certificates for the loop that runs (:mod:`.robust`), stability along
+the trial of the paper's delay-free model (spectral, frequency, Lyapunov (30)), the finite-trial
+(lifted) view, and the H-infinity norm of the designs' checks."""
 
 from .hinf import hinf_norm
 from .lyapunov import lyapunov_test
+from .robust import (RobustCertificate, certified_radius, certify, destabilising_radius,
+                     stabilisability_radius)
 from .stability import PointAnalysis, StabilityReport, analyse_xi, finite_trial_convergence, stability_along_trial
 
-__all__ = ["hinf_norm", "lyapunov_test", "PointAnalysis", "StabilityReport", "analyse_xi",
+__all__ = ["RobustCertificate", "certify", "certified_radius", "destabilising_radius", "stabilisability_radius",
+           "hinf_norm", "lyapunov_test", "PointAnalysis", "StabilityReport", "analyse_xi",
            "finite_trial_convergence", "stability_along_trial"]

@@ -14,6 +14,8 @@ import numpy as np
 
 from .._validation import Matrix, choice
 from .base import Law
+from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_loop, plant_time_loop,
+                     predictor_controller)
 from .closedloop import causal_loop, delay_free_loop, time_varying_loop
 from .composite import Composite, observer_term
 from .indirect import MODELS
@@ -85,6 +87,27 @@ class DirectLaw(Law):
             return causal_loop(process, self.Ld, eye, self.Kd1)
         return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), eye,
                                name="delay-free closed loop (61)")
+
+    def controller(self, process: Any) -> Controller:
+        """The law within one trial as a controller: observer, predictor, ``u = w + Kd1 x_p``."""
+        self.check(process)
+        return predictor_controller(process, self.Ld, np.eye(process.n_inputs), self.Kd1)
+
+    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural") -> UncertainLoop:
+        """The loop within one trial with its uncertainty (input: the feed-forward ``w``), for certificates."""
+        choice("model", model, MODELS)
+        choice("frame", frame, ("natural", "plant"))
+        if model == "delay_free":
+            self.check(process)
+            return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C),
+                                        np.eye(process.n_inputs))
+        ctrl = self.controller(process)
+        return natural_loop(process, ctrl) if frame == "natural" else plant_time_loop(process, ctrl)
+
+    @property
+    def learning_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Kd, Kd3)``: the change of the applied input is ``Kd e_k(t) + Kd3 e_k(t + 1)`` (+ Kd1 dx_p)."""
+        return self.Kd, self.Kd3
 
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
         """The causal loop within one trial on the uncertain plant, one realisation ``kappa(t)``."""

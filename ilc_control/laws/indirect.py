@@ -17,6 +17,8 @@ import numpy as np
 
 from .._validation import Matrix, choice
 from .base import Law
+from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_loop, plant_time_loop,
+                     predictor_controller)
 from .closedloop import causal_loop, delay_free_loop, time_varying_loop
 from .composite import Composite, observer_term
 from .repetitive import RepetitiveProcess, repetitive_process
@@ -101,6 +103,25 @@ class InnerLaw(Law):
         return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1,
                                name="delay-free closed loop (11)", w_name="y_r")
 
+    def controller(self, process: Any) -> Controller:
+        """The law as a controller of the delayed plant (observer, predictor, ``u = K1 w + (K2 - K1 C) x_p``)."""
+        self.check(process)
+        return predictor_controller(process, self.L, self.K1, self.K2 - self.K1 @ process.C)
+
+    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural") -> UncertainLoop:
+        """The inner loop with its uncertainty, for certificates (see :mod:`ilc_control.laws.causal`).
+
+        ``model="causal"``: the loop that runs, in the states that exist (``frame="natural"``)
+        or at plant time (``frame="plant"``, input ``y_r(t)``); ``"delay_free"``: the paper's (11).
+        """
+        choice("model", model, MODELS)
+        choice("frame", frame, ("natural", "plant"))
+        if model == "delay_free":
+            self.check(process)
+            return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1)
+        ctrl = self.controller(process)
+        return natural_loop(process, ctrl) if frame == "natural" else plant_time_loop(process, ctrl)
+
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
         """The causal loop on the uncertain plant for one realisation ``kappa(t)``, as a ``ct.nlsys``.
 
@@ -138,6 +159,11 @@ class IndirectLaw(InnerLaw):
     def K(self) -> np.ndarray:
         """``K3 - K4``."""
         return self.K3 - self.K4
+
+    @property
+    def learning_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, K4)``: the set-point change is ``K e_k(t) + K4 e_k(t + 1)``."""
+        return self.K, self.K4
 
     @property
     def inner(self) -> InnerLaw:

@@ -33,6 +33,8 @@ __all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "availabl
 
 # Iteration cap for one interior-point solve; these problems take 10-40.
 MAX_ITERATIONS = 200
+# Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver (see _run).
+LDL_LIMIT = 150
 # A largest strict margin below this means the strict LMI has no solution: the
 # solver only found the boundary of the (closed) feasible set.
 MIN_MARGIN = 1e-9
@@ -134,6 +136,11 @@ class LMIProgram:
         self._bounds: list[tuple[str, Builder, float]] = []
 
     # -- variables ---------------------------------------------------------
+    @property
+    def n_scalars(self) -> int:
+        """The number of scalar unknowns."""
+        return sum(r * (r + 1) // 2 if kind == "symmetric" else r * c for kind, r, c in self._vars.values())
+
     def symmetric(self, name: str, n: int) -> None:
         self._add_var(name, ("symmetric", int(n), int(n)))
 
@@ -241,15 +248,27 @@ class LMIProgram:
         saved = dict(cvxopt.solvers.options)
         try:
             t0 = time.perf_counter()
-            try:
-                sol = P.solve(solver=solver, primals=None, duals=False, verbosity=0,
-                              max_iterations=MAX_ITERATIONS,
-                              **({"cvxopt_kktsolver": "ldl"} if solver == "cvxopt" else {}))
-            except picos.SolutionFailure as exc:
-                raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
-                                            status="failure") from exc
-            finally:
-                elapsed = time.perf_counter() - t0
+            # CVXOPT's LDL KKT solver is the fast one for the small LMIs of the paper (its default
+            # Cholesky first tries a factorisation that fails there), and several times slower on
+            # the larger LMIs of the causal loop (6 s against 1 s at tau = 10): choose by size,
+            # and fall back to LDL if the default fails.
+            kkt = ["ldl"] if solver == "cvxopt" and self.n_scalars <= LDL_LIMIT else [None, "ldl"]
+            for i, k in enumerate(kkt if solver == "cvxopt" else [None]):
+                try:
+                    sol = P.solve(solver=solver, primals=None, duals=False, verbosity=0,
+                                  max_iterations=MAX_ITERATIONS, **({"cvxopt_kktsolver": k} if k else {}))
+                    break
+                except picos.SolutionFailure as exc:
+                    if i + 1 < len(kkt) and solver == "cvxopt":
+                        continue
+                    raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
+                                                status="failure") from exc
+                except ArithmeticError as exc:     # a singular KKT system inside CVXOPT
+                    if i + 1 < len(kkt) and solver == "cvxopt":
+                        continue
+                    raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
+                                                status="failure") from exc
+            elapsed = time.perf_counter() - t0
         finally:
             # PICOS writes cvxopt.solvers.options on every CVXOPT solve and never restores them.
             cvxopt.solvers.options.clear()

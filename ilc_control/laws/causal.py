@@ -1,0 +1,229 @@
+"""The loop that runs, with the true input delay and the uncertainty, as matrices for certificates.
+
+Every law is a plant (with its tau-sample input delay and the uncertainty (4)) in feedback
+with a :class:`Controller`: a linear system that measures ``y_m = [y; r]`` (the output and
+the input register ``r = [u(t-tau); ..; u(t-1)]``, which a digital controller knows: it
+issued those commands) and the set-point input ``w``, and issues the command ``u(t)``.
+
+Two exact realisations of the same loop, with ``[dA dB] = D Delta [Fa Fb]`` for a full
+``Delta`` (time-varying, ``||Delta|| <= radius``), are built from it:
+
+* :func:`natural_loop`: the states that exist, ``[x; r; controller state]``, time ``t``.
+  The input ``w(t)`` is what the command issued at ``t`` reads (for the indirect law the
+  set-point ``y_r(t + tau)``). Used for robust stability and the H-infinity level d -> y.
+* :func:`plant_time_loop`: the same loop seen at plant time: the controller's state and
+  its measurements taken ``tau`` samples back, so that the input at time ``t`` is the
+  set-point ``y_r(t)`` that the plant feels at ``t``. The delay moves from the input into
+  the measurement channel (registers of the last ``tau`` outputs and applied inputs). The
+  learning laws update ``y_r(t)`` from ``e_k(t)`` and ``e_k(t + 1)``: in this frame the
+  trial-to-trial dynamics are a repetitive process of the paper's form (28), exact for a
+  Delta repeated on every trial.
+
+Both have ``x(t+1) = A x + B v + D Delta (Fa x + Fb v) + Bd d``, ``v = u(t - tau)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import control as ct
+import numpy as np
+
+__all__ = ["Controller", "UncertainLoop", "natural_loop", "plant_time_loop", "predictor_controller",
+           "augmented_controller", "uncertainty_of"]
+
+
+@dataclass(frozen=True)
+class Controller:
+    """``c(t+1) = Ac c + By y_m + Bw w``, ``u(t) = Cc c + Dy y_m + Dw w``, with ``y_m = [y; r]``."""
+
+    Ac: np.ndarray
+    By: np.ndarray
+    Bw: np.ndarray
+    Cc: np.ndarray
+    Dy: np.ndarray
+    Dw: np.ndarray
+
+
+@dataclass(frozen=True)
+class UncertainLoop:
+    """``z(t+1) = (A + D0 Delta F) z + (Bw + D0 Delta G) w + Bd d``, ``y = C z``.
+
+    ``D0`` is the unscaled uncertainty input (``||Delta|| <= radius`` is applied by the
+    analyses); ``tau`` and the name of the realisation are kept for reports.
+    """
+
+    A: np.ndarray
+    Bw: np.ndarray
+    Bd: np.ndarray
+    C: np.ndarray
+    D0: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    dt: Any = 1
+    name: str = ""
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def A_at(self, Delta: np.ndarray | float) -> np.ndarray:
+        """``A + D0 Delta F`` for a matrix Delta, or ``Delta = kappa I`` for a scalar."""
+        return self.A + self.D0 @ _delta(Delta, self.D0.shape[1]) @ self.F
+
+    def Bw_at(self, Delta: np.ndarray | float) -> np.ndarray:
+        return self.Bw + self.D0 @ _delta(Delta, self.D0.shape[1]) @ self.G
+
+    def statespace(self, Delta: np.ndarray | float = 0.0) -> ct.StateSpace:
+        """The loop at a constant Delta, inputs ``[w; d]``, output ``y``."""
+        B = np.hstack([self.Bw_at(Delta), self.Bd])
+        return ct.ss(self.A_at(Delta), B, self.C, np.zeros((self.C.shape[0], B.shape[1])), self.dt,
+                     name=self.name)
+
+
+def _delta(Delta: np.ndarray | float, q: int) -> np.ndarray:
+    return float(Delta) * np.eye(q) if np.ndim(Delta) == 0 else np.asarray(Delta, dtype=float)
+
+
+def uncertainty_of(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(D, Fa, Fb)`` of the process, zero matrices for a nominal one."""
+    n, m = process.B.shape
+    if process.uncertainty is None:
+        return np.zeros((n, 1)), np.zeros((1, n)), np.zeros((1, m))
+    u = process.uncertainty
+    return u.D, u.Fa, u.Fb
+
+
+def predictor_controller(process: Any, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> Controller:
+    """Observer of x driven by the delayed input, tau-step predictor, ``u = W w + Kp x_p`` (ERRATA B2)."""
+    A, B, C = process.A, process.B, process.C
+    n, m = B.shape
+    p, tau = C.shape[0], process.tau
+    if tau == 0:
+        # the command reaches the plant at once: the observer sees u(t) = W w + Kp xh
+        return Controller(Ac=A - L @ C + B @ Kp, By=L, Bw=B @ W, Cc=Kp, Dy=np.zeros((m, p)), Dw=W)
+    By = np.zeros((n, p + tau * m))
+    By[:, :p] = L
+    By[:, p:p + m] = B                              # xh(t+1) = A xh + B u(t - tau) + L (y - C xh)
+    Dy = np.zeros((m, p + tau * m))
+    power = np.eye(n)
+    for j in range(tau - 1, -1, -1):                # x_p = A^tau xh + sum_j A^(tau-1-j) B r_j
+        Dy[:, p + j * m:p + (j + 1) * m] = Kp @ power @ B
+        power = power @ A
+    return Controller(Ac=A - L @ C, By=By, Bw=np.zeros((n, W.shape[1])), Cc=Kp @ power, Dy=Dy, Dw=W)
+
+
+def augmented_controller(process: Any, L: np.ndarray, K1: np.ndarray, K2: np.ndarray) -> Controller:
+    """Observer of the augmented state ``[x; r]``, ``u = K1 (w - y) + K2 xh_a``: no predictor needed."""
+    Aa, Ba, Ca = _augmented(process)
+    m, p = K1.shape
+    N = Aa.shape[0]
+    tau = process.tau
+    By = np.zeros((N, p + tau * m))
+    By[:, :p] = L - Ba @ K1
+    Dy = np.zeros((m, p + tau * m))
+    Dy[:, :p] = -K1
+    return Controller(Ac=Aa - L @ Ca + Ba @ K2, By=By, Bw=Ba @ K1, Cc=K2, Dy=Dy, Dw=K1)
+
+
+def _augmented(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The delayed plant's state ``[x; r]``: ``(A_a, B_a, C_a)`` (the plant itself at tau = 0)."""
+    A, B, C = process.A, process.B, process.C
+    n, m = B.shape
+    tau = process.tau
+    N = n + tau * m
+    if tau == 0:
+        return A, B, C
+    Aa = np.zeros((N, N))
+    Aa[:n, :n] = A
+    Aa[:n, n:n + m] = B
+    Aa[n:N - m, n + m:] = np.eye((tau - 1) * m)
+    Ba = np.zeros((N, m))
+    Ba[N - m:] = np.eye(m)
+    return Aa, Ba, np.hstack([C, np.zeros((C.shape[0], tau * m))])
+
+
+def natural_loop(process: Any, ctrl: Controller) -> UncertainLoop:
+    """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t."""
+    A, B, C, Bd = process.A, process.B, process.C, process.Bd
+    D, Fa, Fb = uncertainty_of(process)
+    n, m = B.shape
+    p, tau = C.shape[0], process.tau
+    Aa, Ba, _ = _augmented(process)
+    N, nc = Aa.shape[0], ctrl.Ac.shape[0]
+    Cm = np.zeros((p + tau * m, N))                 # y_m = [y; r]
+    Cm[:p, :n] = C
+    Cm[p:, n:] = np.eye(tau * m)
+    if tau == 0:
+        Fa_a, Fb_a = Fa, Fb
+    else:
+        Fa_a = np.hstack([Fa, Fb, np.zeros((Fa.shape[0], (tau - 1) * m))])   # dB acts on u(t - tau) = r_0
+        Fb_a = np.zeros_like(Fb)
+    Az = np.block([[Aa + Ba @ ctrl.Dy @ Cm, Ba @ ctrl.Cc], [ctrl.By @ Cm, ctrl.Ac]])
+    Fz = np.hstack([Fa_a + Fb_a @ ctrl.Dy @ Cm, Fb_a @ ctrl.Cc])
+    zeros_c = np.zeros((nc, D.shape[1]))
+    return UncertainLoop(A=Az, Bw=np.vstack([Ba @ ctrl.Dw, ctrl.Bw]),
+                         Bd=np.vstack([Bd, np.zeros((N - n + nc, Bd.shape[1]))]),
+                         C=np.hstack([C, np.zeros((p, N - n + nc))]),
+                         D0=np.vstack([D, np.zeros((N - n, D.shape[1])), zeros_c]),
+                         F=Fz, G=Fb_a @ ctrl.Dw, dt=process.plant.dt, name=f"causal loop, tau={tau}")
+
+
+def plant_time_loop(process: Any, ctrl: Controller) -> UncertainLoop:
+    """The same loop at plant time: state ``[x; y(t-tau)..y(t-1); v(t-tau)..v(t-1); c(t-tau)]``.
+
+    Its input is the set-point as the plant feels it, ``w(t - tau)`` (``y_r(t)`` for the
+    indirect law); from rest it gives the outputs of :func:`natural_loop` exactly.
+    """
+    A, B, C, Bd = process.A, process.B, process.C, process.Bd
+    D, Fa, Fb = uncertainty_of(process)
+    n, m = B.shape
+    p, tau = C.shape[0], process.tau
+    nc = ctrl.Ac.shape[0]
+    ny, nv = tau * p, tau * m
+    N = n + ny + nv + nc
+    iy, iv, ic = n, n + ny, n + ny + nv
+    # the controller's measurement y_m = [y(t - tau); r(t - tau)] = [oldest y; the v register]
+    Mm = np.zeros((p + tau * m, N))
+    if tau == 0:
+        Mm[:p, :n] = C
+    else:
+        Mm[:p, iy:iy + p] = np.eye(p)
+        Mm[p:, iv:iv + nv] = np.eye(nv)
+    Kv = ctrl.Dy @ Mm                               # v = Kv xi + Cc c + Dw w
+    Kv[:, ic:] += ctrl.Cc
+    Az = np.zeros((N, N))
+    Az[:n, :n] = A
+    Az[:n] += B @ Kv
+    if tau:
+        Az[iy:iy + ny - p, iy + p:iy + ny] = np.eye(ny - p)     # shift the output register
+        Az[iy + ny - p:iy + ny, :n] = C                        # ... and append y(t)
+        Az[iv:iv + nv - m, iv + m:iv + nv] = np.eye(nv - m)     # shift the applied inputs
+        Az[iv + nv - m:iv + nv] = Kv                           # ... and append v(t)
+    Az[ic:] += ctrl.By @ Mm
+    Az[ic:, ic:] += ctrl.Ac
+    Bw = np.zeros((N, ctrl.Dw.shape[1]))
+    Bw[:n] = B @ ctrl.Dw
+    if tau:
+        Bw[iv + nv - m:iv + nv] = ctrl.Dw
+    Bw[ic:] = ctrl.Bw
+    Fz = Fb @ Kv
+    Fz[:, :n] += Fa
+    Bdz = np.zeros((N, Bd.shape[1]))
+    Bdz[:n] = Bd
+    Cz = np.zeros((p, N))
+    Cz[:, :n] = C
+    D0 = np.zeros((N, D.shape[1]))
+    D0[:n] = D
+    return UncertainLoop(A=Az, Bw=Bw, Bd=Bdz, C=Cz, D0=D0, F=Fz, G=Fb @ ctrl.Dw, dt=process.plant.dt,
+                         name=f"causal loop at plant time, tau={tau}")
+
+
+def delay_free_uncertain(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray) -> UncertainLoop:
+    """The paper's delay-free model (11) / (61) with its uncertainty, as an :class:`UncertainLoop`."""
+    from .composite import Composite
+
+    c = Composite.of(process, process.radius)
+    return UncertainLoop(A=c.closed_loop_A(Ktilde, Ltilde), Bw=c.B1 @ W, Bd=c.Bdh, C=c.Ct, D0=c.D0u,
+                         F=c.F1 + c.Fb @ Ktilde, G=c.Fb @ W, dt=process.plant.dt, name="delay-free model (11)")
