@@ -1,0 +1,123 @@
+"""Certificates for the loop that runs, checked against python-control, the kernel and simulation."""
+
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.analysis.robust import destabilising_search
+
+
+@pytest.fixture(scope="module")
+def procs():
+    return {tau: ilc.cases.injection_molding(tau=tau) for tau in (0, 4, 10)}
+
+
+@pytest.fixture(scope="module")
+def designs(procs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        inner = ilc.design_inner_loop(procs[4])
+        return {"inner": inner, "thm3": ilc.design_indirect_ilc(procs[4], inner, disturbance="repetitive")}
+
+
+@pytest.mark.parametrize("tau", [0, 4, 10])
+@pytest.mark.parametrize("law", ["indirect", "direct"])
+def test_causal_loop_matrices_are_the_running_loop(procs, tau, law):
+    # Both realisations at a constant Delta = kappa I, driven by an arbitrary set-point (as the plant
+    # feels it), against the time-varying reference loop of python-control (ct.nlsys, shares no code)
+    from reference_loops import run_trial
+    proc, g = procs[tau], ilc.cases.paper_gains(1 if tau == 10 else 2, law)
+    kappa, T = 0.2, procs[tau].samples
+    rng = np.random.default_rng(tau)
+    w_plant = 100 + 20 * rng.normal(size=T)
+    d = 10 * np.sin(np.arange(T))
+    W, Kp = (g.K1, g.K2 - g.K1 @ proc.C) if law == "indirect" else (np.eye(1), g.Kd1)
+    y_ref, _, _ = run_trial(proc, g.L if law == "indirect" else g.Ld, Kp, np.full(T, kappa),
+                            W @ w_plant[None], d[None])
+    nat, pt = g.uncertain_loop(proc, frame="natural"), g.uncertain_loop(proc, frame="plant")
+    y_pt = ct.forced_response(pt.statespace(kappa), np.arange(T), np.vstack([w_plant, d])).outputs
+    scale = np.abs(y_ref).max()
+    np.testing.assert_allclose(np.ravel(y_pt), y_ref[0], atol=1e-9 * scale)
+    w = np.concatenate([w_plant, np.zeros(tau)])      # natural time: the command issued at t reads w(t + tau)
+    dd = np.concatenate([np.zeros(tau), d])
+    y_nat = ct.forced_response(nat.statespace(kappa), np.arange(T + tau), np.vstack([w, dd])).outputs
+    np.testing.assert_allclose(np.ravel(y_nat)[tau:], y_ref[0], atol=1e-9 * scale)
+    # the same closed-loop spectral radius
+    assert max(abs(np.linalg.eigvals(nat.A_at(kappa)))) == pytest.approx(
+        max(abs(np.linalg.eigvals(pt.A_at(kappa)))), rel=1e-9)
+
+
+def test_causal_loop_drives_the_kernel(procs):
+    # the indirect kernel's trial 2 under kappa = 0.3 is the plant-time loop driven by that trial's set-point
+    proc, g = procs[4], ilc.cases.paper_gains(2, "indirect")
+    res = ilc.ILCLoop(proc, g).run(trials=3, uncertainty="fixed", kappa=0.3, disturbance="repetitive")
+    u = np.vstack([res.setpoints[2], 10 * np.sin(np.arange(proc.samples))])
+    y = ct.forced_response(g.uncertain_loop(proc, frame="plant").statespace(0.3), np.arange(proc.samples), u)
+    np.testing.assert_allclose(np.ravel(y.outputs), res.outputs[2], atol=1e-9 * np.abs(res.outputs[2]).max())
+
+
+def test_the_paper_loops_are_not_certified_for_the_loop_that_runs(procs):
+    # the paper's Case 3 indirect gains: certified on the delay-free model, broken by a constant Delta
+    # with ||Delta|| <= 0.5 once the delay is real
+    g = ilc.cases.paper_gains(3, "indirect")
+    for tau in (4, 10):
+        cert = ilc.certify(procs[tau], g, part="inner")
+        assert not cert.certified and cert.destabilising is not None and cert.worst_rho > 1
+        Delta = cert.destabilising
+        assert np.linalg.norm(Delta, 2) <= 0.5 * (1 + 1e-12)
+        # independent: the poles of the loop at that Delta, by python-control
+        sys = g.uncertain_loop(procs[tau]).statespace(Delta)
+        assert np.max(np.abs(ct.poles(sys))) > 1
+    assert ilc.certify(procs[4], g, part="inner", model="delay_free").certified
+
+
+def test_a_certified_law_does_not_grow_in_simulation(procs, designs):
+    # Theorem 1 + Theorem 3 (corrected, radius 0.5) is certified for the causal loop at tau = 4 up to
+    # a radius of about 0.6: no fixed or repeated kappa with |kappa| <= 0.5 makes its RMS grow
+    cert = ilc.certify(procs[4], designs["thm3"], radius=0.5)
+    assert cert.certified and cert.margin > 0 and cert.destabilising is None and cert.gamma > 0
+    loop = ilc.ILCLoop(procs[4], designs["thm3"])
+    for kw in (dict(uncertainty="fixed", kappa=0.5), dict(uncertainty="fixed", kappa=-0.5),
+               dict(uncertainty="repeated", seed=4)):
+        rms = loop.run(trials=40, disturbance="repetitive", **kw).rms
+        assert rms[-1] < rms[1] and np.all(np.isfinite(rms)), kw
+
+
+def test_radius_ordering(procs, designs):
+    for tau in (4, 10):
+        proc = procs[tau]
+        bound = ilc.stabilisability_radius(proc, tol=1e-2)
+        for g in (designs["inner"], ilc.cases.paper_gains(2, "indirect")):
+            cert_r = ilc.certified_radius(proc, g, part="inner", tol=1e-2)
+            bad_r = ilc.destabilising_radius(proc, g, part="inner", tol=1e-2)
+            assert cert_r <= bad_r and cert_r <= bound * (1 + 1e-2)
+            # at the certified radius: certified and no destabilising Delta (that would be a bug)
+            cert = ilc.certify(proc, g, radius=cert_r, part="inner")
+            assert cert.certified and cert.destabilising is None
+            assert not ilc.certify(proc, g, radius=bad_r, part="inner").certified
+
+
+def test_stabilisability_radius_falls_with_the_delay(procs):
+    r = [ilc.stabilisability_radius(procs[tau], tol=1e-2) for tau in (0, 4, 10)]
+    assert r[0] > r[1] > r[2] > 0
+
+
+def test_the_search_finds_the_maximum_of_a_known_function():
+    # spectral radius of [[0.5, 0], [0, 0.5]] + Delta on ||Delta|| <= 0.3 is at most 0.8, reached at 0.3 I
+    val, Delta = destabilising_search(lambda D: max(abs(np.linalg.eigvals(0.5 * np.eye(2) + D))), 2, 0.3)
+    assert val == pytest.approx(0.8, abs=1e-9) and np.linalg.norm(Delta, 2) <= 0.3 + 1e-12
+
+
+@pytest.mark.parametrize("kwargs, exc, words", [
+    (dict(radius=-1), ValueError, "radius"),
+    (dict(model="sideways"), ValueError, "model: expected one of"),
+    (dict(part="half"), ValueError, "part: expected one of"),
+])
+def test_certify_rejects_bad_input(procs, kwargs, exc, words):
+    with pytest.raises(exc, match=words):
+        ilc.certify(procs[4], ilc.cases.paper_gains(1, "indirect"), **kwargs)
+    with pytest.raises(TypeError, match="InnerLaw or DirectLaw"):
+        ilc.certify(procs[4], "gains")
