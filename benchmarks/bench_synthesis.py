@@ -25,7 +25,7 @@ def row(name, sol, total):
 
 def main():
     proc = ilc.cases.injection_molding()
-    ilc.design_inner_loop(proc, robust=False)   # warm-up: imports and first-call costs
+    ilc.design_inner_loop(proc, robust=False, model="delay_free")   # warm-up: imports and first-call costs
     t_all = time.perf_counter()
     timings = []
 
@@ -35,14 +35,14 @@ def main():
         timings.append(row(name, d.solution, time.perf_counter() - t0))
         return d
 
-    inner_n = timed("Theorem 1, nominal (Case 1)", lambda: ilc.design_inner_loop(proc, robust=False))
-    inner_r = timed("Theorem 1, robust (Cases 2-3)", lambda: ilc.design_inner_loop(proc))
-    timed("Theorem 2 (31)", lambda: ilc.design_indirect_ilc(proc, inner_n))
-    timed("Theorem 3 (35)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="repetitive"))
-    timed("Theorem 4 (45)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="nonrepetitive"))
+    inner_n = timed("Theorem 1, nominal (Case 1)", lambda: ilc.design_inner_loop(proc, robust=False, model="delay_free"))
+    inner_r = timed("Theorem 1, robust (Cases 2-3)", lambda: ilc.design_inner_loop(proc, model="delay_free"))
+    timed("Theorem 2 (31)", lambda: ilc.design_indirect_ilc(proc, inner_n, model="delay_free"))
+    timed("Theorem 3 (35)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="repetitive", model="delay_free"))
+    timed("Theorem 4 (45)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="nonrepetitive", model="delay_free"))
     timed("(66)", lambda: ilc.design_direct_ilc(proc))
-    timed("(68)", lambda: ilc.design_direct_ilc(proc, disturbance="repetitive"))
-    timed("(70)", lambda: ilc.design_direct_ilc(proc, disturbance="nonrepetitive"))
+    timed("(68)", lambda: ilc.design_direct_ilc(proc, disturbance="repetitive", model="delay_free"))
+    timed("(70)", lambda: ilc.design_direct_ilc(proc, disturbance="nonrepetitive", model="delay_free"))
     wall = time.perf_counter() - t_all
     build = sum(t[0] for t in timings)
     solve = sum(t[1] for t in timings)

@@ -90,8 +90,8 @@ def test_the_inner_law_runs_no_learning_loop(proc):
 
 
 def test_a_design_stands_in_for_its_law(proc):
-    inner = ilc.design_inner_loop(proc, robust=False)
-    pd = ilc.design_indirect_ilc(proc, inner)
+    inner = ilc.design_inner_loop(proc, robust=False, model="delay_free")
+    pd = ilc.design_indirect_ilc(proc, inner, model="delay_free")
     assert isinstance(inner.law, ilc.InnerLaw) and isinstance(pd.law, ilc.IndirectLaw)
     assert pd.law.inner == inner.law                     # Theorem 2 keeps the inner loop it was given
     assert inner.K1 is inner.law.K1 and inner.hinf_norm == inner.measures["hinf_norm"]

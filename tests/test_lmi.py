@@ -97,7 +97,7 @@ def user_cvxopt_options():
 
 def test_cvxopt_options_are_restored(user_cvxopt_options):
     proc = ilc.cases.injection_molding()
-    ilc.design_inner_loop(proc, robust=False)
+    ilc.design_inner_loop(proc, robust=False, model="delay_free")
     assert cvxopt.solvers.options == user_cvxopt_options
     test_infeasible_is_an_error_with_the_status()          # the error path restores them too
     assert cvxopt.solvers.options == user_cvxopt_options
@@ -110,7 +110,7 @@ def test_iterations_are_capped(monkeypatch):
     monkeypatch.setattr(lmi.program, "MAX_ITERATIONS", 2)
     proc = ilc.cases.injection_molding()
     with pytest.raises(ilc.InfeasibleDesignError):
-        ilc.design_inner_loop(proc)
+        ilc.design_inner_loop(proc, model="delay_free")
 
 
 def test_missing_solver_is_an_import_error(monkeypatch):

@@ -19,8 +19,9 @@ def procs():
 def designs(procs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
-        inner = ilc.design_inner_loop(procs[4])
-        return {"inner": inner, "thm3": ilc.design_indirect_ilc(procs[4], inner, disturbance="repetitive")}
+        inner = ilc.design_inner_loop(procs[4], model="delay_free")
+        return {"inner": inner, "thm3": ilc.design_indirect_ilc(procs[4], inner, disturbance="repetitive",
+                                                                model="delay_free")}
 
 
 @pytest.mark.parametrize("tau", [0, 4, 10])

@@ -17,12 +17,12 @@ def proc():
 
 @pytest.fixture(scope="module")
 def inner_nominal(proc):
-    return ilc.design_inner_loop(proc, robust=False)
+    return ilc.design_inner_loop(proc, robust=False, model="delay_free")
 
 
 @pytest.fixture(scope="module")
 def inner(proc):
-    return ilc.design_inner_loop(proc)
+    return ilc.design_inner_loop(proc, model="delay_free")
 
 
 @pytest.fixture(scope="module")
@@ -36,9 +36,9 @@ def designs(proc, inner, inner_nominal):
 
 def _designs(proc, inner, inner_nominal):
     return {
-        ("indirect", "none"): ilc.design_indirect_ilc(proc, inner_nominal),
-        ("indirect", "repetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="repetitive"),
-        ("indirect", "nonrepetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="nonrepetitive"),
+        ("indirect", "none"): ilc.design_indirect_ilc(proc, inner_nominal, model="delay_free"),
+        ("indirect", "repetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="repetitive", model="delay_free"),
+        ("indirect", "nonrepetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="nonrepetitive", model="delay_free"),
         ("direct", "none"): ilc.design_direct_ilc(proc),
         ("direct", "repetitive"): ilc.design_direct_ilc(proc, disturbance="repetitive"),
         ("direct", "nonrepetitive"): ilc.design_direct_ilc(proc, disturbance="nonrepetitive"),
@@ -88,7 +88,7 @@ def test_as_printed_rho_falls_with_the_bound_on_W(proc):
     rhos = []
     for bound in (10.0, 100.0, 1000.0):
         with pytest.warns(UserWarning, match="not an H-infinity bound"):
-            d = ilc.design_inner_loop(proc, formulation="as_printed", w_bound=bound)
+            d = ilc.design_inner_loop(proc, formulation="as_printed", w_bound=bound, model="delay_free")
         assert d.certificate.holds            # the printed LMI is satisfied ...
         assert d.hinf_norm > d.gamma          # ... and certifies nothing
         assert not d.valid
@@ -99,10 +99,10 @@ def test_as_printed_rho_falls_with_the_bound_on_W(proc):
 
 def test_radius_is_explicit(proc, inner, inner_nominal):
     assert inner.radius == 0.5 and inner_nominal.radius == 0.0
-    small = ilc.design_inner_loop(proc, radius=0.25)
+    small = ilc.design_inner_loop(proc, radius=0.25, model="delay_free")
     # a smaller uncertainty set can only be easier
     assert inner_nominal.gamma <= small.gamma * (1 + 2e-3) and small.gamma <= inner.gamma * (1 + 2e-3)
-    zero = ilc.design_inner_loop(proc, radius=0.0)
+    zero = ilc.design_inner_loop(proc, radius=0.0, model="delay_free")
     assert zero.gamma == pytest.approx(inner_nominal.gamma, rel=5e-3)
 
 
@@ -149,7 +149,8 @@ def test_theorem3_design_converges_on_the_model_it_certifies(proc, designs):
 
 def test_papers_gains_can_be_analysed_but_not_designed_from(proc):
     # the PD design accepts any L, K1, K2, e.g. the paper's own inner loop of Case 2
-    pd = ilc.design_indirect_ilc(proc, ilc.cases.paper_gains(2, "indirect"), disturbance="repetitive")
+    pd = ilc.design_indirect_ilc(proc, ilc.cases.paper_gains(2, "indirect"), disturbance="repetitive",
+                              model="delay_free")
     assert pd.certificate.holds and pd.analysis.stable
 
 
@@ -160,9 +161,9 @@ def test_no_design_exists_when_CB_is_zero(proc, inner):
     with pytest.raises(ilc.InfeasibleDesignError) as exc:
         ilc.design_direct_ilc(p)
     assert "infeasible" in exc.value.status
-    inner_p = ilc.design_inner_loop(p)        # the inner loop alone exists
+    inner_p = ilc.design_inner_loop(p, model="delay_free")        # the inner loop alone exists
     with pytest.raises(ilc.InfeasibleDesignError) as exc:
-        ilc.design_indirect_ilc(p, inner_p)
+        ilc.design_indirect_ilc(p, inner_p, model="delay_free")
     assert "infeasible" in exc.value.status
 
 
@@ -170,7 +171,7 @@ def test_no_inner_loop_for_an_unstabilisable_plant(proc):
     p = dataclasses.replace(proc, plant=ct.ss([[1.2, 0.0], [0.0, 0.5]], [[0.0], [1.0]], [[1.0, 1.0]], 0, 1),
                             uncertainty=None)
     with pytest.raises(ilc.InfeasibleDesignError) as exc:
-        ilc.design_inner_loop(p, robust=False)
+        ilc.design_inner_loop(p, robust=False, model="delay_free")
     assert exc.value.status == "infeasible"
 
 

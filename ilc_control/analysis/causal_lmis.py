@@ -8,35 +8,17 @@ import numpy as np
 
 from ..exceptions import InfeasibleDesignError
 from ..laws.causal import UncertainLoop
+from ..laws.repetitive import trial_process
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["trial_process", "robust_stability_lmi", "trial_lmi", "P_BOUND"]
+__all__ = ["trial_process", "robust_stability_lmi", "trial_lmi", "P_BOUND"]   # trial_process re-exported
 
-#: bound on P in the H-infinity LMI (it is not homogeneous; the case study's P stays far below)
-P_BOUND = 1e8
+#: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
+P_BOUND = 1e4
 
 
 # -- the systems ------------------------------------------------------------------------------
-
-def trial_process(loop: UncertainLoop, K: np.ndarray, K4: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                                             np.ndarray, int]:
-    """The repetitive process (28) of a loop at plant time: ``Xi(Delta) = Xi0 + E Delta H``.
-
-    The set-point (or feed-forward) change of trial k+1 is ``K e_k(t) + K4 e_k(t+1)``; the
-    pass profile is the error shifted by one sample, as in the paper's (26)-(28). Returns
-    ``(Xi0, E, H, n_state)`` with ``n_state`` the size of ``[delta xi; e_k(t-1)]``.
-    """
-    A, Bw, C, D0, F, G = loop.A, loop.Bw, loop.C, loop.D0, loop.F, loop.G
-    N, p = A.shape[0], C.shape[0]
-    Z = np.zeros
-    Xi0 = np.block([[A, Bw @ K, Bw @ K4],
-                    [Z((p, N)), Z((p, p)), np.eye(p)],
-                    [-C @ A, -C @ Bw @ K, np.eye(p) - C @ Bw @ K4]])
-    E = np.vstack([D0, Z((p, D0.shape[1])), -C @ D0])
-    H = np.hstack([F, G @ K, G @ K4])
-    return Xi0, E, H, N + p
-
 
 def _trial_measure(Xi: np.ndarray, n_state: int, frequencies: int) -> float:
     pt = analyse_xi(Xi[:n_state, :n_state], Xi[:n_state, n_state:], Xi[n_state:, :n_state],
@@ -50,31 +32,57 @@ def _radius(M: np.ndarray) -> float:
 
 # -- the LMIs ---------------------------------------------------------------------------------
 
-def robust_stability_lmi(loop: UncertainLoop, radius: float, *, hinf: bool = False) -> LMIProgram:
-    """Quadratic stability of ``A + D0 Delta F``, ``||Delta|| <= radius``; with ``hinf`` also the level d -> y."""
+def robust_stability_lmi(loop: UncertainLoop, radius: float, *, hinf: bool | str = False) -> LMIProgram:
+    """Quadratic stability of ``A + D0 Delta F``, ``||Delta|| <= radius``; with ``hinf`` also the level d -> y.
+
+    Stability: ``P > 0``, ``eps > 0``, ``[[-P + eps F'F, 0, A'P], [0, -eps I, r D0'P], [PA, r PD0, -P]] < 0``.
+    The level (``hinf="primal"``) adds ``C'C`` and the disturbance column to the stability LMI; in
+    dual variables ``Q = P^-1`` (``hinf="dual"`` or True), the form of Theorem 1 (14) with the gains
+    fixed, it is better conditioned for some loops and worse for others:
+    ``[[-Q, AQ, Bd, 0, eps r D0], [., -Q, 0, QC', QF'], [., ., -rho I, 0, 0], [., ., ., -I, 0], [., eps]]``.
+    """
     A, D0, F, Bd, C = loop.A, radius * loop.D0, loop.F, loop.Bd, loop.C
     N, q, nd, p = A.shape[0], D0.shape[1], Bd.shape[1], C.shape[0]
     prog = LMIProgram("robust stability of the causal loop" + (" with H-infinity level" if hinf else ""))
     prog.symmetric("P", N)
     prog.scalar("eps")
-    if hinf:
-        prog.scalar("rho")
+    if not hinf:
+        def lmi(v, o):
+            PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
+            return o.sym([[-v.P + v.eps * o.c(F.T @ F), None, PA.T], [-v.eps * o.eye(q), PD.T], [-v.P]],
+                         name="robust stability")
 
-    def lmi(v, o):
-        FF = o.c(F.T @ F)
-        top = -v.P + v.eps * FF + (o.c(C.T @ C) if hinf else o.zeros(N, N))
-        PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
-        if not hinf:
-            return o.sym([[top, None, PA.T], [-v.eps * o.eye(q), PD.T], [-v.P]], name="robust stability")
-        PB = o.mm(v.P, o.c(Bd))
-        return o.sym([[top, None, None, PA.T], [-v.eps * o.eye(q), None, PD.T],
-                      [-v.rho * o.eye(nd), PB.T], [-v.P]], name="bounded real lemma")
+        prog.lmi("robust stability", lmi)
+        prog.positive("P > 0", lambda v, o: v.P)
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+        prog.bound("P <= I", lambda v, o: v.P, 1.0)        # homogeneous: normalise
+        return prog
+    prog.scalar("rho")
+    if hinf == "primal":
+        def primal(v, o):
+            top = -v.P + v.eps * o.c(F.T @ F) + o.c(C.T @ C)
+            PA, PD, PB = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0)), o.mm(v.P, o.c(Bd))
+            return o.sym([[top, None, None, PA.T], [-v.eps * o.eye(q), None, PD.T],
+                          [-v.rho * o.eye(nd), PB.T], [-v.P]], name="bounded real lemma")
 
-    prog.lmi("robust stability" if not hinf else "bounded real lemma", lmi)
-    prog.positive("P > 0", lambda v, o: v.P)
+        prog.lmi("bounded real lemma", primal)
+        prog.positive("P > 0", lambda v, o: v.P)
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+        prog.bound("P <= 1e8 I", lambda v, o: v.P, 1e8)
+        return prog
+
+    def brl(v, o):
+        Q = v.P                                             # here P stands for Q = P^-1
+        return o.sym([[-Q, o.mm(o.c(A), Q), o.c(Bd), None, v.eps * o.c(D0)],
+                      [-Q, None, o.mm(Q, o.c(C.T)), o.mm(Q, o.c(F.T))],
+                      [-v.rho * o.eye(nd), None, None],
+                      [-o.eye(p), None],
+                      [-v.eps * o.eye(q)]], name="bounded real lemma")
+
+    prog.lmi("bounded real lemma", brl)
+    prog.positive("Q > 0", lambda v, o: v.P)
     prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
-    bound = P_BOUND if hinf else 1.0          # stability alone is homogeneous: normalise
-    prog.bound(f"P <= {bound:g} I", lambda v, o: v.P, bound)
+    prog.bound(f"Q <= {P_BOUND:g} I", lambda v, o: v.P, P_BOUND)
     return prog
 
 

@@ -143,6 +143,8 @@ def _prepare(process: Any, gains: Any, radius: float | None, model: str, part: s
     choice("model", model, MODELS)
     choice("part", part, PARTS)
     law = as_law(gains, (InnerLaw, DirectLaw)).check(process)
+    if radius is None:      # a design's own radius, else the process's
+        radius = getattr(gains, "radius", None) if gains is not law else None
     r = process.radius if radius is None else as_positive_float("radius", radius, allow_zero=True)
     if r > 0 and process.uncertainty is None:
         raise ValueError("radius: this process has no uncertainty description (D, Fa, Fb)")
@@ -162,7 +164,7 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     process : BatchProcess
     gains : InnerLaw, IndirectLaw or DirectLaw, or a design result carrying one
     radius : float, optional
-        ``||Delta|| <= radius`` (default the process's own).
+        ``||Delta|| <= radius`` (default: the radius a design was made for, else the process's own).
     model : {"causal", "delay_free"}
         The loop with the true delay, observer and predictor (default), or the paper's (11)/(61).
     part : {"all", "inner"}
@@ -195,7 +197,11 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
         with warnings.catch_warnings():
             # a minimum approached but not attained: the back-off solve still certifies its level
             warnings.simplefilter("ignore", InaccurateSolutionWarning)
-            hsol = _solve(robust_stability_lmi(loop, r, hinf=True), minimise=lambda v, o: v.rho)
+            hsol = None
+            for form in ("primal", "dual"):       # conditioning decides which one solves
+                hsol = _solve(robust_stability_lmi(loop, r, hinf=form), minimise=lambda v, o: v.rho)
+                if hsol is not None:
+                    break
         if hsol is not None:
             certs["H-infinity level"] = hsol.certificate
             gamma = float(np.sqrt(hsol.objective))

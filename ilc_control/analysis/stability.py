@@ -136,7 +136,7 @@ class StabilityReport:
 
 
 def stability_along_trial(process: Any, gains: Any, *, radius: float | None = None, grid: int = 21,
-                          frequencies: int = 2048, lyapunov: bool = True) -> StabilityReport:
+                          frequencies: int = 2048, lyapunov: bool = True, model: str = "delay_free") -> StabilityReport:
     """Analyse stability along the trial of any gains: spectral, frequency and LMI tests.
 
     Parameters
@@ -149,6 +149,9 @@ def stability_along_trial(process: Any, gains: Any, *, radius: float | None = No
         Number of frozen kappa values on [-radius, radius] (vertices always included).
     lyapunov : bool
         Also run the LMI test (30) (needs PICOS).
+    model : {"delay_free", "causal"}
+        The paper's repetitive process (28)/(63) (default), or that of the loop that runs;
+        :func:`ilc_control.certify` gives the certificate for the whole uncertainty set.
 
     Returns
     -------
@@ -171,17 +174,17 @@ def stability_along_trial(process: Any, gains: Any, *, radius: float | None = No
     pts = []
     nominal = None
     for k in kappa_grid(r, as_int("grid", grid, minimum=2)):
-        rp = law.repetitive_form(process, k)
+        rp = law.repetitive_form(process, k, model=model)
         pt = analyse_xi(rp.A, rp.B, rp.C, rp.D, rp.Bw, rp.Dw, frequencies=frequencies, kappa=k)
         pts.append(pt)
         if k == 0:
             nominal = pt
-    Xi0 = law.repetitive_form(process)
+    Xi0 = law.repetitive_form(process, model=model)
     lyap_nom = lyapunov_test(Xi0.Xi, Xi0.n_state) if lyapunov else (None, None)
     lyap_v = None
     if lyapunov and r > 0:
-        lyap_v = lyapunov_test([law.repetitive_form(process, -r).Xi, law.repetitive_form(process, r).Xi],
-                               Xi0.n_state)
+        lyap_v = lyapunov_test([law.repetitive_form(process, -r, model=model).Xi,
+                                law.repetitive_form(process, r, model=model).Xi], Xi0.n_state)
     assert nominal is not None   # kappa = 0 is always on the grid
     return StabilityReport(law=law.KIND, radius=r, nominal=nominal, points=tuple(pts),
                            lyapunov_nominal=lyap_nom, lyapunov_vertices=lyap_v)

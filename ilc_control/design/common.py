@@ -91,7 +91,7 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 def ilc_design(process: BatchProcess, law: Any, sol: LMISolution, *, lmi: str, radius: float, disturbance: str,
                level: str, checks: dict[str, bool] | None = None,
-               measures: dict[str, float] | None = None) -> Design:
+               measures: dict[str, float] | None = None, model: str = "delay_free") -> Design:
     """The result of a learning-law design (Theorems 2-4, (66)/(68)/(70)), after its independent checks.
 
     ``level`` names the certified level (``"gamma"`` or ``"gamma_d"``) that (45) / (70)
@@ -100,7 +100,7 @@ def ilc_design(process: BatchProcess, law: Any, sol: LMISolution, *, lmi: str, r
     nonrep = disturbance == "nonrepetitive"
     gamma = float(np.sqrt(sol.values["rho"].reshape(-1)[0])) if nonrep else None
     # Spectral and frequency tests only: the design itself is already an LMI certificate.
-    analysis = stability_along_trial(process, law, radius=radius, lyapunov=False)
+    analysis = stability_along_trial(process, law, radius=radius, lyapunov=False, model=model)
     checks = dict(checks or {})
     checks["stable along the trial (nominal)"] = analysis.nominal.stable
     if radius > 0:
@@ -109,5 +109,5 @@ def ilc_design(process: BatchProcess, law: Any, sol: LMISolution, *, lmi: str, r
         checks[f"2D H-infinity (frequency grid) <= {level}"] = bool(analysis.nominal.hinf_2d <= gamma * (1 + 1e-6))
     require_checks(checks, lmi)
     return Design(law=law, lmi=lmi, radius=radius, gamma=gamma, certificate=sol.certificate, checks=checks,
-                  solution=sol, closed_loop=law.repetitive_form(process).trial_map(process.plant.dt),
+                  solution=sol, closed_loop=law.repetitive_form(process, model=model).trial_map(process.plant.dt),
                   disturbance=disturbance, analysis=analysis, measures=dict(measures or {}))

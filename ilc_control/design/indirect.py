@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..laws import IndirectLaw, InnerLaw, as_law
-from ..laws.composite import Composite
+from ..laws import MODELS, IndirectLaw, InnerLaw, as_law
+from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from ..lmi.program import Builder
 from ..model import DISTURBANCE_KINDS, BatchProcess
@@ -36,21 +36,22 @@ _THEOREM = {"none": "Theorem 2 (31)", "repetitive": "Theorem 3 (35)", "nonrepeti
 
 
 def indirect_ilc_lmi(process: BatchProcess, inner: InnerLaw, *, disturbance: str, radius: float,
-                     w_bound: float = W_BOUND) -> tuple[LMIProgram, np.ndarray]:
-    """The LMI program of Theorem 2, 3 or 4 for a fixed inner law; also returns ``A_tilde``."""
-    c = Composite.of(process, radius)
-    C = process.C
-    Kt = inner.Ktilde(C)
-    At = c.closed_loop_A(Kt, inner.Ltilde(C))
+                     w_bound: float = W_BOUND, model: str = "delay_free") -> tuple[LMIProgram, np.ndarray]:
+    """The LMI program of Theorem 2, 3 or 4 for a fixed inner law; also returns ``A_tilde``.
+
+    ``model="delay_free"`` poses it on the paper's (11); ``"causal"`` on the loop that runs, at
+    plant time (:func:`ilc_control.laws.causal.plant_time_loop`): the same blocks with the
+    matrices of the causal loop, whose repetitive process has the form (28).
+    """
+    loop = inner.uncertain_loop(process, model, "plant")
     if disturbance == "none":
-        return _theorem2(c, At, inner.K1), At
-    return _theorems34(c, At, Kt, inner.K1, nonrep=disturbance == "nonrepetitive", w_bound=w_bound), At
+        return _theorem2(loop), loop.A
+    return _theorems34(loop, radius, nonrep=disturbance == "nonrepetitive", w_bound=w_bound), loop.A
 
 
-def _theorem2(c: Composite, At: np.ndarray, K1: np.ndarray) -> LMIProgram:
-    n2, p = 2 * c.n, c.p
-    BK = c.B1 @ K1                      # B1 K1, (2n, p)
-    Ct = c.Ct
+def _theorem2(loop: UncertainLoop) -> LMIProgram:
+    At, BK, Ct = loop.A, loop.Bw, loop.C     # A_hat, B1 K1 (the set-point input), C~
+    n2, p = At.shape[0], Ct.shape[0]
     prog = LMIProgram(_THEOREM["none"])
     prog.symmetric("W1", n2)
     prog.symmetric("W2", p)
@@ -82,13 +83,11 @@ def _variable(name: str) -> Builder:
     return lambda v, o: getattr(v, name)
 
 
-def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *, nonrep: bool,
-                w_bound: float) -> LMIProgram:
-    n2, p, nd, q = 2 * c.n, c.p, c.nd, c.q
-    BK = c.B1 @ K1                      # B1 K1, (2n, p)
-    F = c.F1 + c.Fb @ Kt
-    FbK = c.Fb @ K1
-    Ct = c.Ct
+def _theorems34(loop: UncertainLoop, radius: float, *, nonrep: bool, w_bound: float) -> LMIProgram:
+    # (13)'s blocks from the loop: A_hat, B1 K1, F1 + Fb K~, Fb K1, C~, radius [0; D], Bd_hat
+    At, BK, F, FbK, Ct = loop.A, loop.Bw, loop.F, loop.G, loop.C
+    D0, Bdh = radius * loop.D0, loop.Bd
+    n2, p, nd, q = At.shape[0], Ct.shape[0], Bdh.shape[1], D0.shape[1]
     prog = LMIProgram(_THEOREM["nonrepetitive" if nonrep else "repetitive"])
     prog.symmetric("W", n2)
     prog.matrix("Q1", p, p)
@@ -107,8 +106,8 @@ def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *,
         FW = o.mm(o.c(F), v.W)
         FQ1 = o.mm(o.c(FbK), v.Q1)
         FQ2 = o.mm(o.c(FbK), v.Q2)
-        eD0 = v.eps * o.c(c.D0)
-        eCD0 = v.eps * o.c(Ct @ c.D0)
+        eD0 = v.eps * o.c(D0)
+        eCD0 = v.eps * o.c(Ct @ D0)
         I_q = o.eye(q)
         if not nonrep:
             return o.sym([[-v.W, None, AW, B1, B0, None, eD0],
@@ -118,8 +117,8 @@ def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *,
                           [v.Q3 - v.Q4, FQ2.T, None],
                           [-v.eps * I_q, None],
                           [-v.eps * I_q]], name="(35)")
-        Bd = o.c(c.Bdh)
-        CBd = o.c(Ct @ c.Bdh)
+        Bd = o.c(Bdh)
+        CBd = o.c(Ct @ Bdh)
         return o.sym([[-v.W, None, AW, B1, B0, Bd, None, None, eD0],
                       [-v.Q4, -CAW, -CB1, v.Q4 - CB0, -CBd, None, None, -eCD0],
                       [-v.W, None, None, None, -CAW.T, FW.T, None],
@@ -143,7 +142,8 @@ def _theorems34(c: Composite, At: np.ndarray, Kt: np.ndarray, K1: np.ndarray, *,
 
 @recorded
 def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str = "none",
-                        radius: float | None = None, w_bound: float = W_BOUND, solver: str = "cvxopt") -> Design:
+                        radius: float | None = None, model: str = "causal", w_bound: float = W_BOUND,
+                        solver: str = "cvxopt") -> Design:
     """Design K3, K4 of the PD law (23) for a given inner loop (L, K1, K2).
 
     Parameters
@@ -155,7 +155,12 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
         Theorem 2 (nominal), Theorem 3 (uncertainty, repetitive disturbance) or
         Theorem 4 (uncertainty, non-repetitive disturbance, minimising gamma).
     radius : float, optional
-        Uncertainty radius for Theorems 3-4 (default the process's own, ERRATA A10).
+        Uncertainty radius for Theorems 3-4 (default: the inner design's radius, else the
+        process's own, ERRATA A10).
+    model : {"causal", "delay_free"}
+        ``"causal"`` (default): the LMIs posed on the repetitive process of the loop that runs,
+        with the true delay (at plant time the set-point law acts tau samples ahead);
+        ``"delay_free"``: on the paper's (28) (the reproduction's).
 
     Returns
     -------
@@ -168,20 +173,23 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
     --------
     >>> import ilc_control as ilc
     >>> proc = ilc.cases.injection_molding()
-    >>> inner = ilc.design_inner_loop(proc, robust=False)
-    >>> pd = ilc.design_indirect_ilc(proc, inner)
+    >>> inner = ilc.design_inner_loop(proc, robust=False, model="delay_free")
+    >>> pd = ilc.design_indirect_ilc(proc, inner, model="delay_free")
     >>> pd.analysis.stable
     True
     """
     check_process(process)
     choice("disturbance", disturbance, DISTURBANCE_KINDS)
+    choice("model", model, MODELS)
     w_bound = as_positive_float("w_bound", w_bound)
     inner_law = as_law(inner, InnerLaw, "inner").check(process)
     if isinstance(inner_law, IndirectLaw):
         inner_law = inner_law.inner
+    if radius is None and disturbance != "none" and getattr(inner, "law", None) is not None:
+        radius = getattr(inner, "radius", None) or None    # the inner design's own radius
     r = ilc_radius(process, disturbance, radius, "Theorem 2 is nominal; for uncertainty use"
                    " disturbance='repetitive' (Theorem 3) or 'nonrepetitive' (Theorem 4)")
-    prog, _ = indirect_ilc_lmi(process, inner_law, disturbance=disturbance, radius=r, w_bound=w_bound)
+    prog, _ = indirect_ilc_lmi(process, inner_law, disturbance=disturbance, radius=r, w_bound=w_bound, model=model)
     nonrep = disturbance == "nonrepetitive"
     sol = prog.solve(minimise=(lambda v, o: v.rho) if nonrep else None, solver=solver)
     val = sol.values
@@ -192,7 +200,8 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
         Q4inv = np.linalg.inv(val["Q4"])
         K = val["Q1"] @ Q4inv
         K4 = val["Q2"] @ Q4inv
-    law = IndirectLaw(inner_law.L, inner_law.K1, inner_law.K2, K + K4, K4,
-                      source=f"designed: Theorem 1 + {_THEOREM[disturbance]}, radius {r:g}")
-    return ilc_design(process, law, sol, lmi=_THEOREM[disturbance], radius=r, disturbance=disturbance,
-                      level="gamma")
+    law = IndirectLaw(inner_law.L, inner_law.K1, inner_law.K2, K + K4, K4, structure=inner_law.structure,
+                      source=f"designed: Theorem 1 + {_THEOREM[disturbance]}"
+                             f"{' on the loop that runs' if model == 'causal' else ''}, radius {r:g}")
+    return ilc_design(process, law, sol, lmi=_THEOREM[disturbance] + (", causal loop" if model == "causal" else ""),
+                      radius=r, disturbance=disturbance, level="gamma", model=model)

@@ -13,14 +13,16 @@ so ``L = Z N^-1``, ``K1 = M N^-1``, ``K2 = P1 W11^-1 + K1 C``.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
 import numpy as np
 
 from .._validation import as_int, as_positive_float, choice
+from ..exceptions import InaccurateSolutionWarning, InfeasibleDesignError
 from ..analysis import hinf_norm
-from ..laws import InnerLaw
+from ..laws import MODELS, InnerLaw
 from ..laws.composite import Composite
 from ..lmi import LMIProgram, NumericOps
 from ..model import BatchProcess, kappa_grid
@@ -87,8 +89,8 @@ def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "
 
 @recorded
 def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: float | None = None,
-                      formulation: str = "corrected", w_bound: float = W_BOUND, solver: str = "cvxopt",
-                      kappa_grid: int = 21) -> Design:
+                      model: str = "causal", objective: str = "gamma", formulation: str = "corrected",
+                      w_bound: float = W_BOUND, solver: str = "cvxopt", kappa_grid: int = 21) -> Design:
     """Theorem 1: minimise rho_c = gamma_c^2 over the robust H-infinity LMI (14).
 
     Parameters
@@ -99,6 +101,15 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
         for Case 1; (22) is (14) without the uncertainty rows and columns.
     radius : float, optional
         Uncertainty radius; default the process's own (ERRATA A10).
+    model : {"causal", "delay_free"}
+        ``"causal"`` (default): Theorem 1 on the delayed plant, its state
+        ``[x; u(t-tau); ..; u(t-1)]`` (:meth:`BatchProcess.augmented`); the law observes that
+        state, ``u = K1 (y_r(t + tau) - y) + K2 xh_a``, needs no predictor, and the
+        certificate is about the loop that runs. ``"delay_free"``: the paper's design on its
+        delay-free model (11), run with an observer and predictor (the reproduction's).
+    objective : {"gamma", "radius"}
+        ``"radius"``: the largest radius (to 1 %) for which this structure is feasible, then
+        minimise gamma_c there; ``radius`` is then ignored.
     formulation : {"corrected", "as_printed"}
         ``"as_printed"`` reproduces the paper's (14) and its artifact (ERRATA A1).
     w_bound : float
@@ -123,15 +134,73 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     Examples
     --------
     >>> import ilc_control as ilc
-    >>> inner = ilc.design_inner_loop(ilc.cases.injection_molding())
+    >>> inner = ilc.design_inner_loop(ilc.cases.injection_molding(), model="delay_free")
     >>> inner.gamma >= 1 and inner.hinf_norm <= inner.gamma and inner.certificate.holds
     True
+    >>> causal = ilc.design_inner_loop(ilc.cases.injection_molding(tau=10), radius=0.2)
+    >>> causal.law.structure, causal.law.L.shape     # an observer of [x; u(t-10) .. u(t-1)]
+    ('augmented', (12, 1))
     """
     check_process(process)
+    choice("model", model, MODELS)
+    choice("objective", objective, ("gamma", "radius"))
     choice("formulation", formulation, FORMULATIONS)
     w_bound = as_positive_float("w_bound", w_bound)
     points = as_int("kappa_grid", kappa_grid, minimum=2)
-    r = radius_of(process, radius, robust)
+    if not isinstance(robust, bool):
+        raise TypeError(f"robust: expected True or False, got {robust!r}")
+    if model == "delay_free":
+        r = _largest_radius(process, w_bound, solver) if objective == "radius" else radius_of(process, radius, robust)
+        return _theorem1(process, r, formulation, w_bound, solver, points)
+    aug = process.augmented()
+    r = _largest_radius(aug, w_bound, solver) if objective == "radius" else radius_of(process, radius, robust)
+    try:
+        d = _theorem1(aug, r, formulation, w_bound, solver, points)
+    except InfeasibleDesignError as exc:
+        from ..analysis import stabilisability_radius
+        raise InfeasibleDesignError(
+            f"Theorem 1 on the delayed plant (tau = {process.tau}): no certified design at radius {r:g} ({exc});"
+            f" no causal controller can certify more than stabilisability_radius = "
+            f"{stabilisability_radius(process, tol=1e-2):.4g}, and this structure reaches"
+            f" {_largest_radius(aug, w_bound, solver):.4g} (objective='radius')", status=exc.status) from exc
+    g: Any = d.law
+    law = InnerLaw(g.L, g.K1, g.K2, structure="augmented",
+                   source=f"designed: Theorem 1 (14) {formulation} on the delayed plant, tau {process.tau}, radius {r:g}")
+    return dataclasses.replace(d, law=law, lmi=d.lmi + f", delayed plant (tau = {process.tau})")
+
+
+def _largest_radius(process: BatchProcess, w_bound: float, solver: str) -> float:
+    """The largest radius (to 1 %) at which Theorem 1 has a certified solution for ``process``."""
+    def feasible(r: float) -> bool:
+        if r > 0 and process.uncertainty is None:
+            return False
+        try:
+            prog, _, _ = inner_loop_lmi(process, radius=r, w_bound=w_bound)
+            # the design's own solve (minimise, then back off): feasibility alone is not enough
+            # near the edge, where the minimisation's imposed margin no longer fits
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", InaccurateSolutionWarning)
+                prog.solve(minimise=lambda v, o: v.rho, solver=solver)
+            return True
+        except InfeasibleDesignError:
+            return False
+
+    lo, hi = 0.0, max(process.radius, 0.1)
+    if not feasible(0.0):
+        return 0.0
+    while feasible(hi):
+        lo, hi = hi, 2 * hi
+        if hi > 1e3:
+            return lo
+    while hi - lo > 1e-2 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
+    return lo
+
+
+def _theorem1(process: BatchProcess, r: float, formulation: str, w_bound: float, solver: str,
+              points: int) -> Design:
+    """Solve (14) at radius r, recover the gains (15), run the independent checks."""
     prog, st, (Wf, Pf, Rf) = inner_loop_lmi(process, radius=r, formulation=formulation, w_bound=w_bound)
     sol = prog.solve(minimise=lambda v, o: v.rho, solver=solver)
     val = sol.values
@@ -143,7 +212,10 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     # Exactness of recovery (15): P W^-1 and R W^-1 in the required shapes.
     o = NumericOps()
     v = prog.numeric(val)
-    Winv = np.linalg.inv(Wf(v, o))
+    Wn = Wf(v, o)
+    Winv = np.linalg.inv(Wn)
+    # round-off in P W^-1 grows with the conditioning of W (large for the delayed plant's state)
+    rec_tol = max(1e-10, 1e-15 * float(np.linalg.cond(Wn)))
     Kt, Lt = law.Ktilde(C), law.Ltilde(C)
     rec = max(np.max(np.abs(Pf(v, o) @ Winv - Kt)), np.max(np.abs(Rf(v, o) @ Winv - Lt)))
     rho = float(val["rho"].reshape(-1)[0])
@@ -156,7 +228,7 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     checks = {
         "hinf_norm <= gamma": bool(measures["hinf_norm"] <= gamma * (1 + 1e-6)),
         "stable over the uncertainty set": bool(measures["spectral_radius"] < 1),
-        "recovery exact": bool(measures["recovery_error"] < 1e-10),
+        "recovery exact": bool(measures["recovery_error"] < rec_tol),
     }
     if formulation == "corrected":
         checks["frozen-kappa H-infinity <= gamma"] = bool(measures["frozen_hinf_max"] <= gamma * (1 + 1e-6))

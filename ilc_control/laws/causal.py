@@ -8,6 +8,7 @@ issued those commands) and the set-point input ``w``, and issues the command ``u
 Two exact realisations of the same loop, with ``[dA dB] = D Delta [Fa Fb]`` for a full
 ``Delta`` (time-varying, ``||Delta|| <= radius``), are built from it:
 
+* :func:`delay_free_uncertain`: the paper's delay-free models (11) / (61), state ``[xh; x - xh]``.
 * :func:`natural_loop`: the states that exist, ``[x; r; controller state]``, time ``t``.
   The input ``w(t)`` is what the command issued at ``t`` reads (for the indirect law the
   set-point ``y_r(t + tau)``). Used for robust stability and the H-infinity level d -> y.
@@ -51,7 +52,7 @@ class UncertainLoop:
     """``z(t+1) = (A + D0 Delta F) z + (Bw + D0 Delta G) w + Bd d``, ``y = C z``.
 
     ``D0`` is the unscaled uncertainty input (``||Delta|| <= radius`` is applied by the
-    analyses); ``tau`` and the name of the realisation are kept for reports.
+    analyses); ``v = Cv z + Dv w`` is the input as it reaches the plant, ``u(t - tau)``.
     """
 
     A: np.ndarray
@@ -61,8 +62,12 @@ class UncertainLoop:
     D0: np.ndarray
     F: np.ndarray
     G: np.ndarray
+    Cv: np.ndarray
+    Dv: np.ndarray
     dt: Any = 1
     name: str = ""
+    states: tuple[str, ...] = ()
+    w_name: str = "w"
 
     @property
     def n_states(self) -> int:
@@ -75,11 +80,20 @@ class UncertainLoop:
     def Bw_at(self, Delta: np.ndarray | float) -> np.ndarray:
         return self.Bw + self.D0 @ _delta(Delta, self.D0.shape[1]) @ self.G
 
-    def statespace(self, Delta: np.ndarray | float = 0.0) -> ct.StateSpace:
-        """The loop at a constant Delta, inputs ``[w; d]``, output ``y``."""
+    def statespace(self, Delta: np.ndarray | float = 0.0, *, with_input: bool = False) -> ct.StateSpace:
+        """The loop at a constant Delta, inputs ``[w; d]``, output ``y`` (and ``v`` with ``with_input``)."""
         B = np.hstack([self.Bw_at(Delta), self.Bd])
-        return ct.ss(self.A_at(Delta), B, self.C, np.zeros((self.C.shape[0], B.shape[1])), self.dt,
-                     name=self.name)
+        nw, nd, p = self.Bw.shape[1], self.Bd.shape[1], self.C.shape[0]
+        C, D = self.C, np.zeros((p, nw + nd))
+        outputs = [f"y[{i}]" for i in range(p)]
+        if with_input:
+            m = self.Cv.shape[0]
+            C = np.vstack([C, self.Cv])
+            D = np.vstack([D, np.hstack([self.Dv, np.zeros((m, nd))])])
+            outputs += [f"u[{i}]" for i in range(m)]
+        return ct.ss(self.A_at(Delta), B, C, D, self.dt, name=self.name, outputs=outputs,
+                     inputs=[f"{self.w_name}[{i}]" for i in range(nw)] + [f"d[{i}]" for i in range(nd)],
+                     **({"states": list(self.states)} if self.states else {}))
 
 
 def _delta(Delta: np.ndarray | float, q: int) -> np.ndarray:
@@ -144,7 +158,7 @@ def _augmented(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return Aa, Ba, np.hstack([C, np.zeros((C.shape[0], tau * m))])
 
 
-def natural_loop(process: Any, ctrl: Controller) -> UncertainLoop:
+def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name: str = "xh") -> UncertainLoop:
     """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t."""
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
@@ -163,14 +177,22 @@ def natural_loop(process: Any, ctrl: Controller) -> UncertainLoop:
     Az = np.block([[Aa + Ba @ ctrl.Dy @ Cm, Ba @ ctrl.Cc], [ctrl.By @ Cm, ctrl.Ac]])
     Fz = np.hstack([Fa_a + Fb_a @ ctrl.Dy @ Cm, Fb_a @ ctrl.Cc])
     zeros_c = np.zeros((nc, D.shape[1]))
+    if tau == 0:        # the command reaches the plant at once
+        Cv, Dv = np.hstack([ctrl.Dy @ Cm, ctrl.Cc]), ctrl.Dw
+    else:               # u(t - tau), the oldest register entry
+        Cv, Dv = np.zeros((m, N + nc)), np.zeros_like(ctrl.Dw)
+        Cv[:, n:n + m] = np.eye(m)
+    states = ([f"x[{i}]" for i in range(n)] + [f"u(t-{tau - j})[{c}]" for j in range(tau) for c in range(m)]
+              + [f"{ctrl_name}[{i}]" for i in range(nc)])
     return UncertainLoop(A=Az, Bw=np.vstack([Ba @ ctrl.Dw, ctrl.Bw]),
                          Bd=np.vstack([Bd, np.zeros((N - n + nc, Bd.shape[1]))]),
                          C=np.hstack([C, np.zeros((p, N - n + nc))]),
                          D0=np.vstack([D, np.zeros((N - n, D.shape[1])), zeros_c]),
-                         F=Fz, G=Fb_a @ ctrl.Dw, dt=process.plant.dt, name=f"causal loop, tau={tau}")
+                         F=Fz, G=Fb_a @ ctrl.Dw, Cv=Cv, Dv=Dv, dt=process.plant.dt, name="causal closed loop",
+                         states=tuple(states), w_name=w_name)
 
 
-def plant_time_loop(process: Any, ctrl: Controller) -> UncertainLoop:
+def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> UncertainLoop:
     """The same loop at plant time: state ``[x; y(t-tau)..y(t-1); v(t-tau)..v(t-1); c(t-tau)]``.
 
     Its input is the set-point as the plant feels it, ``w(t - tau)`` (``y_r(t)`` for the
@@ -216,14 +238,17 @@ def plant_time_loop(process: Any, ctrl: Controller) -> UncertainLoop:
     Cz[:, :n] = C
     D0 = np.zeros((N, D.shape[1]))
     D0[:n] = D
-    return UncertainLoop(A=Az, Bw=Bw, Bd=Bdz, C=Cz, D0=D0, F=Fz, G=Fb @ ctrl.Dw, dt=process.plant.dt,
-                         name=f"causal loop at plant time, tau={tau}")
+    return UncertainLoop(A=Az, Bw=Bw, Bd=Bdz, C=Cz, D0=D0, F=Fz, G=Fb @ ctrl.Dw, Cv=Kv, Dv=ctrl.Dw,
+                         dt=process.plant.dt, name=f"causal loop at plant time, tau={tau}", w_name=w_name)
 
 
-def delay_free_uncertain(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray) -> UncertainLoop:
+def delay_free_uncertain(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,
+                         name: str = "delay-free model (11)", w_name: str = "w") -> UncertainLoop:
     """The paper's delay-free model (11) / (61) with its uncertainty, as an :class:`UncertainLoop`."""
     from .composite import Composite
 
     c = Composite.of(process, process.radius)
     return UncertainLoop(A=c.closed_loop_A(Ktilde, Ltilde), Bw=c.B1 @ W, Bd=c.Bdh, C=c.Ct, D0=c.D0u,
-                         F=c.F1 + c.Fb @ Ktilde, G=c.Fb @ W, dt=process.plant.dt, name="delay-free model (11)")
+                         F=c.F1 + c.Fb @ Ktilde, G=c.Fb @ W, Cv=Ktilde, Dv=W, dt=process.plant.dt, name=name,
+                         states=tuple([f"xh[{i}]" for i in range(c.n)] + [f"eh[{i}]" for i in range(c.n)]),
+                         w_name=w_name)

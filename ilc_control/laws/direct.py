@@ -16,10 +16,10 @@ from .._validation import Matrix, choice
 from .base import Law
 from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_loop, plant_time_loop,
                      predictor_controller)
-from .closedloop import causal_loop, delay_free_loop, time_varying_loop
+from .closedloop import time_varying_loop
 from .composite import Composite, observer_term
 from .indirect import MODELS
-from .repetitive import RepetitiveProcess, repetitive_process
+from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
 
 __all__ = ["DirectLaw"]
 
@@ -81,12 +81,7 @@ class DirectLaw(Law):
         true delay; ``"delay_free"``: the paper's model (61).
         """
         choice("model", model, MODELS)
-        self.check(process)
-        eye = np.eye(process.n_inputs)
-        if model == "causal":
-            return causal_loop(process, self.Ld, eye, self.Kd1)
-        return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), eye,
-                               name="delay-free closed loop (61)")
+        return self.uncertain_loop(process, model).statespace(0.0, with_input=True)
 
     def controller(self, process: Any) -> Controller:
         """The law within one trial as a controller: observer, predictor, ``u = w + Kd1 x_p``."""
@@ -100,7 +95,7 @@ class DirectLaw(Law):
         if model == "delay_free":
             self.check(process)
             return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C),
-                                        np.eye(process.n_inputs))
+                                        np.eye(process.n_inputs), name="delay-free closed loop (61)")
         ctrl = self.controller(process)
         return natural_loop(process, ctrl) if frame == "natural" else plant_time_loop(process, ctrl)
 
@@ -114,8 +109,12 @@ class DirectLaw(Law):
         self.check(process)
         return time_varying_loop(process, self.Ld, self.Kd1, kappa)
 
-    def repetitive_form(self, process: Any, kappa: float = 0.0) -> RepetitiveProcess:
-        """The repetitive process (63) at a frozen ``Delta = kappa I``."""
+    def repetitive_form(self, process: Any, kappa: float = 0.0, model: str = "delay_free") -> RepetitiveProcess:
+        """The repetitive process (63) at a frozen ``Delta = kappa I`` (``model="causal"``: the loop that runs)."""
+        choice("model", model, MODELS)
+        if model == "causal":
+            return loop_repetitive_process(self.uncertain_loop(process, "causal", "plant"), self.Kd, self.Kd3,
+                                           kappa)
         c = Composite.of(process, process.radius)
         B1 = c.B1_at(kappa)
         return repetitive_process(c, self.A_hat(process, kappa), B1 @ self.Kd, B1 @ self.Kd3, kappa)

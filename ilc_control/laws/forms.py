@@ -13,7 +13,7 @@ from .repetitive import RepetitiveProcess
 __all__ = ["repetitive_form", "lifted_map", "inner_closed_loop"]
 
 
-def repetitive_form(process: Any, gains: Any, kappa: float = 0.0) -> RepetitiveProcess:
+def repetitive_form(process: Any, gains: Any, kappa: float = 0.0, model: str = "delay_free") -> RepetitiveProcess:
     """The repetitive process (28) (indirect law) or (63) (direct law) at a frozen ``Delta = kappa I``.
 
     Examples
@@ -25,7 +25,7 @@ def repetitive_form(process: Any, gains: Any, kappa: float = 0.0) -> RepetitiveP
     (6, 6)
     """
     law = as_law(gains, (IndirectLaw, DirectLaw))
-    return law.repetitive_form(process, kappa)
+    return law.repetitive_form(process, kappa, model=model)
 
 
 def lifted_map(process: Any, gains: Any, kappa: float = 0.0) -> np.ndarray:

@@ -17,16 +17,19 @@ import numpy as np
 
 from .._validation import Matrix, choice
 from .base import Law
-from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_loop, plant_time_loop,
-                     predictor_controller)
-from .closedloop import causal_loop, delay_free_loop, time_varying_loop
+from .causal import (Controller, UncertainLoop, augmented_controller, delay_free_uncertain, natural_loop,
+                     plant_time_loop, predictor_controller)
+from .closedloop import time_varying_loop
 from .composite import Composite, observer_term
-from .repetitive import RepetitiveProcess, repetitive_process
+from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
 
-__all__ = ["InnerLaw", "IndirectLaw", "MODELS"]
+__all__ = ["InnerLaw", "IndirectLaw", "MODELS", "STRUCTURES"]
 
 #: The two forms of every closed loop: the loop that runs, and the paper's delay-free model.
 MODELS = ("causal", "delay_free")
+#: How an inner law handles the delay: the paper's observer of x with a tau-step predictor, or an
+#: observer of the delayed plant's whole state [x; u(t-tau) .. u(t-1)] (designed on the delayed plant).
+STRUCTURES = ("predictor", "augmented")
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,17 +50,29 @@ class InnerLaw(Law):
     K1: Matrix
     K2: Matrix
     source: str = field(default="", compare=False, kw_only=True)
+    structure: str = field(default="predictor", kw_only=True)
 
     KIND: ClassVar[str] = "inner"
     GAINS: ClassVar[tuple[str, ...]] = ("L", "K1", "K2")
     COLUMNS: ClassVar[tuple[str, ...]] = ("L",)
 
     def __post_init__(self) -> None:
+        choice("structure", self.structure, STRUCTURES)
         self._validate_gains()
+
+    @property
+    def augmented(self) -> bool:
+        return self.structure == "augmented"
 
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         n, m, p = process.n_states, process.n_inputs, process.n_outputs
-        return {"L": (n, p), "K1": (m, p), "K2": (m, n)}
+        N = n + process.tau * m if self.augmented else n    # the observer's state
+        return {"L": (N, p), "K1": (m, p), "K2": (m, N)}
+
+    def _paper_model(self, what: str) -> None:
+        if self.augmented:
+            raise ValueError(f"{what}: this law has the augmented structure, designed on the delayed plant;"
+                             " it has no delay-free model (use model='causal')")
 
     def Ktilde(self, C: np.ndarray) -> np.ndarray:
         """``K~ = [K2 - K1 C, -K1 C]`` of (13)."""
@@ -69,12 +84,15 @@ class InnerLaw(Law):
 
     def A_hat(self, process: Any, kappa: float | np.ndarray = 0.0) -> np.ndarray:
         """``A_hat`` of (11)/(12) at a frozen ``Delta = kappa I`` (or a full Delta matrix)."""
+        self._paper_model("A_hat")
         self.check(process)
         c = Composite.of(process, process.radius)
         return c.closed_loop_A(self.Ktilde(process.C), self.Ltilde(process.C), kappa)
 
     def disturbance_loop(self, process: Any, kappa: float | np.ndarray = 0.0) -> ct.StateSpace:
         """The inner loop (12), ``d -> e_r``, at a frozen ``Delta = kappa I``: what Theorem 1 certifies.
+
+        For the augmented structure: the loop that runs, from ``d`` to ``e_r = -y``.
 
         Examples
         --------
@@ -84,6 +102,11 @@ class InnerLaw(Law):
         >>> round(float(ct.norm(sys, "inf")), 3)   # the paper's "gamma_c = 5.2622e-5" loop
         3.591
         """
+        if self.augmented:      # the loop that runs, from d to e_r = -y (set-point 0)
+            loop = self.uncertain_loop(process)
+            return ct.ss(loop.A_at(kappa), loop.Bd, -loop.C, np.zeros((loop.C.shape[0], loop.Bd.shape[1])),
+                         process.plant.dt, inputs=[f"d[{i}]" for i in range(loop.Bd.shape[1])],
+                         outputs=[f"e_r[{i}]" for i in range(loop.C.shape[0])], name="causal inner loop, d -> e_r")
         c = Composite.of(process, process.radius)
         return ct.ss(self.A_hat(process, kappa), c.Bdh, -c.Ct, np.zeros((c.p, c.nd)), process.plant.dt,
                      inputs=[f"d[{i}]" for i in range(c.nd)], outputs=[f"e_r[{i}]" for i in range(c.p)],
@@ -97,15 +120,17 @@ class InnerLaw(Law):
         ``"delay_free"``: the paper's model (11).
         """
         choice("model", model, MODELS)
-        self.check(process)
-        if model == "causal":
-            return causal_loop(process, self.L, self.K1, self.K2 - self.K1 @ process.C)
-        return delay_free_loop(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1,
-                               name="delay-free closed loop (11)", w_name="y_r")
+        return self.uncertain_loop(process, model).statespace(0.0, with_input=True)
 
     def controller(self, process: Any) -> Controller:
-        """The law as a controller of the delayed plant (observer, predictor, ``u = K1 w + (K2 - K1 C) x_p``)."""
+        """The law as a controller of the delayed plant.
+
+        Predictor structure: observer of x, predictor, ``u = K1 w + (K2 - K1 C) x_p``;
+        augmented structure: observer of ``[x; r]``, ``u = K1 (w - y) + K2 xh_a``.
+        """
         self.check(process)
+        if self.augmented:
+            return augmented_controller(process, self.L, self.K1, self.K2)
         return predictor_controller(process, self.L, self.K1, self.K2 - self.K1 @ process.C)
 
     def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural") -> UncertainLoop:
@@ -117,16 +142,21 @@ class InnerLaw(Law):
         choice("model", model, MODELS)
         choice("frame", frame, ("natural", "plant"))
         if model == "delay_free":
+            self._paper_model("model='delay_free'")
             self.check(process)
-            return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1)
+            return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C), self.K1,
+                                        name="delay-free closed loop (11)", w_name="y_r")
         ctrl = self.controller(process)
-        return natural_loop(process, ctrl) if frame == "natural" else plant_time_loop(process, ctrl)
+        if frame == "plant":
+            return plant_time_loop(process, ctrl, w_name="y_r")
+        return natural_loop(process, ctrl, w_name="w", ctrl_name="xh_a" if self.augmented else "xh")
 
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
         """The causal loop on the uncertain plant for one realisation ``kappa(t)``, as a ``ct.nlsys``.
 
         Its input ``w`` is ``K1 y_r(t + tau)``.
         """
+        self._paper_model("time_varying")
         self.check(process)
         return time_varying_loop(process, self.L, self.K2 - self.K1 @ process.C, kappa)
 
@@ -168,10 +198,18 @@ class IndirectLaw(InnerLaw):
     @property
     def inner(self) -> InnerLaw:
         """The inner law alone (``L, K1, K2``)."""
-        return InnerLaw(self.L, self.K1, self.K2, source=self.source)
+        return InnerLaw(self.L, self.K1, self.K2, source=self.source, structure=self.structure)
 
-    def repetitive_form(self, process: Any, kappa: float = 0.0) -> RepetitiveProcess:
-        """The repetitive process (28) at a frozen ``Delta = kappa I``."""
+    def repetitive_form(self, process: Any, kappa: float = 0.0, model: str = "delay_free") -> RepetitiveProcess:
+        """The repetitive process (28) at a frozen ``Delta = kappa I``.
+
+        ``model="delay_free"`` (default): the paper's, built on (11); ``"causal"``: the loop that
+        runs, at plant time (exact for a Delta repeated on every trial).
+        """
+        choice("model", model, MODELS)
+        if model == "causal":
+            return loop_repetitive_process(self.uncertain_loop(process, "causal", "plant"), self.K, self.K4, kappa)
+        self._paper_model("repetitive_form")
         c = Composite.of(process, process.radius)
         Bh = c.B1_at(kappa) @ self.K1
         return repetitive_process(c, self.A_hat(process, kappa), Bh @ self.K, Bh @ self.K4, kappa)

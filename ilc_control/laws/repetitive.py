@@ -14,9 +14,10 @@ import control as ct
 import numpy as np
 
 from ..exceptions import DimensionError
+from .causal import UncertainLoop
 from .composite import Composite
 
-__all__ = ["RepetitiveProcess", "repetitive_process"]
+__all__ = ["RepetitiveProcess", "repetitive_process", "trial_process", "loop_repetitive_process"]
 
 
 @dataclass(frozen=True)
@@ -76,3 +77,32 @@ def repetitive_process(c: Composite, Ah: np.ndarray, B1h: np.ndarray, B0h: np.nd
     Bw = np.vstack([c.Bdh, Z((p, c.nd))])
     Dw = -Ct @ c.Bdh                     # ERRATA A4: -C~ B^_d
     return RepetitiveProcess(A=A, B=B, C=Cr, D=D, Bw=Bw, Dw=Dw, kappa=float(kappa))
+
+
+def trial_process(loop: UncertainLoop, K: np.ndarray,
+                  K4: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The repetitive process (28) of a loop at plant time: ``Xi(Delta) = Xi0 + E Delta H``.
+
+    The set-point (or feed-forward) change of trial k+1 is ``K e_k(t) + K4 e_k(t+1)``; the
+    pass profile is the error shifted by one sample, as in the paper's (26)-(28). Returns
+    ``(Xi0, E, H, n_state)`` with ``n_state`` the size of ``[delta xi; e_k(t-1)]``.
+    """
+    A, Bw, C, D0, F, G = loop.A, loop.Bw, loop.C, loop.D0, loop.F, loop.G
+    N, p = A.shape[0], C.shape[0]
+    Z = np.zeros
+    Xi0 = np.block([[A, Bw @ K, Bw @ K4],
+                    [Z((p, N)), Z((p, p)), np.eye(p)],
+                    [-C @ A, -C @ Bw @ K, np.eye(p) - C @ Bw @ K4]])
+    E = np.vstack([D0, Z((p, D0.shape[1])), -C @ D0])
+    H = np.hstack([F, G @ K, G @ K4])
+    return Xi0, E, H, N + p
+
+
+
+def loop_repetitive_process(loop: UncertainLoop, K: np.ndarray, K4: np.ndarray, kappa: float) -> RepetitiveProcess:
+    """(28) of any loop given at plant time (:func:`trial_process`) at a frozen ``Delta = kappa I``."""
+    Xi0, E, H, ns = trial_process(loop, K, K4)
+    Xi = Xi0 + E @ (float(kappa) * np.eye(E.shape[1])) @ H
+    p, nd = loop.C.shape[0], loop.Bd.shape[1]
+    return RepetitiveProcess(A=Xi[:ns, :ns], B=Xi[:ns, ns:], C=Xi[ns:, :ns], D=Xi[ns:, ns:],
+                             Bw=np.vstack([loop.Bd, np.zeros((p, nd))]), Dw=-loop.C @ loop.Bd, kappa=float(kappa))

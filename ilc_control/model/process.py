@@ -121,6 +121,27 @@ class BatchProcess:
         """Largest absolute reference value, the scale for relative RMS thresholds."""
         return float(np.max(np.abs(self.reference)))
 
+    def augmented(self) -> BatchProcess:
+        """The delayed plant as a process without delay: state ``[x; u(t-tau); ..; u(t-1)]``.
+
+        Its uncertainty is ``D_a = [D; 0]``, ``Fa_a = [Fa, Fb, 0, ..]`` (dB acts on the register
+        entry ``u(t - tau)``) and ``Fb_a = 0``: the same plant, the same uncertainty set. At
+        ``tau = 0`` it is the process itself.
+        """
+        if self.tau == 0:
+            return self
+        n, m, tau = self.n_states, self.n_inputs, self.tau
+        unc = None
+        if self.uncertainty is not None:
+            u = self.uncertainty
+            q = u.D.shape[1]
+            unc = NormBoundedUncertainty(np.vstack([u.D, np.zeros((tau * m, q))]),
+                                         np.hstack([u.Fa, u.Fb, np.zeros((q, (tau - 1) * m))]),
+                                         np.zeros((q, m)), radius=u.radius)
+        return BatchProcess(plant=self.delayed_plant, Bd=np.vstack([self.Bd, np.zeros((tau * m, self.Bd.shape[1]))]),
+                            tau=0, alpha=self.alpha, reference=self.reference, uncertainty=unc,
+                            name=f"{self.name} (delay augmented)")
+
     @property
     def delayed_plant(self) -> ct.StateSpace:
         """The nominal plant with its input delay, as a ``control.StateSpace``."""

@@ -49,8 +49,9 @@ def design_all(proc: BatchProcess, step: Step) -> tuple[dict, dict, dict]:
         warnings.simplefilter("ignore")
         # ERRATA A1: the first Markov parameter of d -> e_r is -C Bd, a lower bound on gamma_c
         out["markov_d_to_er"] = float(np.linalg.norm(proc.C @ proc.Bd, 2))
-        inner = {"inner/nominal": step("Theorem 1 (nominal)", lambda: design_inner_loop(proc, robust=False)),
-                 "inner/robust": step("Theorem 1 (robust)", lambda: design_inner_loop(proc))}
+        inner = {"inner/nominal": step("Theorem 1 (nominal)",
+                                       lambda: design_inner_loop(proc, robust=False, model="delay_free")),
+                 "inner/robust": step("Theorem 1 (robust)", lambda: design_inner_loop(proc, model="delay_free"))}
         out.update({name: _inner_entry(d) for name, d in inner.items()})
         for case, law, dist, inner_key in ILC_DESIGNS:
             d = objects[(case, law)] = step(f"Case {case} {law} design", _ilc_design(proc, law, dist, inner, inner_key))
@@ -64,13 +65,13 @@ def _ilc_design(proc: BatchProcess, law: str, dist: str, inner: dict[str, Design
                 inner_key: str | None) -> Callable[[], Design]:
     if inner_key is None:
         return lambda: design_direct_ilc(proc, disturbance=dist)
-    return lambda: design_indirect_ilc(proc, inner[inner_key], disturbance=dist)
+    return lambda: design_indirect_ilc(proc, inner[inner_key], disturbance=dist, model="delay_free")
 
 
 def _as_printed(proc: BatchProcess, step: Step, bound: float) -> dict[str, Any]:
     # ERRATA A1 for teaching: (14) as printed, its rho_c set by the bound on W
     d = step(f"(14) as printed, W <= {bound:g} I",
-             lambda: design_inner_loop(proc, formulation="as_printed", w_bound=bound))
+             lambda: design_inner_loop(proc, formulation="as_printed", w_bound=bound, model="delay_free"))
     return {"w_bound": bound, "gamma_c": d.gamma, "rho_c": d.rho, "hinf_norm": d.measures["hinf_norm"]}
 
 
@@ -87,6 +88,7 @@ def _paper_gains(proc: BatchProcess, step: Step) -> dict[str, Any]:
                 entry["inner_hinf_norm"] = hinf_norm(g.disturbance_loop(proc))  # type: ignore[union-attr]
             paper[f"case{case}/{law}"] = entry
     pd = step("Theorem 4 on the paper's inner loop",
-              lambda: design_indirect_ilc(proc, cases.paper_gains(3, "indirect"), disturbance="nonrepetitive"))
+              lambda: design_indirect_ilc(proc, cases.paper_gains(3, "indirect"), disturbance="nonrepetitive",
+                                          model="delay_free"))
     paper["case3/indirect"]["theorem4_gamma_with_its_inner_loop"] = pd.gamma
     return paper

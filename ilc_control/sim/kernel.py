@@ -96,12 +96,16 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
 # purpose: factoring them into further inlined helpers was measured to make the 1000 x 30
 # benchmark 2x slower (0.33 s -> 0.7 s), past its 0.5 s target.
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
+def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start,
                   r, kappa, dist, y_out, u_out, s_out):
     # One realisation: kappa (K or 1, T), dist (K or 1, nd, T), outputs (K, ch, T).
+    # The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
+    # (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
+    # the delay), -lead for an augmented plant whose state holds the input register.
     K, p, T = y_out.shape
     n = A.shape[0]
     m = B.shape[1]
+    nd = Bd.shape[1]
     tau = Phi.shape[0]
     x = np.zeros(n)
     xh = np.zeros(n)
@@ -111,6 +115,7 @@ def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
     y = np.zeros(p)
     innov = np.zeros(p)
     v = np.zeros(m)
+    dzero = np.zeros(nd)
     hist = np.zeros((T, m))
     yr = np.zeros((p, T))
     e_prev = np.zeros((p, T))
@@ -129,18 +134,20 @@ def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
         dk = min(k, dist.shape[0] - 1)
         x[:] = 0.0
         xh[:] = 0.0
+        y[:] = 0.0
         hist[:, :] = 0.0
-        for t in range(-tau, T):
-            if t >= 0:
+        for t in range(-lead, T):
+            if t >= start:
                 for c in range(p):
                     acc = 0.0
                     for b in range(n):
                         acc += C[c, b] * x[b]
                     y[c] = acc
-                    y_out[k, c, t] = acc
-                    s_out[k, c, t] = yr[c, t]
-            if t + tau < T:
-                _predict(Atau, Phi, xh, hist, t, xp)
+                    if t >= 0:
+                        y_out[k, c, t] = acc
+                        s_out[k, c, t] = yr[c, t]
+            if t + lead < T:
+                _predict(Atau, Phi, xh, hist, t + lead - tau, xp)
                 for a in range(m):
                     acc = 0.0
                     for b in range(p):
@@ -150,16 +157,23 @@ def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
                             yhat = 0.0
                             for c in range(n):
                                 yhat += C[b, c] * xp[c]
-                        acc += K1[a, b] * (yr[b, t + tau] - yhat)
+                        acc += K1[a, b] * (yr[b, t + lead] - yhat)
                     for b in range(n):
                         acc += K2[a, b] * xp[b]
-                    hist[t + tau, a] = acc
-            if t >= 0:
+                    hist[t + lead, a] = acc
+            if t >= start:
+                j = t - tau + lead
                 for c in range(m):
-                    v[c] = hist[t, c]
-                    u_out[k, c, t] = v[c]
-                _step(A, B, C, Bd, dA1, dB1, L, kappa[kk, t], x, xh, v, y,
-                      dist[dk, :, t], xn, xhn, innov)
+                    v[c] = hist[j, c] if j < T else 0.0
+                if t >= 0:
+                    for c in range(m):
+                        u_out[k, c, t] = hist[t, c]
+                    _step(A, B, C, Bd, dA1, dB1, L, kappa[kk, t], x, xh, v, y,
+                          dist[dk, :, t], xn, xhn, innov)
+                else:
+                    # before the trial: the plant at rest, no disturbance; the uncertainty acts on
+                    # x and u(t - tau), both still zero, so kappa does not matter
+                    _step(A, B, C, Bd, dA1, dB1, L, 0.0, x, xh, v, y, dzero, xn, xhn, innov)
         for c in range(p):
             for t in range(T):
                 e_prev[c, t] = r[c, t] - y_out[k, c, t]
@@ -229,13 +243,13 @@ def _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi,
 
 
 @njit(cache=True, parallel=True)
-def _indirect_kernel(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
+def _indirect_kernel(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start,
                      r, kappa, dist, y_out, u_out, s_out):
     # Realisations are independent: spread them over the cores.
     for i in prange(y_out.shape[0]):
         # prange's index is unsigned; mixing it with a signed shape in min() gives a float.
         ii = np.int64(i)
-        _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, r,
+        _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start, r,
                       kappa[min(ii, kappa.shape[0] - 1)], dist[min(ii, dist.shape[0] - 1)],
                       y_out[i], u_out[i], s_out[i])
 
@@ -273,16 +287,24 @@ def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndar
                       delay_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run the indirect scheme; returns ``(outputs, inputs, setpoints)``, each ``(M, K, ch, T)``.
 
-    ``delay_free=True`` runs the paper's model (11): no delay, K1 on the measured output.
+    ``delay_free=True`` runs the paper's model (11): no delay, K1 on the measured output. A law
+    with the augmented structure runs on the delayed plant written as a plant without delay
+    (its state holds the input register), K1 on the measured output, commands issued from
+    ``t = -tau`` and reading ``y_r(t + tau)``.
     """
+    augmented = getattr(gains, "augmented", False)
+    lead = process.tau if not delay_free else 0
+    if augmented:
+        process = process.augmented()
     A, B, C, Bd, dA1, dB1, r, kappa, dist, shape = _common(process, kappa, dist, trials)
-    tau = 0 if delay_free else process.tau
+    tau = 0 if delay_free or augmented else process.tau
     Atau, Phi = predictor_matrices(A, B, tau)
     y = np.empty(shape)
     u = np.empty(shape[:2] + (B.shape[1], shape[3]))
     s = np.empty(shape)
     _indirect_kernel(A, B, C, Bd, dA1, dB1, _c(gains.L), _c(gains.K1), _c(gains.K2), _c(gains.K3), _c(gains.K4),
-                     Atau, Phi, bool(delay_free), r, kappa, dist, y, u, s)
+                     Atau, Phi, bool(delay_free or augmented), lead, -lead if augmented else 0,
+                     r, kappa, dist, y, u, s)
     return y, u, s
 
 

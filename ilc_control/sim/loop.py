@@ -108,6 +108,9 @@ class _Loop:
             raise ValueError(f"uncertainty={uncertainty!r}: this process has no uncertainty description")
         if kappa is not None and uncertainty != "fixed":
             raise ValueError(f"kappa: only used with uncertainty='fixed', got uncertainty={uncertainty!r}")
+        if model == "delay_free" and getattr(self.law, "augmented", False):
+            raise ValueError("model='delay_free': this law has the augmented structure, designed on the delayed"
+                             " plant; it has no delay-free model")
         dist = _disturbance(proc, disturbance)
         rng = np.random.default_rng(seed)
         if proc.uncertainty is None:
