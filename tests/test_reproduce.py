@@ -15,10 +15,8 @@ SIM_KEYS = {"case", "law", "gains", "tau", "uncertainty", "kappa", "disturbance"
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("repro")
-    code = main(["reproduce", "--quick", "--out", str(out), "--no-progress", "--trials", "10"])
-    return code, out, json.loads((out / "results.json").read_text())
+def run(quick_reproduction):
+    return quick_reproduction
 
 
 def test_exit_code_and_files(run):
@@ -35,7 +33,7 @@ def test_results_schema(run):
     _, _, r = run
     assert r["schema"] == "ilc-control/reproduce/1"
     assert set(r) >= {"schema", "settings", "designs", "paper", "simulations", "claims", "figures",
-                      "timings_s", "elapsed_s"}
+                      "timings_s", "elapsed_s", "certified"}
     s = r["settings"]
     assert s["trials"] == 10 and s["quick"] is True and s["reference_level"] == 300.0
     assert s["thresholds"] == {"1%": 3.0, "0.1%": 0.3}
@@ -70,6 +68,24 @@ def test_verdicts_follow_from_the_numbers(run):
     for mode in ("none", "repeated", "fresh", "fixed+0.5", "fixed-0.5"):
         fake["simulations"][f"case2/indirect/paper/tau4/{mode}/causal"].update(final_rms_mean=0.01, bounded=True)
     assert {c["id"]: c["verdict"] for c in claims.evaluate(fake)}["case2_asymptotic"] == "holds"
+
+
+def test_the_loop_that_runs_is_judged(run):
+    # every certified radius of the causal loop lies below the full-information bound and below the
+    # smallest destabilising radius found; the paper's Case 3 law is not certified at tau = 10
+    _, _, r = run
+    rows = r["certified"]["rows"]
+    assert {x["tau"] for x in rows} == {4, 10}
+    for x in rows:
+        assert x["causal_radius"] <= x["stabilisability_radius"] * (1 + 5e-2)
+        if x["destabilising_radius"] is not None:
+            assert x["causal_radius"] <= x["destabilising_radius"]
+    by_id = {c["id"]: c for c in r["claims"]}
+    assert by_id["case3_tau10_certified"]["verdict"] == "does not hold"
+    fake = copy.deepcopy(r)
+    for x in fake["certified"]["rows"]:
+        x["certified_at_0.5"] = True
+    assert {c["id"]: c["verdict"] for c in claims.evaluate(fake)}["case3_tau10_certified"] == "holds"
 
 
 def test_report_has_the_claims_table(run):

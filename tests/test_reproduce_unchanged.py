@@ -4,26 +4,31 @@
 ``reproduce --quick --trials 10`` written by the code *before* the redesign into
 law objects and a layout by role (timings, the Python version and the figure list
 removed). The same run today must give the same numbers: strings and booleans
-exactly, floats to 1e-9 relative (the only changes allowed are round-off, e.g. a
+exactly, floats to 1e-9 relative; keys and claims added since are allowed (the only changes allowed are round-off, e.g. a
 frozen-kappa grid now built in one place and rounded the same way everywhere).
 """
 
+import copy
 import json
 import math
 from pathlib import Path
 
 import pytest
 
-from ilc_control.__main__ import main
 
 REFERENCE = Path(__file__).parent / "data" / "reproduce_quick_trials10.json"
 
 
 def _compare(a, b, path="results"):
+    # Everything the reference has must be there unchanged; later work may add keys and claims.
     if isinstance(b, dict):
-        assert isinstance(a, dict) and set(a) == set(b), f"{path}: keys {sorted(set(a) ^ set(b))} differ"
+        assert isinstance(a, dict) and set(b) <= set(a), f"{path}: keys {sorted(set(b) - set(a))} missing"
         for k in b:
             _compare(a[k], b[k], f"{path}[{k!r}]")
+    elif path == "results['claims']":
+        by_id = {c["id"]: c for c in a}
+        for c in b:
+            _compare(by_id.get(c["id"]), c, f"{path}[{c['id']!r}]")
     elif isinstance(b, list):
         assert isinstance(a, list) and len(a) == len(b), f"{path}: lengths differ"
         for i, (x, y) in enumerate(zip(a, b)):
@@ -36,10 +41,10 @@ def _compare(a, b, path="results"):
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    out = tmp_path_factory.mktemp("repro_unchanged")
-    assert main(["reproduce", "--quick", "--trials", "10", "--out", str(out), "--no-progress"]) == 0
-    r = json.loads((out / "results.json").read_text())
+def results(quick_reproduction):
+    code, _, r = quick_reproduction
+    assert code == 0
+    r = copy.deepcopy(r)
     for key in ("timings_s", "elapsed_s", "figures"):
         r.pop(key)
     r["settings"].pop("python")

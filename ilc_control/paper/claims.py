@@ -157,6 +157,22 @@ def published_certified(r: dict) -> dict:
             "verdict": _verdict(labels, lambda good, bad: "for " + ", ".join(good) + " (not " + ", ".join(bad) + ")")}
 
 
+def case3_tau10_certified(r: dict) -> dict:
+    rows = [x for x in r.get("certified", {}).get("rows", []) if x["law"] == "case3/indirect" and x["tau"] == 10]
+    if not rows:
+        return {"measured": "not computed", "verdict": "does not hold"}
+    parts, labels = [], {}
+    for x in rows:
+        labels[f"{x['gains']} gains"] = bool(x["certified_at_0.5"])
+        bad = x["destabilising_radius"]
+        parts.append(f"{x['gains']} gains: certified up to {_fmt(x['causal_radius'])} on the loop that runs"
+                     f" ({_fmt(x['delay_free_radius'])} on the delay-free model), destabilised from"
+                     f" {'-' if bad is None else _fmt(bad)}")
+    parts.append(f"no causal controller can be certified beyond {_fmt(rows[0]['stabilisability_radius'])}")
+    return {"measured": "; ".join(parts),
+            "verdict": _verdict(labels, lambda good, bad: "with the " + " and ".join(good))}
+
+
 #: (id, the claim, what the paper reports, criterion, judge)
 CLAIMS = [
     ("case1_three_vs_six",
@@ -182,6 +198,9 @@ CLAIMS = [
     ("case3_taus", "Case 3: the design works for tau = 4 and tau = 10", "works for both",
      "with the non-repetitive disturbance: final mean RMS below that of trial 1 and every realisation bounded"
      " (final RMS below the reference level)", case3_taus),
+    ("case3_tau10_certified", "Case 3 works at tau = 10 with ||Delta|| <= 0.5 (the loop that runs)",
+     "works for tau = 10", "certified (LMIs re-checked) for the causal loop with the true delay over every"
+     " Delta with ||Delta|| <= 0.5, time-varying", case3_tau10_certified),
     ("published_certified", "The published gains satisfy the theorems they were designed with",
      "implied", "stable along the trial: nominally (Case 1), over the uncertainty set kappa in [-0.5, 0.5]"
      " (Cases 2-3)", published_certified),

@@ -76,6 +76,27 @@ def _paper_gains(r: dict) -> list[str]:
     return lines
 
 
+def _certified(r: dict) -> list[str]:
+    c = r.get("certified")
+    if not c:
+        return []
+    lines = ["", "## Certified for the loop that runs", "",
+             "Largest radius ||Delta|| for which each law is certified (LMIs re-checked in numpy, full Delta,"
+             " time-varying): on the paper's delay-free model, and on the causal loop with the true delay;"
+             " the smallest radius at which a destabilising constant Delta was found; and the radius beyond"
+             f" which no causal controller can be certified (full information). Tolerance {c['tolerance']:g}"
+             " relative.", "",
+             "| law | gains | tau | delay-free model | loop that runs | destabilised from | full-information bound |"
+             f" certified at {c['radius']:g} |",
+             "|---|---|---|---|---|---|---|---|"]
+    for x in c["rows"]:
+        bad = "-" if x["destabilising_radius"] is None else _f(x["destabilising_radius"])
+        lines.append(f"| {x['law']} | {x['gains']} | {x['tau']} | {_f(x['delay_free_radius'])} |"
+                     f" {_f(x['causal_radius'])} | {bad} | {_f(x['stabilisability_radius'])} |"
+                     f" {x['certified_at_0.5']} |")
+    return lines
+
+
 def _rms(r: dict) -> list[str]:
     lines = ["", "## RMS per trial (mean over realisations)", "",
              "Uncertainty modes (ERRATA C5): `none`; `fixed+-0.5` (constant kappa); `repeated` (random kappa(t),"
@@ -99,5 +120,5 @@ def _figures(r: dict) -> list[str]:
 
 def write_report(r: dict, path: Path) -> None:
     """Write ``report.md`` from a results dictionary (the content of ``results.json``)."""
-    lines = _claims(r) + _designs(r) + _paper_gains(r) + _rms(r) + _figures(r)
+    lines = _claims(r) + _designs(r) + _paper_gains(r) + _certified(r) + _rms(r) + _figures(r)
     path.write_text("\n".join(lines) + "\n")

@@ -22,6 +22,7 @@ from .._validation import as_int
 from ..sim import DirectILCLoop, ILCLoop, TrialResult
 from ..sim.metrics import trials_to
 from . import cases, claims
+from .certified import certified_table
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
 
@@ -110,8 +111,9 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     proc = cases.injection_molding(tau=4)
-    # 18 design steps, the simulations, 15 figures
-    bar = tqdm(total=19 + (15 if figures else 0), desc="reproduce", disable=not progress, unit="step")
+    # 18 design steps, the simulations, the certified-radius table, 15 figures
+    table_steps = 2 + (4 if quick else 12) * 3
+    bar = tqdm(total=19 + table_steps + (15 if figures else 0), desc="reproduce", disable=not progress, unit="step")
     timings = {}
 
     def step(name, fn):
@@ -134,6 +136,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             "designs": designs,
             "paper": {"gains": paper, "levels": {f"case{c}": v for c, v in cases.PAPER_LEVELS.items()}},
             "simulations": summaries,
+            "certified": certified_table(objects, quick=settings.quick, step=step),
         }
         clean = _finite(results)
         # verdicts from the very numbers written to results.json (non-finite -> null)

@@ -1,0 +1,55 @@
+"""The table "certified for the loop that runs": every law of the reproduction, judged on the paper's
+delay-free model and on the causal loop with the true delay, beside the full-information bound."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Callable
+
+from ..analysis import certified_radius, certify, destabilising_radius, stabilisability_radius
+from ..exceptions import InaccurateSolutionWarning
+from . import cases
+
+__all__ = ["certified_table", "TAUS"]
+
+TAUS = (4, 10)
+
+
+def _laws(objects: dict, quick: bool) -> list[tuple[str, str, Any]]:
+    keys = [(3, "indirect"), (3, "direct")] if quick else [(c, law) for c in (1, 2, 3) for law in ("indirect", "direct")]
+    rows = []
+    for case, law in keys:
+        rows.append((f"case{case}/{law}", "paper", cases.paper_gains(case, law)))
+        rows.append((f"case{case}/{law}", "designed", objects[(case, law)]))
+    return rows
+
+
+def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any]) -> dict[str, Any]:
+    """Certified radii of every law (the paper's gains and the corrected designs) at tau = 4 and 10.
+
+    ``objects`` are the reproduction's designs by ``(case, law)``. Each row: the certified radius
+    on the delay-free model (11)/(61), on the causal loop, the smallest destabilising radius the
+    search found, and the full-information bound; and whether the law is certified at the
+    case study's radius 0.5. Quick mode covers Case 3 only, with a coarser tolerance.
+    """
+    tol = 5e-2 if quick else 1e-2
+    procs = {tau: cases.injection_molding(tau=tau) for tau in TAUS}
+    bounds = {tau: step(f"stabilisability radius, tau = {tau}",
+                        lambda tau=tau: stabilisability_radius(procs[tau], tol=tol)) for tau in TAUS}
+    rows = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        for name, gains, law in _laws(objects, quick):
+            free = step(f"certified radius, {name} {gains}, delay-free",
+                        lambda law=law: certified_radius(procs[4], law, model="delay_free", tol=tol))
+            for tau in TAUS:
+                def judge(law=law, tau=tau):
+                    p = procs[tau]
+                    return (certified_radius(p, law, tol=tol), destabilising_radius(p, law, tol=tol),
+                            certify(p, law, radius=p.radius))
+                causal, bad, cert = step(f"certified radius, {name} {gains}, tau = {tau}", judge)
+                rows.append({"law": name, "gains": gains, "tau": tau, "delay_free_radius": free,
+                             "causal_radius": causal, "destabilising_radius": bad,
+                             "stabilisability_radius": bounds[tau], "certified_at_0.5": cert.certified,
+                             "worst_rho_at_0.5": cert.worst_rho})
+    return {"tolerance": tol, "radius": procs[4].radius, "rows": rows}
