@@ -122,3 +122,43 @@ def test_certify_rejects_bad_input(procs, kwargs, exc, words):
         ilc.certify(procs[4], ilc.cases.paper_gains(1, "indirect"), **kwargs)
     with pytest.raises(TypeError, match="InnerLaw or DirectLaw"):
         ilc.certify(procs[4], "gains")
+
+
+def test_delay_aware_design_at_tau_0_is_the_papers(procs):
+    # with no delay the delayed plant is the plant: Theorem 1 on it is the paper's design, and the
+    # augmented law (K1 on the measured output) is the paper's loop (11)
+    causal = ilc.design_inner_loop(procs[0], radius=0.3)
+    free = ilc.design_inner_loop(procs[0], radius=0.3, model="delay_free")
+    assert causal.law.structure == "augmented" and free.law.structure == "predictor"
+    for name in ("L", "K1", "K2"):
+        np.testing.assert_allclose(getattr(causal.law, name), getattr(free.law, name), rtol=1e-9, atol=1e-12)
+    assert causal.gamma == pytest.approx(free.gamma, rel=1e-9)
+    nat = causal.law.uncertain_loop(procs[0])
+    np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(nat.A_at(0.3)))),
+                               np.sort(np.abs(np.linalg.eigvals(free.law.A_hat(procs[0], 0.3)))), atol=1e-9)
+
+
+def test_delay_aware_design_runs_certified_and_converges(procs):
+    # tau = 4: Theorem 1 on the delayed plant and Theorem 3 on the loop that runs, radius 0.3
+    inner = ilc.design_inner_loop(procs[4], radius=0.3)
+    assert inner.law.L.shape == (6, 1) and inner.valid
+    pd = ilc.design_indirect_ilc(procs[4], inner, disturbance="repetitive")
+    assert pd.radius == 0.3 and pd.valid
+    cert = ilc.certify(procs[4], pd)
+    assert cert.certified and cert.radius == 0.3 and ilc.certified_radius(procs[4], pd, tol=2e-2) >= 0.3
+    # the kernel runs the augmented law on the delayed plant: nominally the loop that runs is the
+    # plant-time loop of the certificate, driven by the set-points the kernel used
+    res = ilc.ILCLoop(procs[4], pd).run(trials=4, disturbance="repetitive")
+    u = np.vstack([res.setpoints[3], 10 * np.sin(np.arange(procs[4].samples))])
+    y = ct.forced_response(pd.law.uncertain_loop(procs[4], frame="plant").statespace(0.0),
+                           np.arange(procs[4].samples), u).outputs
+    np.testing.assert_allclose(np.ravel(y), res.outputs[3], atol=1e-9 * np.abs(res.outputs[3]).max())
+    rms = ilc.ILCLoop(procs[4], pd).run(trials=30, uncertainty="fixed", kappa=0.3, disturbance="repetitive").rms
+    assert np.all(np.diff(rms[1:]) < 0)
+    with pytest.raises(ValueError, match="no delay-free model"):
+        ilc.ILCLoop(procs[4], pd).run(trials=2, model="delay_free")
+
+
+def test_no_causal_design_beyond_the_bound(procs):
+    with pytest.raises(ilc.InfeasibleDesignError, match="stabilisability_radius"):
+        ilc.design_inner_loop(ilc.cases.injection_molding(tau=2), radius=4.0)

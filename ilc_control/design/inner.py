@@ -170,31 +170,38 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
 
 
 def _largest_radius(process: BatchProcess, w_bound: float, solver: str) -> float:
-    """The largest radius (to 1 %) at which Theorem 1 has a certified solution for ``process``."""
-    def feasible(r: float) -> bool:
+    """The largest radius (to 1 %) at which Theorem 1 has a certified solution for ``process``.
+
+    Bisection on feasibility (one margin-maximising solve per step), then a step back of 1 % at
+    a time until the design's own solve (minimise, then back off) also succeeds there: near the
+    edge the minimisation's imposed margin may no longer fit.
+    """
+    def solves(r: float, full: bool) -> bool:
         if r > 0 and process.uncertainty is None:
             return False
         try:
             prog, _, _ = inner_loop_lmi(process, radius=r, w_bound=w_bound)
-            # the design's own solve (minimise, then back off): feasibility alone is not enough
-            # near the edge, where the minimisation's imposed margin no longer fits
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", InaccurateSolutionWarning)
-                prog.solve(minimise=lambda v, o: v.rho, solver=solver)
+                prog.solve(minimise=(lambda v, o: v.rho) if full else None, solver=solver)
             return True
         except InfeasibleDesignError:
             return False
 
     lo, hi = 0.0, max(process.radius, 0.1)
-    if not feasible(0.0):
+    if not solves(0.0, False):
         return 0.0
-    while feasible(hi):
+    while solves(hi, False):
         lo, hi = hi, 2 * hi
         if hi > 1e3:
-            return lo
+            break
     while hi - lo > 1e-2 * hi:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
+        lo, hi = (mid, hi) if solves(mid, False) else (lo, mid)
+    for _ in range(5):
+        if lo == 0 or solves(lo, True):
+            return lo
+        lo *= 0.99
     return lo
 
 

@@ -4,6 +4,7 @@ delay-free model and on the causal loop with the true delay, beside the full-inf
 from __future__ import annotations
 
 import warnings
+from functools import partial
 from typing import Any, Callable
 
 from ..analysis import certified_radius, certify, destabilising_radius, stabilisability_radius
@@ -24,6 +25,11 @@ def _laws(objects: dict, quick: bool) -> list[tuple[str, str, Any]]:
     return rows
 
 
+def _judge(p: Any, law: Any, tol: float) -> tuple:
+    return (certified_radius(p, law, tol=tol), destabilising_radius(p, law, tol=tol),
+            certify(p, law, radius=p.radius))
+
+
 def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any]) -> dict[str, Any]:
     """Certified radii of every law (the paper's gains and the corrected designs) at tau = 4 and 10.
 
@@ -34,20 +40,17 @@ def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable
     """
     tol = 5e-2 if quick else 1e-2
     procs = {tau: cases.injection_molding(tau=tau) for tau in TAUS}
-    bounds = {tau: step(f"stabilisability radius, tau = {tau}",
-                        lambda tau=tau: stabilisability_radius(procs[tau], tol=tol)) for tau in TAUS}
+    bounds = {tau: step(f"stabilisability radius, tau = {tau}", partial(stabilisability_radius, procs[tau], tol=tol))
+              for tau in TAUS}
     rows = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
         for name, gains, law in _laws(objects, quick):
             free = step(f"certified radius, {name} {gains}, delay-free",
-                        lambda law=law: certified_radius(procs[4], law, model="delay_free", tol=tol))
+                        partial(certified_radius, procs[4], law, model="delay_free", tol=tol))
             for tau in TAUS:
-                def judge(law=law, tau=tau):
-                    p = procs[tau]
-                    return (certified_radius(p, law, tol=tol), destabilising_radius(p, law, tol=tol),
-                            certify(p, law, radius=p.radius))
-                causal, bad, cert = step(f"certified radius, {name} {gains}, tau = {tau}", judge)
+                causal, bad, cert = step(f"certified radius, {name} {gains}, tau = {tau}",
+                                         partial(_judge, procs[tau], law, tol))
                 rows.append({"law": name, "gains": gains, "tau": tau, "delay_free_radius": free,
                              "causal_radius": causal, "destabilising_radius": bad,
                              "stabilisability_radius": bounds[tau], "certified_at_0.5": cert.certified,
