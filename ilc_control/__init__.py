@@ -48,6 +48,7 @@ _LAZY = {
     "TrialResult": "sim.results",
     "stability_along_trial": "analysis.stability",
     "finite_trial_convergence": "analysis.stability",
+    "trial_convergence": "analysis.stability",
     "lyapunov_test": "analysis.lyapunov",
     "certify": "analysis.robust",
     "certified_radius": "analysis.robust",

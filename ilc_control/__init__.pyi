@@ -21,6 +21,7 @@ from .analysis.robust import destabilising_radius as destabilising_radius
 from .analysis.robust import stabilisability_radius as stabilisability_radius
 from .analysis.stability import finite_trial_convergence as finite_trial_convergence
 from .analysis.stability import stability_along_trial as stability_along_trial
+from .analysis.stability import trial_convergence as trial_convergence
 from .design.direct import design_direct_ilc as design_direct_ilc
 from .design.indirect import design_indirect_ilc as design_indirect_ilc
 from .design.inner import design_inner_loop as design_inner_loop

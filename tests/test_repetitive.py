@@ -111,3 +111,16 @@ def test_lifted_map_is_the_simulated_trial_to_trial_map(proc, law):
     pt = ilc.stability_along_trial(proc, g, radius=0, lyapunov=False).nominal
     G0 = lifted_map(proc, g)
     assert np.linalg.norm(G0, 2) <= pt.max_gain_G * (1 + 1e-9)
+
+
+def test_convergence_is_said_honestly(proc):
+    # Case 2 direct at kappa = +0.5: convergent over the finite trial (|D| < 1) but not monotone, and the
+    # error grows by orders of magnitude first; the bound on that growth holds for the simulated trials
+    g = ilc.cases.paper_gains(2, "direct")
+    c = ilc.trial_convergence(proc, g, kappa=0.5, trials=20)
+    assert c.asymptotic and not c.monotone and c.peak_growth > 1e4 and c.verdict.startswith("converges, after")
+    res = ilc.DirectILCLoop(proc, g).run(trials=16, uncertainty="fixed", kappa=0.5, model="delay_free")
+    e = res.errors
+    growth = max(np.linalg.norm(e[k]) / np.linalg.norm(e[1]) for k in range(2, 16))
+    assert growth > 1e3 and growth <= c.peak_growth * (1 + 1e-9)
+    assert ilc.trial_convergence(proc, ilc.cases.paper_gains(1, "indirect")).verdict == "converges monotonically"

@@ -6,8 +6,9 @@ from .hinf import hinf_norm
 from .lyapunov import lyapunov_test
 from .robust import (RobustCertificate, certified_radius, certify, destabilising_radius,
                      stabilisability_radius)
-from .stability import PointAnalysis, StabilityReport, analyse_xi, finite_trial_convergence, stability_along_trial
+from .stability import (PointAnalysis, StabilityReport, TrialConvergence, analyse_xi, finite_trial_convergence,
+                        stability_along_trial, trial_convergence)
 
 __all__ = ["RobustCertificate", "certify", "certified_radius", "destabilising_radius", "stabilisability_radius",
            "hinf_norm", "lyapunov_test", "PointAnalysis", "StabilityReport", "analyse_xi",
-           "finite_trial_convergence", "stability_along_trial"]
+           "finite_trial_convergence", "stability_along_trial", "TrialConvergence", "trial_convergence"]

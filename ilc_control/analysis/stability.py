@@ -24,7 +24,7 @@ from ..model import kappa_grid
 from .lyapunov import lyapunov_test
 
 __all__ = ["stability_along_trial", "analyse_xi", "finite_trial_convergence", "PointAnalysis",
-           "StabilityReport"]
+           "StabilityReport", "TrialConvergence", "trial_convergence"]
 
 
 @dataclass(frozen=True)
@@ -208,3 +208,69 @@ def finite_trial_convergence(process: Any, gains: Any, kappa: float = 0.0) -> tu
     """
     G = as_law(gains, (IndirectLaw, DirectLaw)).lifted_map(process, kappa)
     return float(np.max(np.abs(np.diag(G)))), float(np.linalg.norm(G, 2))
+
+
+@dataclass(frozen=True)
+class TrialConvergence:
+    """How the error of a finite trial evolves from trial to trial, ``e_k+1 = G_T e_k`` (no disturbance change).
+
+    ``asymptotic``: the spectral radius of ``G_T`` (``= rho(D)``, the trial length being finite)
+    is below 1: the error converges, however long it takes; ``monotone``: ``||G_T|| < 1``, the
+    error shrinks in l2 on every trial; ``peak_growth``: the largest ``||G_T^k||`` over
+    ``k = 1..trials``, a bound on how much the error can grow on the way, reached at
+    ``peak_trial``. Spectral stability along the trial is asymptotic too: a loop can grow
+    by many orders of magnitude first.
+    """
+
+    kappa: float
+    model: str
+    spectral_radius: float
+    norm: float
+    peak_growth: float
+    peak_trial: int
+    trials: int
+
+    @property
+    def asymptotic(self) -> bool:
+        return self.spectral_radius < 1
+
+    @property
+    def monotone(self) -> bool:
+        return self.norm < 1
+
+    @property
+    def verdict(self) -> str:
+        """``"converges monotonically"``, ``"converges after growing ..."`` or ``"diverges"``."""
+        if not self.asymptotic:
+            return "diverges"
+        if self.monotone:
+            return "converges monotonically"
+        return (f"converges, after the error grows by up to {self.peak_growth:.3g} times"
+                f" (trial {self.peak_trial} of the {self.trials} examined)")
+
+
+def trial_convergence(process: Any, gains: Any, *, kappa: float = 0.0, model: str = "delay_free",
+                      trials: int = 50) -> TrialConvergence:
+    """Asymptotic and monotone convergence, and the transient growth bound, of a learning law.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> c = ilc.trial_convergence(ilc.cases.injection_molding(), ilc.cases.paper_gains(2, "direct"), kappa=0.5)
+    >>> c.asymptotic, c.monotone, c.peak_growth > 1e4
+    (True, False, True)
+    """
+    law = as_law(gains, (IndirectLaw, DirectLaw))
+    trials = as_int("trials", trials, minimum=1)
+    G = law.repetitive_form(process, kappa, model=model).lifted(process.samples)
+    power = np.eye(G.shape[0])
+    peak, at = 0.0, 0
+    for k in range(1, trials + 1):
+        power = G @ power
+        g = float(np.linalg.norm(power, 2))
+        if g > peak:
+            peak, at = g, k
+        if not np.isfinite(g):
+            break
+    return TrialConvergence(kappa=float(kappa), model=model, spectral_radius=float(np.max(np.abs(np.diag(G)))),
+                            norm=float(np.linalg.norm(G, 2)), peak_growth=peak, peak_trial=at, trials=trials)
