@@ -232,3 +232,26 @@ def test_import_does_not_load_picos_or_matplotlib():
 def test_unknown_attribute_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'ILCloop'"):
         ilc.ILCloop
+
+
+def test_direct_law_trial_0_with_its_feedback_term(proc):
+    # Trial 0 of law (60) is the open-loop uncertain plant: at kappa = +0.5 (a pole at 1.15) it explodes.
+    # With the feedback term from trial 0 it is the within-trial closed loop, and later trials follow the law.
+    g = ilc.cases.paper_gains(1, "direct")
+    dA, dB = proc.uncertainty.perturbation(0.5)
+    assert np.max(np.abs(np.linalg.eigvals(proc.A + dA))) == pytest.approx(1.15, abs=0.01)
+    run = dict(uncertainty="fixed", kappa=0.5, disturbance="repetitive")
+    open_loop = ilc.DirectILCLoop(proc, g).run(trials=2, **run)
+    fed = ilc.DirectILCLoop(proc, g, feedback_trial0=True).run(trials=2, **run)
+    assert open_loop.rms[0] > 1e10 and fed.rms[0] < 1e3
+    # trial 0 with feedback is the within-trial loop of the law driven by d alone (w = 0): python-control
+    cl = g.uncertain_loop(proc).statespace(0.5)
+    tau, T = proc.tau, proc.samples
+    d = np.concatenate([np.zeros(tau), 10 * np.sin(np.arange(T))])
+    y = ct.forced_response(cl, np.arange(T + tau), np.vstack([np.zeros(T + tau), d])).outputs
+    np.testing.assert_allclose(fed.outputs[0], np.ravel(y)[tau:], atol=1e-9 * np.abs(y).max())
+    # without uncertainty or disturbance the option changes nothing: u_0 = 0 either way
+    nominal = ilc.DirectILCLoop(proc, g, feedback_trial0=True).run(trials=8)
+    np.testing.assert_allclose(nominal.rms, ilc.DirectILCLoop(proc, g).run(trials=8).rms, rtol=1e-9)
+    with pytest.raises(TypeError, match="feedback_trial0"):
+        ilc.DirectILCLoop(proc, g, feedback_trial0="yes")

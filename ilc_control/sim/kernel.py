@@ -180,7 +180,7 @@ def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi,
+def _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0,
                 r, kappa, dist, y_out, u_out):
     K, p, T = y_out.shape
     n = A.shape[0]
@@ -229,6 +229,14 @@ def _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi,
                         for b in range(p):
                             acc += Kd2[a, b] * e_prev[b, j] + Kd3[a, b] * (e_prev[b, jn] - e_prev[b, j])
                         hist[j, a] = acc
+                elif feedback0:
+                    # trial 0 with the law's feedback term only, u_0(t) = Kd1 x_p,0(t), instead of the
+                    # open loop u_0 = 0 (which an unstable uncertain plant does not survive)
+                    for a in range(m):
+                        acc = 0.0
+                        for b in range(n):
+                            acc += Kd1[a, b] * xp[b]
+                        hist[j, a] = acc
             if t >= 0:
                 for c in range(m):
                     v[c] = hist[t, c]
@@ -255,11 +263,11 @@ def _indirect_kernel(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measur
 
 
 @njit(cache=True, parallel=True)
-def _direct_kernel(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi,
+def _direct_kernel(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0,
                    r, kappa, dist, y_out, u_out):
     for i in prange(y_out.shape[0]):
         ii = np.int64(i)
-        _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, r,
+        _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0, r,
                     kappa[min(ii, kappa.shape[0] - 1)], dist[min(ii, dist.shape[0] - 1)],
                     y_out[i], u_out[i])
 
@@ -309,13 +317,16 @@ def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndar
 
 
 def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
-                    delay_free: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Run the direct-type law (60); returns ``(outputs, inputs)``, each ``(M, K, ch, T)``."""
+                    delay_free: bool = False, feedback_trial0: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Run the direct-type law (60); returns ``(outputs, inputs)``, each ``(M, K, ch, T)``.
+
+    ``feedback_trial0``: trial 0 runs ``u_0 = Kd1 x_p`` instead of the open loop ``u_0 = 0``.
+    """
     A, B, C, Bd, dA1, dB1, r, kappa, dist, shape = _common(process, kappa, dist, trials)
     tau = 0 if delay_free else process.tau
     Atau, Phi = predictor_matrices(A, B, tau)
     y = np.empty(shape)
     u = np.empty(shape[:2] + (B.shape[1], shape[3]))
     _direct_kernel(A, B, C, Bd, dA1, dB1, _c(gains.Ld), _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3),
-                   Atau, Phi, r, kappa, dist, y, u)
+                   Atau, Phi, bool(feedback_trial0), r, kappa, dist, y, u)
     return y, u

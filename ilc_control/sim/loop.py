@@ -159,6 +159,10 @@ class ILCLoop(_Loop):
 class DirectILCLoop(_Loop):
     """The direct-type law (60) on the causal delayed plant (see :class:`ilc_control.DirectLaw`).
 
+    Trial 0 is the paper's ``u_0 = 0``: the *open-loop* uncertain plant, which for kappa = +0.5
+    has a pole at 1.15 and, driven by the disturbance ``10 sin(t)``, an RMS above 1e10. With
+    ``feedback_trial0=True`` trial 0 runs the law's feedback term ``u_0 = Kd1 x_p`` instead.
+
     Examples
     --------
     >>> import ilc_control as ilc
@@ -171,6 +175,13 @@ class DirectILCLoop(_Loop):
     law_name = "direct"
     _law_type = DirectLaw
 
+    def __init__(self, process: BatchProcess, gains: Any, *, feedback_trial0: bool = False) -> None:
+        super().__init__(process, gains)
+        if not isinstance(feedback_trial0, bool):
+            raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
+        self.feedback_trial0 = feedback_trial0
+
     def _simulate(self, kap, d, trials, delay_free):
-        y, u = simulate_direct(self.process, self.law, kap, d, trials, delay_free=delay_free)
+        y, u = simulate_direct(self.process, self.law, kap, d, trials, delay_free=delay_free,
+                               feedback_trial0=self.feedback_trial0)
         return y, u, None
