@@ -8,6 +8,7 @@ for it: :func:`as_law` is the one place that unwraps it.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
@@ -35,7 +36,7 @@ def check_shape(name: str, arr: np.ndarray, shape: tuple[int, int]) -> None:
         raise DimensionError(f"{name}: expected shape {shape} for this process, got {arr.shape}")
 
 
-class Law:
+class Law(ABC):
     """Base class of the law objects. Subclasses are frozen dataclasses.
 
     ``GAINS`` names the gain matrices in order, ``COLUMNS`` those that are observer
@@ -65,9 +66,9 @@ class Law:
 
     __hash__ = object.__hash__
 
+    @abstractmethod
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         """The shape each gain must have for ``process``."""
-        raise NotImplementedError  # pragma: no cover - every concrete law defines it
 
     def check(self, process: Any) -> Law:
         """Raise :class:`DimensionError` unless every gain fits ``process``; returns the law."""

@@ -8,6 +8,7 @@ their law for everything specific to it (gains, closed loops).
 from __future__ import annotations
 
 import numbers
+from abc import ABC, abstractmethod
 from typing import Any
 
 import control as ct
@@ -40,7 +41,7 @@ def _disturbance(process: BatchProcess, disturbance: Any) -> Disturbance:
     return d
 
 
-class _Loop:
+class _Loop(ABC):
     law_name = ""
     _law_type: type = object
 
@@ -62,8 +63,9 @@ class _Loop:
         """The nominal loop within one trial as a ``control.StateSpace`` (see the law's ``closed_loop``)."""
         return self.law.closed_loop(self.process, model=model)
 
+    @abstractmethod
     def _simulate(self, kap: np.ndarray, d: np.ndarray, trials: int, delay_free: bool) -> tuple:
-        raise NotImplementedError  # pragma: no cover - each loop defines it
+        """The kernel call of the loop's law: ``(outputs, inputs, setpoints or None)``."""
 
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
