@@ -195,3 +195,25 @@ def test_no_inner_loop_for_an_unstabilisable_plant(proc):
 def test_bad_input(proc, inner, call, exc, words):
     with pytest.raises(exc, match=words):
         call(proc, inner)
+
+
+def test_hinf_norm_with_poles_at_zero():
+    # python-control without Slycot refuses poles at z = 0; the bilinear map does not
+    from ilc_control.analysis import hinf_norm
+    rng = np.random.default_rng(1)
+    w = np.linspace(0, np.pi, 40001)
+    for _ in range(5):
+        A = np.diag(np.concatenate([[0.0, 0.0], rng.uniform(-0.9, 0.9, 2)]))
+        A[0, 1] = 1.0                                  # a Jordan block at 0, like an input register
+        sys = ct.ss(A, rng.normal(size=(4, 1)), rng.normal(size=(1, 4)), [[0.0]], 1)
+        sweep = np.abs(sys(np.exp(1j * w))).max()
+        assert sweep * (1 - 1e-8) <= hinf_norm(sys) <= sweep * (1 + 1e-6)   # bisection tolerance 1e-9
+    sys = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1)
+    assert hinf_norm(sys) == pytest.approx(2.0, rel=1e-8)               # 1 / (1 - 0.5), at w = 0
+
+
+def test_a_first_order_plant_designs():
+    # the minimal case of a deadbeat optimum: the inner loop's check used to fail inside python-control
+    p = ilc.BatchProcess(plant=ilc.plant_from_tf([0, 1], [1, 0]), Bd=[[1.0]], tau=0, alpha=50, reference=np.ones(51))
+    d = ilc.design_inner_loop(p, robust=False, model="delay_free")
+    assert d.valid and d.hinf_norm <= d.gamma

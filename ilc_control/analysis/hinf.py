@@ -1,13 +1,39 @@
 """The H-infinity norm used by the designs' independent checks and the reproduction."""
 
+from __future__ import annotations
+
 import control as ct
 import numpy as np
 
 __all__ = ["hinf_norm"]
 
 
+def _to_continuous(sys: ct.StateSpace) -> ct.StateSpace:
+    """The bilinear map ``z = (1 + s) / (1 - s)``: the unit circle onto the imaginary axis, norm unchanged."""
+    A, B, C, D = sys.A, sys.B, sys.C, sys.D
+    Mi = np.linalg.inv(A + np.eye(A.shape[0]))        # -1 is not a pole of a stable system
+    return ct.ss(Mi @ (A - np.eye(A.shape[0])), np.sqrt(2) * Mi @ B, np.sqrt(2) * C @ Mi, D - C @ Mi @ B)
+
+
 def hinf_norm(sys: ct.StateSpace) -> float:
-    """True H-infinity norm of a discrete StateSpace by python-control (inf if unstable)."""
-    if np.max(np.abs(np.linalg.eigvals(sys.A))) >= 1:
+    """True H-infinity norm of a discrete StateSpace by python-control (inf if unstable).
+
+    python-control without Slycot refuses discrete systems with poles at ``z = 0`` (a deadbeat
+    observer, a first-order plant, an input register): those are mapped to continuous time by
+    the bilinear transform, which keeps the norm, and measured there.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from ilc_control.analysis import hinf_norm
+    >>> round(hinf_norm(ct.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.5]], [[0.0]], 1)), 6)
+    1.5
+    """
+    if sys.nstates and np.max(np.abs(np.linalg.eigvals(sys.A))) >= 1:
         return np.inf
-    return float(ct.norm(sys, "inf", tol=1e-9))
+    if sys.nstates == 0:
+        return float(np.linalg.norm(sys.D, 2))
+    try:
+        return float(ct.norm(sys, "inf", tol=1e-9))
+    except ct.ControlArgument:
+        return float(ct.norm(_to_continuous(sys), "inf", tol=1e-9))
