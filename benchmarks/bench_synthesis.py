@@ -40,7 +40,7 @@ def main():
     timed("Theorem 2 (31)", lambda: ilc.design_indirect_ilc(proc, inner_n, model="delay_free"))
     timed("Theorem 3 (35)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="repetitive", model="delay_free"))
     timed("Theorem 4 (45)", lambda: ilc.design_indirect_ilc(proc, inner_r, disturbance="nonrepetitive", model="delay_free"))
-    timed("(66)", lambda: ilc.design_direct_ilc(proc))
+    timed("(66)", lambda: ilc.design_direct_ilc(proc, model="delay_free"))
     timed("(68)", lambda: ilc.design_direct_ilc(proc, disturbance="repetitive", model="delay_free"))
     timed("(70)", lambda: ilc.design_direct_ilc(proc, disturbance="nonrepetitive", model="delay_free"))
     wall = time.perf_counter() - t_all

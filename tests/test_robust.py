@@ -162,3 +162,19 @@ def test_delay_aware_design_runs_certified_and_converges(procs):
 def test_no_causal_design_beyond_the_bound(procs):
     with pytest.raises(ilc.InfeasibleDesignError, match="stabilisability_radius"):
         ilc.design_inner_loop(ilc.cases.injection_molding(tau=2), radius=4.0)
+
+
+def test_direct_law_with_its_learning_gains_designed_on_the_loop_that_runs(procs):
+    # (68)'s Ld, Kd1, then Kd2, Kd3 by Theorem 3 on the causal repetitive process: certified there
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        free = ilc.design_direct_ilc(procs[4], disturbance="repetitive", radius=0.3, model="delay_free")
+        causal = ilc.design_direct_ilc(procs[4], disturbance="repetitive", radius=0.3)
+    np.testing.assert_array_equal(causal.law.Ld, free.law.Ld)
+    np.testing.assert_array_equal(causal.law.Kd1, free.law.Kd1)
+    assert causal.valid and "causal loop" in causal.lmi
+    cert = ilc.certify(procs[4], causal)
+    assert cert.certified and cert.radius == 0.3
+    rms = ilc.DirectILCLoop(procs[4], causal).run(trials=25, uncertainty="fixed", kappa=0.3,
+                                                  disturbance="repetitive").rms
+    assert rms[-1] < rms[1]

@@ -39,9 +39,10 @@ def _designs(proc, inner, inner_nominal):
         ("indirect", "none"): ilc.design_indirect_ilc(proc, inner_nominal, model="delay_free"),
         ("indirect", "repetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="repetitive", model="delay_free"),
         ("indirect", "nonrepetitive"): ilc.design_indirect_ilc(proc, inner, disturbance="nonrepetitive", model="delay_free"),
-        ("direct", "none"): ilc.design_direct_ilc(proc),
-        ("direct", "repetitive"): ilc.design_direct_ilc(proc, disturbance="repetitive"),
-        ("direct", "nonrepetitive"): ilc.design_direct_ilc(proc, disturbance="nonrepetitive"),
+        ("direct", "none"): ilc.design_direct_ilc(proc, model="delay_free"),
+        ("direct", "repetitive"): ilc.design_direct_ilc(proc, disturbance="repetitive", model="delay_free"),
+        ("direct", "nonrepetitive"): ilc.design_direct_ilc(proc, disturbance="nonrepetitive",
+                                                       model="delay_free"),
     }
 
 
@@ -159,7 +160,7 @@ def test_no_design_exists_when_CB_is_zero(proc, inner):
     p = dataclasses.replace(proc, plant=ct.ss(proc.A, [[0.0], [1.0]], proc.C, 0, 1))
     assert (p.C @ p.B).item() == 0.0
     with pytest.raises(ilc.InfeasibleDesignError) as exc:
-        ilc.design_direct_ilc(p)
+        ilc.design_direct_ilc(p, model="delay_free")
     assert "infeasible" in exc.value.status
     inner_p = ilc.design_inner_loop(p, model="delay_free")        # the inner loop alone exists
     with pytest.raises(ilc.InfeasibleDesignError) as exc:

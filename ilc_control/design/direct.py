@@ -13,11 +13,12 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_positive_float, choice
-from ..laws import DirectLaw
+from ..laws import MODELS, DirectLaw
 from ..laws.composite import Composite
 from ..lmi import LMIProgram, NumericOps
 from ..model import DISTURBANCE_KINDS, BatchProcess
 from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
+from .learning import THEOREM, learning_gains
 from .result import Design
 from .structure import OutputStructure
 
@@ -107,7 +108,7 @@ def direct_ilc_lmi(process: BatchProcess, *, disturbance: str, radius: float,
 
 @recorded
 def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radius: float | None = None,
-                      w_bound: float = W_BOUND, solver: str = "cvxopt") -> Design:
+                      model: str = "causal", w_bound: float = W_BOUND, solver: str = "cvxopt") -> Design:
     """Design the direct-type law (60) by (66), (68) or (70).
 
     Parameters
@@ -118,21 +119,29 @@ def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radiu
         a non-repetitive disturbance, minimising gamma_d.
     radius : float, optional
         Uncertainty radius for (68)/(70) (default the process's own).
+    model : {"causal", "delay_free"}
+        ``"delay_free"``: the paper's joint design of all four gains on its delay-free model (61)
+        (the reproduction's). ``"causal"`` (default): the observer and state feedback ``Ld, Kd1``
+        of that joint design, then ``Kd2, Kd3`` designed again on the repetitive process of the
+        loop that runs (Theorem 2, 3 or 4 with the within-trial gains fixed); the joint LMI has
+        no convex form on the delayed loop. The certificate is the second LMI's.
 
     Returns
     -------
     Design
-        ``law`` is an :class:`ilc_control.DirectLaw`; ``gamma`` is gamma_d for (70).
+        ``law`` is an :class:`ilc_control.DirectLaw`; ``gamma`` is gamma_d for (70) (or
+        Theorem 4's level on the loop that runs).
 
     Examples
     --------
     >>> import ilc_control as ilc
-    >>> d = ilc.design_direct_ilc(ilc.cases.injection_molding())
+    >>> d = ilc.design_direct_ilc(ilc.cases.injection_molding(), model="delay_free")
     >>> d.analysis.nominal.stable and d.certificate.holds
     True
     """
     check_process(process)
     choice("disturbance", disturbance, DISTURBANCE_KINDS)
+    choice("model", model, MODELS)
     w_bound = as_positive_float("w_bound", w_bound)
     r = ilc_radius(process, disturbance, radius,
                    "(66) is nominal; for uncertainty use disturbance='repetitive' (68) or 'nonrepetitive' (70)")
@@ -152,5 +161,15 @@ def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radiu
     Kt, Lt = law.Ktilde(C), law.Ltilde(C)
     rec = max(np.max(np.abs(Zf(v, o) @ Winv - Kt)), np.max(np.abs(Rdf(v, o) @ Winv - Lt)))
     rec /= max(1.0, np.max(np.abs(law.Kd1)), np.max(np.abs(law.Ld @ C)))
-    return ilc_design(process, law, sol, lmi=_LMI[disturbance], radius=r, disturbance=disturbance, level="gamma_d",
-                      checks={"recovery exact": bool(rec < 1e-10)}, measures={"recovery_error": float(rec)})
+    checks, measures = {"recovery exact": bool(rec < 1e-10)}, {"recovery_error": float(rec)}
+    if model == "delay_free":
+        return ilc_design(process, law, sol, lmi=_LMI[disturbance], radius=r, disturbance=disturbance,
+                          level="gamma_d", checks=checks, measures=measures)
+    # the learning gains again, on the loop that runs (Ld, Kd1 fixed: W = I, Kp = Kd1)
+    Kd, Kd3, sol = learning_gains(law.uncertain_loop(process, "causal", "plant"), disturbance=disturbance,
+                                  radius=r, w_bound=w_bound, solver=solver)
+    law = DirectLaw(Ld=law.Ld, Kd1=law.Kd1, Kd2=Kd + Kd3, Kd3=Kd3,
+                    source=f"designed: {_LMI[disturbance]} for Ld, Kd1; {THEOREM[disturbance]} on the loop that runs"
+                           f" for Kd2, Kd3, radius {r:g}")
+    return ilc_design(process, law, sol, lmi=f"{_LMI[disturbance]} + {THEOREM[disturbance]}, causal loop", radius=r,
+                      disturbance=disturbance, level="gamma", checks=checks, measures=measures, model="causal")

@@ -64,7 +64,7 @@ def design_all(proc: BatchProcess, step: Step) -> tuple[dict, dict, dict]:
 def _ilc_design(proc: BatchProcess, law: str, dist: str, inner: dict[str, Design],
                 inner_key: str | None) -> Callable[[], Design]:
     if inner_key is None:
-        return lambda: design_direct_ilc(proc, disturbance=dist)
+        return lambda: design_direct_ilc(proc, disturbance=dist, model="delay_free")
     return lambda: design_indirect_ilc(proc, inner[inner_key], disturbance=dist, model="delay_free")
 
 
