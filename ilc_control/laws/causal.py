@@ -193,7 +193,8 @@ def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name
 
 
 def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> UncertainLoop:
-    """The same loop at plant time: state ``[x; y(t-tau)..y(t-1); v(t-tau)..v(t-1); c(t-tau)]``.
+    """The same loop at plant time: state ``[x; y(t-tau)..y(t-1); v(t-tau)..v(t-1); c(t-tau)]``
+    (the ``v`` register only for a controller that reads the input register).
 
     Its input is the set-point as the plant feels it, ``w(t - tau)`` (``y_r(t)`` for the
     indirect law); from rest it gives the outputs of :func:`natural_loop` exactly.
@@ -203,7 +204,10 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
     n, m = B.shape
     p, tau = C.shape[0], process.tau
     nc = ctrl.Ac.shape[0]
-    ny, nv = tau * p, tau * m
+    # the register of applied inputs is kept only for a controller that reads it (the predictor's);
+    # for the augmented observer it would be tau m unobservable states that slow every LMI down
+    uses_register = bool(np.any(ctrl.Dy[:, p:]) or np.any(ctrl.By[:, p:]))
+    ny, nv = tau * p, (tau * m if uses_register else 0)
     N = n + ny + nv + nc
     iy, iv, ic = n, n + ny, n + ny + nv
     # the controller's measurement y_m = [y(t - tau); r(t - tau)] = [oldest y; the v register]
@@ -212,7 +216,7 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
         Mm[:p, :n] = C
     else:
         Mm[:p, iy:iy + p] = np.eye(p)
-        Mm[p:, iv:iv + nv] = np.eye(nv)
+        Mm[p:p + nv, iv:iv + nv] = np.eye(nv)
     Kv = ctrl.Dy @ Mm                               # v = Kv xi + Cc c + Dw w
     Kv[:, ic:] += ctrl.Cc
     Az = np.zeros((N, N))
@@ -221,13 +225,14 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
     if tau:
         Az[iy:iy + ny - p, iy + p:iy + ny] = np.eye(ny - p)     # shift the output register
         Az[iy + ny - p:iy + ny, :n] = C                        # ... and append y(t)
-        Az[iv:iv + nv - m, iv + m:iv + nv] = np.eye(nv - m)     # shift the applied inputs
-        Az[iv + nv - m:iv + nv] = Kv                           # ... and append v(t)
+        if nv:
+            Az[iv:iv + nv - m, iv + m:iv + nv] = np.eye(nv - m)     # shift the applied inputs
+            Az[iv + nv - m:iv + nv] = Kv                           # ... and append v(t)
     Az[ic:] += ctrl.By @ Mm
     Az[ic:, ic:] += ctrl.Ac
     Bw = np.zeros((N, ctrl.Dw.shape[1]))
     Bw[:n] = B @ ctrl.Dw
-    if tau:
+    if tau and nv:
         Bw[iv + nv - m:iv + nv] = ctrl.Dw
     Bw[ic:] = ctrl.Bw
     Fz = Fb @ Kv
