@@ -8,11 +8,10 @@ import numpy as np
 
 from ..exceptions import InfeasibleDesignError
 from ..laws.causal import UncertainLoop
-from ..laws.repetitive import trial_process
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["trial_process", "robust_stability_lmi", "trial_lmi", "P_BOUND"]   # trial_process re-exported
+__all__ = ["robust_stability_lmi", "trial_lmi", "P_BOUND"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
 P_BOUND = 1e4

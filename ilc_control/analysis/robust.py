@@ -34,7 +34,8 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import uncertainty_of
 from ..lmi import LMIProgram
 from ..lmi.program import Certificate
-from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi, trial_process
+from ..laws.repetitive import trial_process
+from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi
 
 __all__ = ["RobustCertificate", "certify", "certified_radius", "stabilisability_radius", "destabilising_radius",
            "destabilising_search"]
@@ -151,6 +152,11 @@ def _prepare(process: Any, gains: Any, radius: float | None, model: str, part: s
     return law, r
 
 
+def _trial(process: Any, law: Any, model: str) -> tuple:
+    """``(Xi0, E, H, n_state)`` of the law's repetitive process, the loop at plant time."""
+    return trial_process(law.uncertain_loop(process, model, "plant"), *law.learning_gains)
+
+
 def _learning(law: Any, part: str) -> bool:
     return part == "all" and isinstance(law, (IndirectLaw, DirectLaw))
 
@@ -208,7 +214,7 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     trial_ok = None
     learning = _learning(law, part)
     if learning:
-        Xi0, E, H, ns = trial_process(law.uncertain_loop(process, model, "plant"), *law.learning_gains)
+        Xi0, E, H, ns = _trial(process, law, model)
         tsol = _solve(trial_lmi(Xi0, E, H, ns, r)) if inner_ok else None
         trial_ok = tsol is not None
         if tsol is not None:
@@ -233,7 +239,7 @@ def _measure(process: Any, law: Any, model: str, learning: bool, frequencies: in
     loop = law.uncertain_loop(process, model, "natural")
     if not learning:
         return lambda Delta: _radius(loop.A_at(Delta))
-    Xi0, E, H, ns = trial_process(law.uncertain_loop(process, model, "plant"), *law.learning_gains)
+    Xi0, E, H, ns = _trial(process, law, model)
 
     def measure(Delta):
         inner = _radius(loop.A_at(Delta))
@@ -247,7 +253,7 @@ def _inner_holds(process: Any, law: Any, r: float, model: str) -> bool:
 
 
 def _trial_holds(process: Any, law: Any, r: float, model: str) -> bool:
-    Xi0, E, H, ns = trial_process(law.uncertain_loop(process, model, "plant"), *law.learning_gains)
+    Xi0, E, H, ns = _trial(process, law, model)
     return _solve(trial_lmi(Xi0, E, H, ns, r)) is not None
 
 

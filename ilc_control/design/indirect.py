@@ -19,32 +19,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 
 from .._validation import as_positive_float, choice
 from ..laws import MODELS, IndirectLaw, InnerLaw, as_law
-from ..lmi import LMIProgram
 from ..model import DISTURBANCE_KINDS, BatchProcess
 from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
-from .learning import THEOREM, learning_gains, learning_lmi
+from .learning import THEOREM, learning_gains
 from .result import Design
 
-__all__ = ["design_indirect_ilc", "indirect_ilc_lmi"]
-
-_THEOREM = THEOREM
-
-
-def indirect_ilc_lmi(process: BatchProcess, inner: InnerLaw, *, disturbance: str, radius: float,
-                     w_bound: float = W_BOUND, model: str = "delay_free") -> tuple[LMIProgram, np.ndarray]:
-    """The LMI program of Theorem 2, 3 or 4 for a fixed inner law; also returns ``A_tilde``.
-
-    ``model="delay_free"`` poses it on the paper's (11); ``"causal"`` on the loop that runs, at
-    plant time (:func:`ilc_control.laws.causal.plant_time_loop`): the same blocks with the
-    matrices of the causal loop, whose repetitive process has the form (28).
-    """
-    loop = inner.uncertain_loop(process, model, "plant")
-    return learning_lmi(loop, disturbance=disturbance, radius=radius, w_bound=w_bound), loop.A
-
+__all__ = ["design_indirect_ilc"]
 
 @recorded
 def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str = "none",
@@ -98,7 +81,7 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
     K, K4, sol = learning_gains(inner_law.uncertain_loop(process, model, "plant"), disturbance=disturbance,
                                 radius=r, w_bound=w_bound, solver=solver)
     law = IndirectLaw(inner_law.L, inner_law.K1, inner_law.K2, K + K4, K4, structure=inner_law.structure,
-                      source=f"designed: Theorem 1 + {_THEOREM[disturbance]}"
+                      source=f"designed: Theorem 1 + {THEOREM[disturbance]}"
                              f"{' on the loop that runs' if model == 'causal' else ''}, radius {r:g}")
-    return ilc_design(process, law, sol, lmi=_THEOREM[disturbance] + (", causal loop" if model == "causal" else ""),
+    return ilc_design(process, law, sol, lmi=THEOREM[disturbance] + (", causal loop" if model == "causal" else ""),
                       radius=r, disturbance=disturbance, level="gamma", model=model)
