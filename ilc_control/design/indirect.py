@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from typing import Any
 
-
 from .._validation import as_positive_float, choice
 from ..laws import MODELS, IndirectLaw, InnerLaw, as_law
 from ..model import DISTURBANCE_KINDS, BatchProcess
