@@ -44,6 +44,8 @@ def plot_rms(results: Any, *, ax: Any = None, labels: list[str] | None = None, t
 
 
 def _default_trials(result):
+    if result.keep != "all":
+        return list(result.kept_trials)
     return sorted({k for k in (0, 1, 2, 3) if k < result.trials} | {result.trials - 1})
 
 
@@ -57,7 +59,9 @@ def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | Non
         raise ValueError(f"signal: expected outputs, inputs, setpoints or errors, got {signal!r}")
     data = getattr(result, signal)
     if data is None:
-        raise ValueError(f"signal: this result has no {signal} (the direct law has no set-point)")
+        why = (f"the run was made with keep={result.keep!r}" if result.keep == "rms"
+               else "the direct law has no set-point")
+        raise ValueError(f"signal: this result has no {signal} ({why})")
     if result.multiple:
         data = data[realisation]
     if ax is None:
@@ -65,7 +69,8 @@ def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | Non
     if signal == "outputs":
         ax.plot(result.time, np.atleast_2d(result.reference)[0], "k--", lw=1.5, label="reference $r_d$")
     for k in trials if trials is not None else _default_trials(result):
-        yk = data[k] if data.ndim == 2 else data[k, 0]
+        index = result.kept_index(k)
+        yk = data[index] if data.ndim == 2 else data[index, 0]
         ax.plot(result.time, yk, lw=1, label=f"trial {k}")
     label = {"outputs": "output y", "inputs": "input u (as applied)", "setpoints": "set-point $y_r$",
              "errors": "error e"}[signal]
@@ -80,7 +85,8 @@ def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | Non
 
 def plot_result(result: Any, *, trials: list[int] | None = None, realisation: int = 0,
                 figure: Any = None) -> Any:
-    """Two panels: RMS against trial, and outputs of selected trials against the reference.
+    """Two panels: RMS against trial, and outputs of selected trials against the reference (the RMS
+    alone for a run made with ``keep="rms"``).
 
     Parameters
     ----------
@@ -94,6 +100,10 @@ def plot_result(result: Any, *, trials: list[int] | None = None, realisation: in
     -------
     matplotlib.figure.Figure
     """
+    if result.keep == "rms":        # no signal kept: the RMS panel alone
+        fig = figure or plt.figure(figsize=(6, 4), layout="constrained")
+        plot_rms(result, ax=fig.subplots())
+        return fig
     fig = figure or plt.figure(figsize=(11, 4), layout="constrained")
     ax_rms, ax_y = fig.subplots(1, 2)
     plot_rms(result, ax=ax_rms)

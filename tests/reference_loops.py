@@ -2,7 +2,7 @@
 
 The loop is ``ilc_control.laws.closedloop.time_varying_loop``, a ``ct.nlsys`` written
 with numpy and simulated by ``ct.input_output_response``: it shares no code with
-the compiled kernel in ``ilc_control.sim.kernel``.
+the compiled kernel in ``ilc_control.sim.kernel`` (run by ``ilc_control.sim.engine``).
 """
 
 import control as ct

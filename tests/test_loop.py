@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.sim.kernel import simulate_indirect
+from ilc_control.sim.engine import simulate_indirect
 
 from reference_loops import run_trial
 

@@ -117,9 +117,10 @@ def test_solver_options_survive_designs_in_threads():
 
 def test_memory_is_estimated_before_anything_is_allocated():
     g = ilc.cases.paper_gains(2, "indirect")
-    # 1e5 realisations x 30 trials x 201 samples: outputs, inputs, set-points, errors, disturbance
-    # and fresh kappa are 6 arrays of 8 * 6.03e8 bytes: 27 GiB, refused at once
-    with pytest.raises(ilc.TooLargeError, match=r"realisations=100000\) needs about 27 GiB"):
+    # 1e5 realisations x 30 trials x 201 samples: outputs, inputs, set-points, errors and the fresh
+    # kappa kept are 5 arrays of 8 * 6.03e8 bytes: 22.5 GiB, refused at once (the draws are made in
+    # blocks of 256 realisations: 0.1 GiB)
+    with pytest.raises(ilc.TooLargeError, match=r"realisations=100000, keep='all'\) needs about 22.5 GiB"):
         ilc.ILCLoop(PROC, g).run(trials=30, realisations=10**5, uncertainty="fresh")
     with pytest.raises(ilc.TooLargeError, match="74.5 GiB"):       # (1e5 + 2)^2 * 8 bytes and B, C
         ilc.add_input_delay(PROC.plant, 10**5)

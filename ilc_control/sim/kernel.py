@@ -1,4 +1,4 @@
-"""The trial kernel: whole ILC experiments (all realisations, all trials) in one compiled call.
+"""The trial kernel: whole ILC experiments (a block of realisations, all trials) in one compiled call.
 
 The loop simulated is the causal one of ERRATA B2-B3:
 
@@ -16,123 +16,192 @@ Why compiled: a trial is a 200-step recursion whose coefficients change every st
 (the uncertainty is time-varying), so it cannot be vectorised along time, and a
 Python loop per step costs ~1000x more than the arithmetic it does.
 
-Arrays: kappa ``(M or 1, K or 1, T)``, disturbance ``(M or 1, K or 1, nd, T)``; an axis of
-length 1 means "the same for every realisation / trial". Outputs are
-``(M, K, channels, T)``; inputs are stored as they reach the plant, ``u(t - tau)``.
+Layout (measured, see benchmarks/bench_kernel.py): the realisations are the *innermost* axis
+of every state array, ``x[state, realisation]``, so each line of the recursion is a loop over
+a block of independent realisations that the compiler vectorises; a coefficient that is zero
+(the delay registers of an augmented plant, the uncertainty outside ``D``) skips its loop.
+The predictor is advanced recursively,
+``x_p(t+1) = A x_p(t) + B u(t) + A^tau L (y(t) - C xh(t))`` (exact: it follows from the
+definition and the observer), and recomputed from its definition every tau samples so that
+rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
+RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
+
+The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for
+the block of Mb realisations; an axis of length 1 means "the same for every realisation /
+trial". Signals kept are written to ``(K kept, channels, T, M)`` arrays at realisation offset
+``i0``; inputs are stored as they reach the plant, ``u(t - tau)``.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices"]
+__all__ = ["KEEP", "BLOCK", "OVERFLOW"]
 
-
-def predictor_matrices(A: np.ndarray, B: np.ndarray, tau: int) -> tuple[np.ndarray, np.ndarray]:
-    """``A^tau`` and ``Phi[j] = A^(tau-1-j) B`` for the tau-step predictor."""
-    n, m = B.shape
-    Phi = np.zeros((tau, n, m))
-    power = np.eye(n)
-    for j in range(tau - 1, -1, -1):
-        Phi[j] = power @ B
-        power = power @ A
-    return power, Phi
-
-
-@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
-def _predict(Atau, Phi, xh, hist, t, xp):
-    # x_p(t) = A^tau xh(t) + sum_j Phi[j] u(t - tau + j); the command u(s) sits at
-    # hist[s + tau], so u(t - tau + j) is hist[t + j]; commands before -tau are 0.
-    n = xp.shape[0]
-    m = hist.shape[1]
-    for a in range(n):
-        acc = 0.0
-        for b in range(n):
-            acc += Atau[a, b] * xh[b]
-        for j in range(Phi.shape[0]):
-            idx = t + j
-            if idx >= 0:
-                for c in range(m):
-                    acc += Phi[j, a, c] * hist[idx, c]
-        xp[a] = acc
-
-
-@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
-def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
-    # One sample of the uncertain plant and of the observer; writes x, xh in place.
-    n = x.shape[0]
-    m = v.shape[0]
-    p = y.shape[0]
-    nd = d.shape[0]
-    for c in range(p):
-        acc = y[c]
-        for b in range(n):
-            acc -= C[c, b] * xh[b]
-        innov[c] = acc
-    for a in range(n):
-        acc = 0.0
-        obs = 0.0
-        for b in range(n):
-            acc += (A[a, b] + kap * dA1[a, b]) * x[b]
-            obs += A[a, b] * xh[b]
-        for c in range(m):
-            acc += (B[a, c] + kap * dB1[a, c]) * v[c]
-            obs += B[a, c] * v[c]
-        for c in range(nd):
-            acc += Bd[a, c] * d[c]
-        for c in range(p):
-            obs += L[a, c] * innov[c]
-        xn[a] = acc
-        xhn[a] = obs
-    for a in range(n):
-        x[a] = xn[a]
-        xh[a] = xhn[a]
-
-
-# The two per-realisation kernels below repeat their measurement and plant-step lines on
-# purpose: factoring them into further inlined helpers was measured to make the 1000 x 30
-# benchmark 2x slower (0.33 s -> 0.7 s), past its 0.5 s target.
+#: what a run stores: the RMS only, the last trial's signals too, or every trial's signals
+KEEP = {"rms": 0, "last": 1, "all": 2}
+#: realisations per kernel call: the state of a block stays in the L2 cache (measured: 128-1024 within 10 %)
+BLOCK = 256
 #: Beyond this magnitude the squares of the RMS (57) overflow: the realisation has overflowed.
 OVERFLOW = 1e150
 
+_FAST = {"reassoc", "contract"}
+
+
+# --- one line of the recursion for a block of realisations: out[a, :] (+)= sum_b M[a, b] v[b, :] ---
+
+@njit(cache=True, fastmath=_FAST)
+def _matvec(Mat, v, out, add):
+    for a in range(Mat.shape[0]):
+        if not add:
+            out[a, :] = 0.0
+        for b in range(Mat.shape[1]):
+            c = Mat[a, b]
+            if c != 0.0:
+                for i in range(v.shape[1]):
+                    out[a, i] += c * v[b, i]
+
+
+@njit(cache=True, fastmath=_FAST)
+def _predict(Atau, Phi, xh, hist, t, xp):
+    # x_p(t) from its definition; the command u(s) sits at hist[s + tau], so u(t - tau + j)
+    # is hist[t + j]; commands before -tau are 0.
+    _matvec(Atau, xh, xp, False)
+    for j in range(Phi.shape[0]):
+        if t + j >= 0:
+            _matvec(Phi[j], hist[t + j], xp, True)
+
+
+@njit(cache=True, fastmath=_FAST)
+def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
+    # x_p(t+1) = A x_p(t) + B u(t) + A^tau L innov(t)
+    _matvec(A, xp, xpn, False)
+    _matvec(B, u, xpn, True)
+    _matvec(AtL, innov, xpn, True)
+    xp[:, :] = xpn
+
+
+@njit(cache=True, fastmath=_FAST)
+def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
+    # One sample of the uncertain plant and of the observer for the block; x, xh in place.
+    # innov = y - C xh is left for the predictor.
+    Mb = x.shape[1]
+    _matvec(C, xh, innov, False)
+    for c in range(y.shape[0]):
+        for i in range(Mb):
+            innov[c, i] = y[c, i] - innov[c, i]
+    _matvec(A, x, xn, False)
+    _matvec(B, v, xn, True)
+    _matvec(Bd, d, xn, True)
+    for a in range(x.shape[0]):
+        for b in range(x.shape[0]):
+            c = dA1[a, b]
+            if c != 0.0:
+                for i in range(Mb):
+                    xn[a, i] += kap[i] * c * x[b, i]
+        for b in range(v.shape[0]):
+            c = dB1[a, b]
+            if c != 0.0:
+                for i in range(Mb):
+                    xn[a, i] += kap[i] * c * v[b, i]
+    _matvec(A, xh, xhn, False)
+    _matvec(B, v, xhn, True)
+    _matvec(L, innov, xhn, True)
+    x[:, :] = xn
+    xh[:, :] = xhn
+
 
 @njit(cache=True)
-def _overflowed(y_out, k):
-    """Trial k has an output that is not finite or beyond OVERFLOW: nothing after it is a number."""
-    for c in range(y_out.shape[1]):
-        for t in range(y_out.shape[2]):
-            if not np.abs(y_out[k, c, t]) <= OVERFLOW:      # NaN fails the comparison too
-                return True
-    return False
+def _gather(kappa, dist, k, kap, dd):
+    # The block's kappa(t) and d(t) of trial k, realisations innermost: kap (T, Mb), dd (T, nd, Mb).
+    kk = min(k, kappa.shape[1] - 1)
+    dk = min(k, dist.shape[1] - 1)
+    for i in range(kap.shape[1]):
+        ki = min(i, kappa.shape[0] - 1)
+        di = min(i, dist.shape[0] - 1)
+        for t in range(kap.shape[0]):
+            kap[t, i] = kappa[ki, kk, t]
+            for c in range(dd.shape[1]):
+                dd[t, c, i] = dist[di, dk, c, t]
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
-def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start,
-                  r, kappa, dist, y_out, u_out, s_out):
-    # One realisation: kappa (K or 1, T), dist (K or 1, nd, T), outputs (K, ch, T).
+@njit(cache=True)
+def _measure(C, x, r, t, y, e, sq, bad):
+    # y = C x; e(t) = r(t) - y(t); the RMS sum over t >= 1; overflow flagged per realisation.
+    _matvec(C, x, y, False)
+    for c in range(y.shape[0]):
+        for i in range(y.shape[1]):
+            err = r[c, t] - y[c, i]
+            e[c, i] = err
+            if t >= 1:
+                sq[i] += err * err
+            if not np.abs(y[c, i]) <= OVERFLOW:     # NaN fails the comparison too
+                bad[i] = True
+
+
+@njit(cache=True)
+def _store(keep, k, K, t, i0, a, out):
+    # keep: 0 nothing, 1 the last trial, 2 every trial; out (K kept, channels, T, M)
+    if keep == 2 or (keep == 1 and k == K - 1):
+        kk = k if keep == 2 else 0
+        for c in range(a.shape[0]):
+            for i in range(a.shape[1]):
+                out[kk, c, t, i0 + i] = a[c, i]
+
+
+@njit(cache=True)
+def _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev):
+    # RMS of trial k; a realisation that overflowed is dead from the next trial on (its later
+    # trials are NaN: nothing after an overflow is a number), and stops feeding the learning law.
+    for i in range(sq.shape[0]):
+        if dead[i] >= 0:
+            rms_out[i0 + i, k] = np.nan
+        else:
+            rms_out[i0 + i, k] = np.sqrt(sq[i] / (T - 1))
+            if bad[i]:
+                dead[i] = k
+        if dead[i] >= 0:
+            e_prev[:, :, i] = 0.0
+        sq[i] = 0.0
+        bad[i] = False
+
+
+@njit(cache=True)
+def _kill(dead, keep, K, i0, outs):
+    # NaN for the signals kept of the trials after an overflow
+    for i in range(dead.shape[0]):
+        if dead[i] >= 0:
+            for out in outs:
+                if keep == 2:
+                    out[dead[i] + 1:, :, :, i0 + i] = np.nan
+                elif keep == 1 and dead[i] < K - 1:
+                    out[:, :, :, i0 + i] = np.nan
+
+
+@njit(cache=True, fastmath=_FAST)
+def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
+                    r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
     # The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
     # (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
     # the delay), -lead for an augmented plant whose state holds the input register.
-    K, p, T = y_out.shape
-    n = A.shape[0]
-    m = B.shape[1]
+    # G = K2 - K1 C: the inner law on the predicted state, u = K1 y_r + G x_p.
+    Mb = max(kappa.shape[0], dist.shape[0])
+    p, T = r.shape
+    n, m = B.shape
     nd = Bd.shape[1]
     tau = Phi.shape[0]
-    x = np.zeros(n)
-    xh = np.zeros(n)
-    xn = np.zeros(n)
-    xhn = np.zeros(n)
-    xp = np.zeros(n)
-    y = np.zeros(p)
-    innov = np.zeros(p)
-    v = np.zeros(m)
-    dzero = np.zeros(nd)
-    hist = np.zeros((T, m))
-    yr = np.zeros((p, T))
-    e_prev = np.zeros((p, T))
+    reset = max(tau, 1)
+    x, xh, xn, xhn = np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb))
+    xp, xpn = np.zeros((n, Mb)), np.zeros((n, Mb))
+    y, innov = np.zeros((p, Mb)), np.zeros((p, Mb))
+    v, vzero, dzero = np.zeros((m, Mb)), np.zeros((m, Mb)), np.zeros((nd, Mb))
+    hist = np.zeros((T, m, Mb))
+    yr, e_prev = np.zeros((T, p, Mb)), np.zeros((T, p, Mb))
+    kap, kzero, dd = np.zeros((T, Mb)), np.zeros(Mb), np.zeros((T, nd, Mb))
+    sq = np.zeros(Mb)
+    bad = np.zeros(Mb, dtype=np.bool_)
+    dead = np.full(Mb, -1)
     for k in range(K):
         if k > 0:
             # PD set-point update (23); no derivative at the last sample, where
@@ -140,216 +209,133 @@ def _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured,
             for t in range(T):
                 tn = t + 1 if t + 1 < T else t
                 for a in range(p):
-                    acc = 0.0
                     for b in range(p):
-                        acc += K3[a, b] * e_prev[b, t] + K4[a, b] * (e_prev[b, tn] - e_prev[b, t])
-                    yr[a, t] += acc
-        kk = min(k, kappa.shape[0] - 1)
-        dk = min(k, dist.shape[0] - 1)
-        x[:] = 0.0
-        xh[:] = 0.0
-        y[:] = 0.0
-        hist[:, :] = 0.0
+                        c3 = K3[a, b]
+                        c4 = K4[a, b]
+                        for i in range(Mb):
+                            yr[t, a, i] += c3 * e_prev[t, b, i] + c4 * (e_prev[tn, b, i] - e_prev[t, b, i])
+        _gather(kappa, dist, k, kap, dd)
+        x[:, :] = 0.0
+        xh[:, :] = 0.0
+        xp[:, :] = 0.0
+        y[:, :] = 0.0
+        innov[:, :] = 0.0
+        hist[:, :, :] = 0.0
         for t in range(-lead, T):
-            if t >= start:
-                for c in range(p):
-                    acc = 0.0
-                    for b in range(n):
-                        acc += C[c, b] * x[b]
-                    y[c] = acc
-                    if t >= 0:
-                        y_out[k, c, t] = acc
-                        s_out[k, c, t] = yr[c, t]
+            if t >= start and t >= 0:
+                _measure(C, x, r, t, y, e_prev[t], sq, bad)
+                _store(keep, k, K, t, i0, y, y_out)
+                _store(keep, k, K, t, i0, yr[t], s_out)
+            elif t >= start:
+                _matvec(C, x, y, False)
             if t + lead < T:
-                _predict(Atau, Phi, xh, hist, t + lead - tau, xp)
-                for a in range(m):
-                    acc = 0.0
-                    for b in range(p):
-                        if measured:
-                            yhat = y[b]
-                        else:
-                            yhat = 0.0
-                            for c in range(n):
-                                yhat += C[b, c] * xp[c]
-                        acc += K1[a, b] * (yr[b, t + lead] - yhat)
-                    for b in range(n):
-                        acc += K2[a, b] * xp[b]
-                    hist[t + lead, a] = acc
+                if tau == 0:
+                    xp[:, :] = xh
+                elif (t + lead) % reset == 0:
+                    _predict(Atau, Phi, xh, hist, t + lead - tau, xp)
+                u = hist[t + lead]
+                _matvec(K1, yr[t + lead], u, False)
+                if measured:
+                    for a in range(m):
+                        for b in range(p):
+                            c = K1[a, b]
+                            for i in range(Mb):
+                                u[a, i] -= c * y[b, i]
+                    _matvec(K2, xp, u, True)
+                else:
+                    _matvec(G, xp, u, True)
             if t >= start:
                 j = t - tau + lead
-                for c in range(m):
-                    v[c] = hist[j, c] if j < T else 0.0
+                vt = hist[j] if j < T else vzero
                 if t >= 0:
-                    for c in range(m):
-                        u_out[k, c, t] = hist[t, c]
-                    _step(A, B, C, Bd, dA1, dB1, L, kappa[kk, t], x, xh, v, y,
-                          dist[dk, :, t], xn, xhn, innov)
+                    _store(keep, k, K, t, i0, hist[t], u_out)
+                    _step(A, B, C, Bd, dA1, dB1, L, kap[t], x, xh, vt, y, dd[t], xn, xhn, innov)
                 else:
                     # before the trial: the plant at rest, no disturbance; the uncertainty acts on
                     # x and u(t - tau), both still zero, so kappa does not matter
-                    _step(A, B, C, Bd, dA1, dB1, L, 0.0, x, xh, v, y, dzero, xn, xhn, innov)
-        for c in range(p):
-            for t in range(T):
-                e_prev[c, t] = r[c, t] - y_out[k, c, t]
-        if _overflowed(y_out, k):       # stop integrating: the later trials are marked NaN
-            y_out[k + 1:] = np.nan
-            u_out[k + 1:] = np.nan
-            s_out[k + 1:] = np.nan
-            break
+                    _step(A, B, C, Bd, dA1, dB1, L, kzero, x, xh, vt, y, dzero, xn, xhn, innov)
+            if tau > 0 and t + lead + 1 < T:
+                _advance_predictor(A, B, AtL, xp, hist[t + lead], innov, xpn)
+                if t < 0:
+                    innov[:, :] = 0.0
+        _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev)
+        for i in range(Mb):
+            if dead[i] >= 0:
+                yr[:, :, i] = 0.0
+    _kill(dead, keep, K, i0, (y_out, u_out, s_out))
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
-def _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0,
-                r, kappa, dist, y_out, u_out):
-    K, p, T = y_out.shape
-    n = A.shape[0]
-    m = B.shape[1]
+@njit(cache=True, fastmath=_FAST)
+def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
+                  r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
+    Mb = max(kappa.shape[0], dist.shape[0])
+    p, T = r.shape
+    n, m = B.shape
+    nd = Bd.shape[1]
     tau = Phi.shape[0]
-    x = np.zeros(n)
-    xh = np.zeros(n)
-    xn = np.zeros(n)
-    xhn = np.zeros(n)
-    xp = np.zeros(n)
-    y = np.zeros(p)
-    innov = np.zeros(p)
-    v = np.zeros(m)
-    hist = np.zeros((T, m))
-    u_prev = np.zeros((T, m))
-    xp_now = np.zeros((T, n))
-    xp_prev = np.zeros((T, n))
-    e_prev = np.zeros((p, T))
+    reset = max(tau, 1)
+    x, xh, xn, xhn = np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb))
+    xp, xpn = np.zeros((n, Mb)), np.zeros((n, Mb))
+    y, innov = np.zeros((p, Mb)), np.zeros((p, Mb))
+    hist, u_prev = np.zeros((T, m, Mb)), np.zeros((T, m, Mb))
+    xp_now, xp_prev = np.zeros((T, n, Mb)), np.zeros((T, n, Mb))
+    e_prev, e_now = np.zeros((T, p, Mb)), np.zeros((T, p, Mb))
+    kap, dd = np.zeros((T, Mb)), np.zeros((T, nd, Mb))
+    dxp = np.zeros((n, Mb))
+    sq = np.zeros(Mb)
+    bad = np.zeros(Mb, dtype=np.bool_)
+    dead = np.full(Mb, -1)
     for k in range(K):
-        kk = min(k, kappa.shape[0] - 1)
-        dk = min(k, dist.shape[0] - 1)
-        x[:] = 0.0
-        xh[:] = 0.0
-        hist[:, :] = 0.0
+        _gather(kappa, dist, k, kap, dd)
+        x[:, :] = 0.0
+        xh[:, :] = 0.0
+        xp[:, :] = 0.0
+        innov[:, :] = 0.0
+        hist[:, :, :] = 0.0
         for t in range(-tau, T):
             if t >= 0:
-                for c in range(p):
-                    acc = 0.0
-                    for b in range(n):
-                        acc += C[c, b] * x[b]
-                    y[c] = acc
-                    y_out[k, c, t] = acc
+                _measure(C, x, r, t, y, e_now[t], sq, bad)
+                _store(keep, k, K, t, i0, y, y_out)
             if t + tau < T:
                 j = t + tau
-                _predict(Atau, Phi, xh, hist, t, xp)
-                for b in range(n):
-                    xp_now[j, b] = xp[b]
+                if tau == 0:
+                    xp[:, :] = xh
+                elif j % reset == 0:
+                    _predict(Atau, Phi, xh, hist, t, xp)
+                xp_now[j] = xp
+                u = hist[j]
                 if k > 0:
                     # Law (60): u_{k+1}(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t))
                     #   + Kd2 e_k(t + tau) + Kd3 (e_k(t + tau + 1) - e_k(t + tau)).
                     jn = j + 1 if j + 1 < T else j
+                    u[:, :] = u_prev[j]
+                    for b in range(n):
+                        for i in range(Mb):
+                            dxp[b, i] = xp[b, i] - xp_prev[j, b, i]
+                    _matvec(Kd1, dxp, u, True)
                     for a in range(m):
-                        acc = u_prev[j, a]
-                        for b in range(n):
-                            acc += Kd1[a, b] * (xp[b] - xp_prev[j, b])
                         for b in range(p):
-                            acc += Kd2[a, b] * e_prev[b, j] + Kd3[a, b] * (e_prev[b, jn] - e_prev[b, j])
-                        hist[j, a] = acc
+                            c2 = Kd2[a, b]
+                            c3 = Kd3[a, b]
+                            for i in range(Mb):
+                                u[a, i] += c2 * e_prev[j, b, i] + c3 * (e_prev[jn, b, i] - e_prev[j, b, i])
                 elif feedback0:
                     # trial 0 with the law's feedback term only, u_0(t) = Kd1 x_p,0(t), instead of the
                     # open loop u_0 = 0 (which an unstable uncertain plant does not survive)
-                    for a in range(m):
-                        acc = 0.0
-                        for b in range(n):
-                            acc += Kd1[a, b] * xp[b]
-                        hist[j, a] = acc
+                    _matvec(Kd1, xp, u, False)
             if t >= 0:
-                for c in range(m):
-                    v[c] = hist[t, c]
-                    u_out[k, c, t] = v[c]
-                _step(A, B, C, Bd, dA1, dB1, Ld, kappa[kk, t], x, xh, v, y,
-                      dist[dk, :, t], xn, xhn, innov)
-        u_prev[:, :] = hist
-        xp_prev[:, :] = xp_now
-        for c in range(p):
-            for t in range(T):
-                e_prev[c, t] = r[c, t] - y_out[k, c, t]
-        if _overflowed(y_out, k):       # stop integrating: the later trials are marked NaN
-            y_out[k + 1:] = np.nan
-            u_out[k + 1:] = np.nan
-            break
-
-
-@njit(cache=True, parallel=True)
-def _indirect_kernel(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start,
-                     r, kappa, dist, y_out, u_out, s_out):
-    # Realisations are independent: spread them over the cores.
-    for i in prange(y_out.shape[0]):
-        # prange's index is unsigned; mixing it with a signed shape in min() gives a float.
-        ii = np.int64(i)
-        _indirect_one(A, B, C, Bd, dA1, dB1, L, K1, K2, K3, K4, Atau, Phi, measured, lead, start, r,
-                      kappa[min(ii, kappa.shape[0] - 1)], dist[min(ii, dist.shape[0] - 1)],
-                      y_out[i], u_out[i], s_out[i])
-
-
-@njit(cache=True, parallel=True)
-def _direct_kernel(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0,
-                   r, kappa, dist, y_out, u_out):
-    for i in prange(y_out.shape[0]):
-        ii = np.int64(i)
-        _direct_one(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, feedback0, r,
-                    kappa[min(ii, kappa.shape[0] - 1)], dist[min(ii, dist.shape[0] - 1)],
-                    y_out[i], u_out[i])
-
-
-def _c(a):
-    # Writable C-ordered float64 copies: the model arrays are read-only, and numba
-    # compiles (and caches) a separate specialisation for every array flavour.
-    return np.array(a, dtype=np.float64, order="C")
-
-
-def _common(process, kappa, dist, trials):
-    A, B, C, Bd = _c(process.A), _c(process.B), _c(process.C), _c(process.Bd)
-    n, m = B.shape
-    if process.uncertainty is None:
-        dA1, dB1 = np.zeros((n, n)), np.zeros((n, m))
-    else:
-        dA1, dB1 = _c(process.uncertainty.dA_unit), _c(process.uncertainty.dB_unit)
-    r = _c(process.reference_2d)
-    M = max(kappa.shape[0], dist.shape[0])
-    shape = (M, trials, C.shape[0], r.shape[1])
-    return A, B, C, Bd, dA1, dB1, r, _c(kappa), _c(dist), shape
-
-
-def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
-                      delay_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the indirect scheme; returns ``(outputs, inputs, setpoints)``, each ``(M, K, ch, T)``.
-
-    ``delay_free=True`` runs the paper's model (11): no delay, K1 on the measured output. A law
-    with the augmented structure runs on the delayed plant written as a plant without delay
-    (its state holds the input register), K1 on the measured output, commands issued from
-    ``t = -tau`` and reading ``y_r(t + tau)``.
-    """
-    augmented = getattr(gains, "augmented", False)
-    lead = process.tau if not delay_free else 0
-    if augmented:
-        process = process.augmented()
-    A, B, C, Bd, dA1, dB1, r, kappa, dist, shape = _common(process, kappa, dist, trials)
-    tau = 0 if delay_free or augmented else process.tau
-    Atau, Phi = predictor_matrices(A, B, tau)
-    y = np.empty(shape)
-    u = np.empty(shape[:2] + (B.shape[1], shape[3]))
-    s = np.empty(shape)
-    _indirect_kernel(A, B, C, Bd, dA1, dB1, _c(gains.L), _c(gains.K1), _c(gains.K2), _c(gains.K3), _c(gains.K4),
-                     Atau, Phi, bool(delay_free or augmented), lead, -lead if augmented else 0,
-                     r, kappa, dist, y, u, s)
-    return y, u, s
-
-
-def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
-                    delay_free: bool = False, feedback_trial0: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Run the direct-type law (60); returns ``(outputs, inputs)``, each ``(M, K, ch, T)``.
-
-    ``feedback_trial0``: trial 0 runs ``u_0 = Kd1 x_p`` instead of the open loop ``u_0 = 0``.
-    """
-    A, B, C, Bd, dA1, dB1, r, kappa, dist, shape = _common(process, kappa, dist, trials)
-    tau = 0 if delay_free else process.tau
-    Atau, Phi = predictor_matrices(A, B, tau)
-    y = np.empty(shape)
-    u = np.empty(shape[:2] + (B.shape[1], shape[3]))
-    _direct_kernel(A, B, C, Bd, dA1, dB1, _c(gains.Ld), _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3),
-                   Atau, Phi, bool(feedback_trial0), r, kappa, dist, y, u)
-    return y, u
+                _store(keep, k, K, t, i0, hist[t], u_out)
+                _step(A, B, C, Bd, dA1, dB1, Ld, kap[t], x, xh, hist[t], y, dd[t], xn, xhn, innov)
+            if tau > 0 and t + tau + 1 < T:
+                _advance_predictor(A, B, AtL, xp, hist[t + tau], innov, xpn)
+                if t < 0:
+                    innov[:, :] = 0.0
+        u_prev[:, :, :] = hist
+        xp_prev[:, :, :] = xp_now
+        e_prev[:, :, :] = e_now
+        _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev)
+        for i in range(Mb):
+            if dead[i] >= 0:
+                u_prev[:, :, i] = 0.0
+                xp_prev[:, :, i] = 0.0
+    _kill(dead, keep, K, i0, (y_out, u_out))

@@ -18,7 +18,9 @@ from .._validation import as_int, as_real, as_seed, check_memory, choice
 from ..exceptions import DimensionError
 from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
-from .kernel import simulate_direct, simulate_indirect
+from .draws import Draws
+from .engine import run_blocks
+from .kernel import BLOCK, KEEP
 from .results import TrialResult
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
@@ -64,12 +66,13 @@ class _Loop(ABC):
         return self.law.closed_loop(self.process, model=model)
 
     @abstractmethod
-    def _simulate(self, kap: np.ndarray, d: np.ndarray, trials: int, delay_free: bool) -> tuple:
-        """The kernel call of the loop's law: ``(outputs, inputs, setpoints or None)``."""
+    def _simulate(self, draws: Draws, M: int, trials: int, delay_free: bool, keep: str) -> tuple:
+        """The kernel calls of the loop's law: ``(rms, outputs, inputs, setpoints or None)``."""
 
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
-            seed: int | np.random.Generator | None = None, model: str = "causal") -> TrialResult:
+            seed: int | np.random.Generator | None = None, model: str = "causal",
+            keep: str = "all") -> TrialResult:
         """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
 
         Parameters
@@ -89,10 +92,15 @@ class _Loop(ABC):
             array of the result gains a leading axis of length M. Default: one run,
             no extra axis.
         seed : int or numpy.random.Generator, optional
-            The same seed gives the same trials.
+            The same seed gives the same trials, bitwise, whatever ``keep`` is.
         model : {"causal", "delay_free"}
             The implementable loop with a true input delay (default), or the paper's
             delay-free model (11) / (61).
+        keep : {"all", "last", "rms"}
+            What the result stores besides the RMS of every trial: every trial's signals
+            (default), the last trial's only, or none (Monte Carlo at scale: memory then
+            grows with ``realisations x trials``, not with the samples). With ``"last"`` or
+            ``"rms"`` and ``uncertainty="fresh"`` the kappa drawn is not kept either.
 
         Returns
         -------
@@ -101,6 +109,7 @@ class _Loop(ABC):
         trials = as_int("trials", trials, minimum=1)
         choice("uncertainty", uncertainty, UNCERTAINTY_MODES)
         choice("model", model, MODELS)
+        choice("keep", keep, tuple(KEEP))
         multiple = realisations is not None
         M = 1 if realisations is None else as_int("realisations", realisations, minimum=1)
         seed = as_seed("seed", seed)
@@ -114,27 +123,33 @@ class _Loop(ABC):
             raise ValueError("model='delay_free': this law has the augmented structure, designed on the delayed"
                              " plant; it has no delay-free model")
         dist = _disturbance(proc, disturbance)
-        # outputs, inputs and set-points (and the errors made from them on access), the disturbance and
-        # kappa, each M x trials x channels x samples in float64
-        p, nd = proc.n_outputs, proc.n_disturbances
-        fresh = uncertainty == "fresh"
-        check_memory(f"run(trials={trials}, realisations={M})",
-                     8.0 * M * proc.samples * (trials * (4 * p + nd) + (trials if fresh else 1)),
-                     "run fewer realisations per call (and combine the RMS of several calls)")
         rng = np.random.default_rng(seed)
-        if proc.uncertainty is None:
-            kap = np.zeros((M, 1, proc.samples))
-        else:
-            kap = proc.uncertainty.realise(uncertainty, trials=trials, samples=proc.samples,
-                                           realisations=M, kappa=kappa, rng=rng)
-        d = dist.realise(trials=trials, realisations=M, rng=rng)
-        y, u, s = self._simulate(kap, d, trials, model == "delay_free")
+        fresh = uncertainty == "fresh"
+        draws = Draws(proc, dist, mode=uncertainty, kappa=kappa, M=M, trials=trials, rng=rng, block=BLOCK,
+                      keep_kappa=keep == "all" or not fresh)
+        check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
+                     _memory(proc, M, trials, keep, fresh, draws.streamed),
+                     "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
+        rms, y, u, s = self._simulate(draws, M, trials, model == "delay_free", keep)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
-        kap.setflags(write=False)
+        kap = draws.kappa_kept
+        if kap is not None:
+            kap.setflags(write=False)
         return TrialResult.from_kernel(
-            process=proc, y=y, u=u, s=s, multiple=multiple, law=self.law_name, model=model,
-            uncertainty=label, disturbance=dist.label, kappa=kap,
+            process=proc, rms=rms, y=y, u=u, s=s, multiple=multiple, keep=keep, law=self.law_name,
+            model=model, uncertainty=label, disturbance=dist.label, kappa=kap,
             seed=seed if isinstance(seed, numbers.Integral) else None)
+
+
+def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, streamed: bool) -> float:
+    """Bytes a run holds at its peak: the signals kept (and the errors made from them on access),
+    the draws (one block of realisations when streamed), the kappa kept."""
+    p, m, nd, T = proc.n_outputs, proc.n_inputs, proc.n_disturbances, proc.samples
+    kept = {"all": trials, "last": 1, "rms": 0}[keep]
+    drawn = min(M, BLOCK) if streamed else M
+    kappa_kept = M * T * (trials if fresh else 1) if keep == "all" or not fresh else 0
+    return 8.0 * (M * kept * T * (3 * p + m) + drawn * trials * T * (nd + (1 if fresh else 0))
+                  + kappa_kept + 2 * M * trials)
 
 
 class ILCLoop(_Loop):
@@ -161,8 +176,8 @@ class ILCLoop(_Loop):
     law_name = "indirect"
     _law_type = IndirectLaw
 
-    def _simulate(self, kap, d, trials, delay_free):
-        return simulate_indirect(self.process, self.law, kap, d, trials, delay_free=delay_free)
+    def _simulate(self, draws, M, trials, delay_free, keep):
+        return run_blocks("indirect", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free)
 
 
 class DirectILCLoop(_Loop):
@@ -190,7 +205,6 @@ class DirectILCLoop(_Loop):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
 
-    def _simulate(self, kap, d, trials, delay_free):
-        y, u = simulate_direct(self.process, self.law, kap, d, trials, delay_free=delay_free,
-                               feedback_trial0=self.feedback_trial0)
-        return y, u, None
+    def _simulate(self, draws, M, trials, delay_free, keep):
+        return run_blocks("direct", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free,
+                          feedback_trial0=self.feedback_trial0)

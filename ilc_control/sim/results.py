@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import control as ct
 import numpy as np
@@ -33,6 +33,10 @@ class TrialResult:
     ``(trial, channel, sample)`` otherwise; a run with ``realisations=M`` adds a
     leading axis of length M. Samples are ``t = 0..alpha``.
 
+    A run with ``keep="last"`` stores the signals of the last trial only (their trial axis has
+    length 1), ``keep="rms"`` none (``outputs``, ``inputs``, ``errors`` and ``setpoints`` are None);
+    :attr:`kept_trials` says which trials the signals hold.
+
     Attributes
     ----------
     time : ndarray, shape (alpha + 1,)
@@ -49,50 +53,50 @@ class TrialResult:
     law, model, uncertainty, disturbance : str
         What was simulated: ``"indirect"``/``"direct"``, ``"causal"``/``"delay_free"``,
         the uncertainty mode (ERRATA C5) and the disturbance label.
-    kappa : ndarray
-        The uncertainty realisation used, shape ``(M, trials or 1, alpha + 1)``.
+    kappa : ndarray or None
+        The uncertainty realisation used, shape ``(M, trials or 1, alpha + 1)``; None when a
+        fresh kappa was not kept (``keep`` other than ``"all"``).
+    keep : {"all", "last", "rms"}
+        What the run stored.
     """
 
     time: np.ndarray
     reference: np.ndarray
-    outputs: np.ndarray
-    inputs: np.ndarray
+    outputs: np.ndarray | None
+    inputs: np.ndarray | None
     setpoints: np.ndarray | None
     law: str
     model: str
     uncertainty: str
     disturbance: str
     tau: int
-    kappa: np.ndarray
+    kappa: np.ndarray | None
     seed: int | None
     reference_level: float
+    rms: np.ndarray
     multiple: bool = False
-    rms: np.ndarray = field(init=False)
+    keep: str = "all"
 
     @classmethod
-    def from_kernel(cls, *, process: Any, y: np.ndarray, u: np.ndarray, s: np.ndarray | None, multiple: bool,
-                    **labels: Any) -> TrialResult:
-        """Build from kernel arrays shaped ``(M, K, channels, T)``."""
+    def from_kernel(cls, *, process: Any, rms: np.ndarray, y: np.ndarray | None, u: np.ndarray | None,
+                    s: np.ndarray | None, multiple: bool, **labels: Any) -> TrialResult:
+        """Build from the kernel's RMS ``(M, K)`` and signals ``(M, K kept, channels, T)`` (or None)."""
         if process.n_outputs == 1:
             y, u, s = _squeeze_channels(y), _squeeze_channels(u), _squeeze_channels(s)
         if not multiple:
-            y, u = y[0], u[0]
-            s = None if s is None else s[0]
-        for a in (y, u, s):
+            rms = rms[0]
+            y, u, s = (None if a is None else a[0] for a in (y, u, s))
+        for a in (y, u, s, rms):
             if a is not None:
                 a.setflags(write=False)
         return cls(time=np.arange(process.samples, dtype=float), reference=process.reference,
-                   outputs=y, inputs=u, setpoints=s, tau=process.tau,
+                   outputs=y, inputs=u, setpoints=s, tau=process.tau, rms=rms,
                    reference_level=process.reference_level, multiple=multiple, **labels)
 
     def __post_init__(self):
-        with np.errstate(over="ignore", invalid="ignore"):     # overflow is reported below, once
-            r = metrics.rms(self.errors, multichannel=self.reference.ndim == 2)
-        r.setflags(write=False)
-        object.__setattr__(self, "rms", r)
         diverged = self.diverged
         if np.any(diverged):
-            last = np.atleast_1d(r[..., -1])
+            last = np.atleast_1d(self.rms[..., -1])
             shown = "non-finite" if not np.all(np.isfinite(last)) else f"up to {float(np.max(last)):.3g}"
             warnings.warn(f"the RMS of the last trial is {shown} (bound {self.divergence_bound:.3g}) in"
                           f" {int(np.sum(diverged))} of {np.size(diverged)} realisation(s): the simulated error"
@@ -115,9 +119,27 @@ class TrialResult:
         return bool(out) if np.ndim(out) == 0 else out
 
     @property
-    def errors(self) -> np.ndarray:
-        """``e_k(t) = r_d(t) - y_k(t)``, computed on access (it is as large as the outputs)."""
-        return self.reference - self.outputs
+    def errors(self) -> np.ndarray | None:
+        """``e_k(t) = r_d(t) - y_k(t)`` of the kept trials, computed on access (it is as large as the outputs)."""
+        return None if self.outputs is None else self.reference - self.outputs
+
+    @property
+    def kept_trials(self) -> tuple[int, ...]:
+        """The trials whose signals the result holds, in the order of their axis."""
+        return {"all": tuple(range(self.trials)), "last": (self.trials - 1,), "rms": ()}[self.keep]
+
+    def kept_index(self, trial: int) -> int:
+        """Position of ``trial`` (negative counts from the end) on the trial axis of the kept signals."""
+        trial = as_int("trial", trial)
+        if not -self.trials <= trial < self.trials:
+            raise IndexError(f"trial: expected 0..{self.trials - 1}, got {trial}")
+        trial %= self.trials
+        kept = self.kept_trials
+        if trial not in kept:
+            shown = "no trial's signals" if not kept else f"the signals of trial {kept[0]} only"
+            raise IndexError(f"trial: this run was made with keep={self.keep!r} and holds {shown}, got trial"
+                             f" {trial}; run with keep='all' to see every trial")
+        return kept.index(trial)
 
     @property
     def trials(self) -> int:
@@ -139,19 +161,19 @@ class TrialResult:
         return metrics.trials_to(self.rms, thr, sustained=sustained)
 
     def response(self, trial: int, realisation: int | None = None) -> ct.TimeResponseData:
-        """One trial as a ``control.TimeResponseData`` (outputs y, inputs u as applied)."""
-        trial = as_int("trial", trial)
-        if not -self.trials <= trial < self.trials:
-            raise IndexError(f"trial: expected 0..{self.trials - 1}, got {trial}")
+        """One trial as a ``control.TimeResponseData`` (outputs y, inputs u as applied); the trial
+        must be one the run kept (:attr:`kept_trials`)."""
+        index = self.kept_index(trial)
+        assert self.outputs is not None and self.inputs is not None
         if self.multiple:
             realisation = 0 if realisation is None else as_int("realisation", realisation)
             if not 0 <= realisation < self.realisations:
                 raise IndexError(f"realisation: expected 0..{self.realisations - 1}, got {realisation}")
-            y, u = self.outputs[realisation, trial], self.inputs[realisation, trial]
+            y, u = self.outputs[realisation, index], self.inputs[realisation, index]
         else:
             if realisation not in (None, 0):
                 raise IndexError(f"realisation: this run has a single realisation, got {realisation}")
-            y, u = self.outputs[trial], self.inputs[trial]
+            y, u = self.outputs[index], self.inputs[index]
         y, u = np.atleast_2d(y), np.atleast_2d(u)
         return ct.TimeResponseData(
             self.time, y, inputs=u,

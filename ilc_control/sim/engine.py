@@ -1,0 +1,115 @@
+"""Running the trial kernel: model arrays in the kernel's form, realisations in blocks, results out."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .kernel import KEEP, _direct_block, _indirect_block
+
+__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks"]
+
+
+def predictor_matrices(A: np.ndarray, B: np.ndarray, tau: int) -> tuple[np.ndarray, np.ndarray]:
+    """``A^tau`` and ``Phi[j] = A^(tau-1-j) B`` for the tau-step predictor."""
+    n, m = B.shape
+    Phi = np.zeros((tau, n, m))
+    power = np.eye(n)
+    for j in range(tau - 1, -1, -1):
+        Phi[j] = power @ B
+        power = power @ A
+    return power, Phi
+
+
+def _c(a):
+    # Writable C-ordered float64 arrays (copied only when needed): the model arrays are read-only,
+    # and numba compiles (and caches) a separate specialisation for every array flavour.
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
+def _plant(process):
+    A, B, C, Bd = _c(process.A), _c(process.B), _c(process.C), _c(process.Bd)
+    n, m = B.shape
+    if process.uncertainty is None:
+        dA1, dB1 = np.zeros((n, n)), np.zeros((n, m))
+    else:
+        dA1, dB1 = _c(process.uncertainty.dA_unit), _c(process.uncertainty.dB_unit)
+    return A, B, C, Bd, dA1, dB1
+
+
+def _signals(M, trials, keep, channels, T):
+    kept = {0: 0, 1: 1, 2: trials}[keep]
+    return [np.full((kept, ch, T, M), np.nan) for ch in channels]
+
+
+def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: int, *, keep: str = "all",
+               delay_free: bool = False, feedback_trial0: bool = False) -> tuple:
+    """Run M realisations, ``blocks`` yielding ``(i0, kappa, dist)`` for consecutive blocks of them.
+
+    Returns ``(rms (M, K), outputs, inputs, setpoints or None)``, the signals ``(M, K kept, ch, T)``
+    (views of realisation-innermost arrays) or None when ``keep="rms"``.
+    """
+    code = KEEP[keep]
+    augmented = law == "indirect" and getattr(gains, "augmented", False)
+    lead = process.tau if not delay_free else 0
+    if augmented:
+        process = process.augmented()
+    A, B, C, Bd, dA1, dB1 = _plant(process)
+    r = _c(process.reference_2d)
+    p, T = r.shape
+    tau = 0 if delay_free or augmented else process.tau
+    Atau, Phi = predictor_matrices(A, B, tau)
+    rms = np.empty((M, trials))
+    if law == "indirect":
+        L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
+        AtL = Atau @ L
+        y, u, s = _signals(M, trials, code, (p, B.shape[1], p), T)
+        for i0, kappa, dist in blocks:
+            _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4),
+                            Atau, Phi, AtL, bool(delay_free or augmented), lead, -lead if augmented else 0,
+                            r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
+    else:
+        Ld = _c(gains.Ld)
+        AtL = Atau @ Ld
+        y, u = _signals(M, trials, code, (p, B.shape[1]), T)
+        s = None
+        for i0, kappa, dist in blocks:
+            _direct_block(A, B, C, Bd, dA1, dB1, Ld, _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3), Atau, Phi,
+                          AtL, bool(feedback_trial0), r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
+    if code == 0:
+        return rms, None, None, None
+    view = [None if a is None else np.moveaxis(a, 3, 0) for a in (y, u, s)]
+    return (rms, *view)
+
+
+def _one_block(kappa, dist):
+    return [(0, kappa, dist)], max(kappa.shape[0], dist.shape[0])
+
+
+def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
+                      delay_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the indirect scheme; returns ``(outputs, inputs, setpoints)``, each ``(M, K, ch, T)``.
+
+    ``delay_free=True`` runs the paper's model (11): no delay, K1 on the measured output. A law
+    with the augmented structure runs on the delayed plant written as a plant without delay
+    (its state holds the input register), K1 on the measured output, commands issued from
+    ``t = -tau`` and reading ``y_r(t + tau)``.
+    """
+    blocks, M = _one_block(kappa, dist)
+    _, y, u, s = run_blocks("indirect", process, gains, blocks, M, trials, delay_free=delay_free)
+    return y, u, s
+
+
+def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,
+                    delay_free: bool = False, feedback_trial0: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Run the direct-type law (60); returns ``(outputs, inputs)``, each ``(M, K, ch, T)``.
+
+    ``feedback_trial0``: trial 0 runs ``u_0 = Kd1 x_p`` instead of the open loop ``u_0 = 0``.
+    """
+    blocks, M = _one_block(kappa, dist)
+    _, y, u, _ = run_blocks("direct", process, gains, blocks, M, trials, delay_free=delay_free,
+                            feedback_trial0=feedback_trial0)
+    return y, u
