@@ -63,6 +63,16 @@ def _matvec(Mat, v, out, add):
                     out[a, i] += c * v[b, i]
 
 
+@njit(cache=True)
+def _copy(src, dst):
+    # dst[...] = src for arrays of one shape: a slice assignment would compile numpy's broadcasting,
+    # whose error message alone (string formatting) was measured at 3 s of the cold compile.
+    a = src.reshape(src.size)
+    b = dst.reshape(dst.size)
+    for i in range(a.shape[0]):
+        b[i] = a[i]
+
+
 @njit(cache=True, fastmath=_FAST)
 def _predict(Atau, Phi, xh, hist, t, xp):
     # x_p(t) from its definition; the command u(s) sits at hist[s + tau], so u(t - tau + j)
@@ -79,7 +89,7 @@ def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
     _matvec(A, xp, xpn, False)
     _matvec(B, u, xpn, True)
     _matvec(AtL, innov, xpn, True)
-    xp[:, :] = xpn
+    _copy(xpn, xp)
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -108,8 +118,8 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
     _matvec(A, xh, xhn, False)
     _matvec(B, v, xhn, True)
     _matvec(L, innov, xhn, True)
-    x[:, :] = xn
-    xh[:, :] = xhn
+    _copy(xn, x)
+    _copy(xhn, xh)
 
 
 @njit(cache=True)
@@ -168,15 +178,15 @@ def _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev):
 
 
 @njit(cache=True)
-def _kill(dead, keep, K, i0, outs):
+def _kill(dead, keep, K, i0, out):
     # NaN for the signals kept of the trials after an overflow
     for i in range(dead.shape[0]):
-        if dead[i] >= 0:
-            for out in outs:
-                if keep == 2:
-                    out[dead[i] + 1:, :, :, i0 + i] = np.nan
-                elif keep == 1 and dead[i] < K - 1:
-                    out[:, :, :, i0 + i] = np.nan
+        if dead[i] >= 0 and keep > 0:
+            first = dead[i] + 1 if keep == 2 else (0 if dead[i] < K - 1 else out.shape[0])
+            for k in range(first, out.shape[0]):
+                for c in range(out.shape[1]):
+                    for t in range(out.shape[2]):
+                        out[k, c, t, i0 + i] = np.nan
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -230,7 +240,7 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
                 _matvec(C, x, y, False)
             if t + lead < T:
                 if tau == 0:
-                    xp[:, :] = xh
+                    _copy(xh, xp)
                 elif (t + lead) % reset == 0:
                     _predict(Atau, Phi, xh, hist, t + lead - tau, xp)
                 u = hist[t + lead]
@@ -262,7 +272,8 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
         for i in range(Mb):
             if dead[i] >= 0:
                 yr[:, :, i] = 0.0
-    _kill(dead, keep, K, i0, (y_out, u_out, s_out))
+    for out in (y_out, u_out, s_out):
+        _kill(dead, keep, K, i0, out)
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -299,16 +310,16 @@ def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feed
             if t + tau < T:
                 j = t + tau
                 if tau == 0:
-                    xp[:, :] = xh
+                    _copy(xh, xp)
                 elif j % reset == 0:
                     _predict(Atau, Phi, xh, hist, t, xp)
-                xp_now[j] = xp
+                _copy(xp, xp_now[j])
                 u = hist[j]
                 if k > 0:
                     # Law (60): u_{k+1}(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t))
                     #   + Kd2 e_k(t + tau) + Kd3 (e_k(t + tau + 1) - e_k(t + tau)).
                     jn = j + 1 if j + 1 < T else j
-                    u[:, :] = u_prev[j]
+                    _copy(u_prev[j], u)
                     for b in range(n):
                         for i in range(Mb):
                             dxp[b, i] = xp[b, i] - xp_prev[j, b, i]
@@ -330,12 +341,13 @@ def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feed
                 _advance_predictor(A, B, AtL, xp, hist[t + tau], innov, xpn)
                 if t < 0:
                     innov[:, :] = 0.0
-        u_prev[:, :, :] = hist
-        xp_prev[:, :, :] = xp_now
-        e_prev[:, :, :] = e_now
+        _copy(hist, u_prev)
+        _copy(xp_now, xp_prev)
+        _copy(e_now, e_prev)
         _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev)
         for i in range(Mb):
             if dead[i] >= 0:
                 u_prev[:, :, i] = 0.0
                 xp_prev[:, :, i] = 0.0
-    _kill(dead, keep, K, i0, (y_out, u_out))
+    for out in (y_out, u_out):
+        _kill(dead, keep, K, i0, out)
