@@ -1,0 +1,144 @@
+"""The realisation-blocked kernel: what it keeps, how it draws, and its recursive predictor.
+
+Every expected number here comes from another path: the whole-array draw of numpy's generator,
+the run that keeps every signal, python-control's simulation of the same loop (reference_loops),
+numpy's RMS, or a second Python process.
+"""
+
+import subprocess
+import sys
+import tracemalloc
+
+import control as ct
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.sim.engine import simulate_direct, simulate_indirect
+from ilc_control.sim.kernel import BLOCK
+
+from reference_loops import run_trial
+
+PROC = ilc.cases.injection_molding(tau=4)
+IND = ilc.cases.paper_gains(3, "indirect")
+DIR = ilc.cases.paper_gains(3, "direct")
+FRESH = dict(uncertainty="fresh", disturbance="nonrepetitive")
+
+
+@pytest.mark.parametrize("loop", [ilc.ILCLoop(PROC, IND), ilc.DirectILCLoop(PROC, DIR)], ids=["indirect", "direct"])
+def test_blocks_of_realisations_are_bitwise_one_whole_array_draw(loop):
+    # M > BLOCK: kappa and w drawn block by block (the disturbance from a generator advanced past
+    # every kappa draw) against numpy drawing all of kappa, then all of w, and one kernel block of M
+    M, K, T = BLOCK + 37, 4, PROC.samples
+    res = loop.run(K, realisations=M, seed=21, **FRESH)
+    rng = np.random.default_rng(21)
+    kap = rng.uniform(-0.5, 0.5, size=(M, K, T))
+    d = 10 * np.sin(np.arange(T)) + rng.uniform(-5, 5, size=(M, K, 1, T))
+    np.testing.assert_array_equal(res.kappa, kap)
+    simulate = simulate_indirect if loop.law_name == "indirect" else simulate_direct
+    y = simulate(PROC, loop.law, kap, d, K)[0]
+    np.testing.assert_array_equal(res.outputs, y[:, :, 0])
+    # the caller's generator is left where the whole-array draw leaves it
+    g = np.random.default_rng(21)
+    loop.run(K, realisations=M, seed=g, **FRESH)
+    assert g.bit_generator.state == rng.bit_generator.state
+
+
+def test_a_generator_that_cannot_jump_draws_everything_at_once():
+    loop = ilc.ILCLoop(PROC, IND)
+    M = BLOCK + 5
+    a = loop.run(3, realisations=M, seed=np.random.Generator(np.random.MT19937(4)), **FRESH)
+    rng = np.random.Generator(np.random.MT19937(4))
+    np.testing.assert_array_equal(a.kappa, rng.uniform(-0.5, 0.5, size=(M, 3, PROC.samples)))
+
+
+@pytest.mark.parametrize("loop", [ilc.ILCLoop(PROC, IND), ilc.DirectILCLoop(PROC, DIR)], ids=["indirect", "direct"])
+def test_keep_last_and_rms_hold_what_keep_all_holds(loop):
+    run = dict(realisations=300, seed=5, **FRESH)
+    full = loop.run(6, **run)
+    last = loop.run(6, keep="last", **run)
+    rms = loop.run(6, keep="rms", **run)
+    np.testing.assert_array_equal(last.rms, full.rms)
+    np.testing.assert_array_equal(rms.rms, full.rms)
+    np.testing.assert_array_equal(last.outputs[:, 0], full.outputs[:, -1])
+    np.testing.assert_array_equal(last.inputs[:, 0], full.inputs[:, -1])
+    if loop.law_name == "indirect":
+        np.testing.assert_array_equal(last.setpoints[:, 0], full.setpoints[:, -1])
+    assert rms.outputs is None and rms.errors is None and rms.kappa is None and last.kappa is None
+    assert last.kept_trials == (5,) and rms.kept_trials == () and full.kept_trials == tuple(range(6))
+    r = last.response(-1, realisation=7)
+    np.testing.assert_array_equal(r.outputs, full.outputs[7, 5])
+    # the RMS summed in the kernel is numpy's RMS (57) of the errors
+    np.testing.assert_allclose(full.rms, ilc.metrics.rms(full.errors), rtol=1e-12)
+
+
+def test_not_kept_trials_and_bad_keep_are_clear_errors():
+    loop = ilc.ILCLoop(PROC, IND)
+    with pytest.raises(ValueError, match="keep.*'all'.*'last'.*'rms'|keep"):
+        loop.run(3, keep="everything")
+    last = loop.run(4, keep="last")
+    with pytest.raises(IndexError, match=r"keep='last' and holds the signals of trial 3 only, got trial 1"):
+        last.response(1)
+    none = loop.run(4, keep="rms")
+    with pytest.raises(IndexError, match="keep='rms' and holds no trial's signals"):
+        none.response(3)
+    import matplotlib
+    matplotlib.use("Agg")
+    from ilc_control.plot import plot_result, plot_trials
+    with pytest.raises(ValueError, match="keep='rms'"):
+        plot_trials(none)
+    assert len(plot_result(none).axes) == 1 and len(plot_result(last).axes) == 2
+
+
+def test_keep_rms_holds_no_signal_in_memory():
+    # numpy reports its allocations to tracemalloc: the peak of a fresh-kappa Monte Carlo run
+    loop = ilc.ILCLoop(PROC, IND)
+    loop.run(2, keep="rms")
+
+    def peak(M, keep):
+        tracemalloc.start()
+        res = loop.run(30, realisations=M, seed=0, keep=keep, **FRESH)
+        out = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        del res
+        return out
+
+    signals = 8 * 2000 * 30 * 201        # one (M, K, T) float64 array at M = 2000: 96.5 MB
+    assert peak(2000, "all") > 4 * signals    # y, u, set-points, kappa kept
+    # keep="rms": the draws of at most two blocks in flight (kappa, w, sin + w: 3 x 12.3 MB each) and
+    # the RMS; nothing that grows with the samples of every realisation
+    block = 8 * BLOCK * 30 * 201
+    small, large = peak(1000, "rms"), peak(4000, "rms")
+    assert small < 6 * block and large - small < 8 * 3000 * 30 * 2, (small, large)
+
+
+def test_same_seed_same_bits_in_another_process():
+    code = ("import ilc_control as ilc, hashlib;"
+            "p = ilc.cases.injection_molding(tau=4);"
+            "r = ilc.ILCLoop(p, ilc.cases.paper_gains(3, 'indirect')).run(5, realisations=300, seed=9,"
+            " uncertainty='fresh', disturbance='nonrepetitive', keep='rms');"
+            "print(hashlib.sha256(r.rms.tobytes()).hexdigest())")
+    import hashlib
+    here = ilc.ILCLoop(PROC, IND).run(5, realisations=300, seed=9, keep="rms", **FRESH)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == hashlib.sha256(here.rms.tobytes()).hexdigest()
+
+
+def test_recursive_predictor_stays_exact_through_an_unstable_plant():
+    # A with a pole at 1.2 and tau = 10: a predictor advanced by the recursion alone would amplify
+    # its rounding by 1.2^200 = 7e15 within a trial; recomputed every tau samples it agrees with
+    # python-control's simulation of the loop (whose predictor is the definition) to 1e-9.
+    base = ilc.cases.injection_molding(tau=10)
+    A = base.A * (1.2 / np.max(np.abs(np.linalg.eigvals(base.A))))
+    plant = ct.ss(A, base.B, base.C, 0, dt=1)
+    p = ilc.BatchProcess(plant=plant, Bd=base.Bd, tau=10, alpha=200, reference=base.reference,
+                         uncertainty=base.uncertainty)
+    L = ct.place(A.T, base.C.T, [0.3, 0.4]).T       # observer poles at 0.3, 0.4
+    g = ilc.IndirectLaw(L=L, K1=IND.K1, K2=IND.K2, K3=IND.K3, K4=IND.K4)
+    assert np.max(np.abs(np.linalg.eigvals(A - L @ p.C))) < 1     # the observer converges
+    res = ilc.ILCLoop(p, g).run(2, uncertainty="repeated", seed=3)
+    w = g.K1 @ res.setpoints[1][None]
+    y, u, _ = run_trial(p, g.L, g.K2 - g.K1 @ p.C, res.kappa[0, 0], w, np.zeros((1, p.samples)))
+    scale = np.abs(y).max()
+    assert np.max(np.abs(np.linalg.eigvals(p.A))) == pytest.approx(1.2)
+    np.testing.assert_allclose(res.outputs[1], y[0], rtol=0, atol=1e-9 * scale)
