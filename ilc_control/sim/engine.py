@@ -42,7 +42,8 @@ def _plant(process):
 
 def _signals(M, trials, keep, channels, T):
     kept = {0: 0, 1: 1, 2: trials}[keep]
-    return [np.full((kept, ch, T, M), np.nan) for ch in channels]
+    # every entry kept is written by the kernel (NaN after an overflow): no fill pass
+    return [np.empty((kept, ch, T, M)) for ch in channels]
 
 
 def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: int, *, keep: str = "all",
