@@ -111,12 +111,14 @@ def peak_flops():
 
 
 CHILD = """
-import resource, sys, time
+import time
 import ilc_control as ilc
 t0 = time.perf_counter()
 proc = ilc.cases.injection_molding(tau=4)
 {body}
-print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+# VmHWM, not ru_maxrss: a child's ru_maxrss starts from its parent's peak (kept over fork and exec)
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM")][0].split()[1]
+print(time.perf_counter() - t0, int(hwm) / 1024)
 """
 
 
