@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from .kernel import KEEP, _direct_block, _indirect_block
+from .results import kept_count
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks"]
 
@@ -41,7 +42,7 @@ def _plant(process):
 
 
 def _signals(M, trials, keep, channels, T):
-    kept = {0: 0, 1: 1, 2: trials}[keep]
+    kept = kept_count(keep, trials)
     # every entry kept is written by the kernel (NaN after an overflow): no fill pass
     return [np.empty((kept, ch, T, M)) for ch in channels]
 
@@ -67,7 +68,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
     if law == "indirect":
         L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
         AtL = Atau @ L
-        y, u, s = _signals(M, trials, code, (p, B.shape[1], p), T)
+        y, u, s = _signals(M, trials, keep, (p, B.shape[1], p), T)
         for i0, kappa, dist in blocks:
             _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4),
                             Atau, Phi, AtL, bool(delay_free or augmented), lead, -lead if augmented else 0,
@@ -75,7 +76,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
     else:
         Ld = _c(gains.Ld)
         AtL = Atau @ Ld
-        y, u = _signals(M, trials, code, (p, B.shape[1]), T)
+        y, u = _signals(M, trials, keep, (p, B.shape[1]), T)
         s = None
         for i0, kappa, dist in blocks:
             _direct_block(A, B, C, Bd, dA1, dB1, Ld, _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3), Atau, Phi,

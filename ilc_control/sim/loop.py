@@ -21,7 +21,7 @@ from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturba
 from .draws import Draws
 from .engine import run_blocks
 from .kernel import BLOCK, KEEP
-from .results import TrialResult
+from .results import TrialResult, kept_count
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
 
@@ -145,7 +145,7 @@ def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, str
     """Bytes a run holds at its peak: the signals kept (and the errors made from them on access),
     the draws (one block of realisations when streamed), the kappa kept."""
     p, m, nd, T = proc.n_outputs, proc.n_inputs, proc.n_disturbances, proc.samples
-    kept = {"all": trials, "last": 1, "rms": 0}[keep]
+    kept = kept_count(keep, trials)
     drawn = min(M, BLOCK) if streamed else M
     kappa_kept = M * T * (trials if fresh else 1) if keep == "all" or not fresh else 0
     return 8.0 * (M * kept * T * (3 * p + m) + drawn * trials * T * (nd + (1 if fresh else 0))

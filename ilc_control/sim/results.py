@@ -17,7 +17,12 @@ from . import metrics
 #: a last-trial RMS above this many times the reference level is reported as diverged
 DIVERGENCE_FACTOR = 1e6
 
-__all__ = ["TrialResult"]
+__all__ = ["TrialResult", "kept_count"]
+
+
+def kept_count(keep: str, trials: int) -> int:
+    """How many trials' signals a run made with ``keep`` stores (the last ones)."""
+    return {"rms": 0, "last": 1, "all": trials}[keep]
 
 
 def _squeeze_channels(arr):
@@ -126,7 +131,7 @@ class TrialResult:
     @property
     def kept_trials(self) -> tuple[int, ...]:
         """The trials whose signals the result holds, in the order of their axis."""
-        return {"all": tuple(range(self.trials)), "last": (self.trials - 1,), "rms": ()}[self.keep]
+        return tuple(range(self.trials - kept_count(self.keep, self.trials), self.trials))
 
     def kept_index(self, trial: int) -> int:
         """Position of ``trial`` (negative counts from the end) on the trial axis of the kept signals."""
