@@ -93,19 +93,23 @@ def _paper_gains(r: dict) -> list[str]:
     return lines
 
 
+def _table(title: str, text: str, columns: list[str]) -> list[str]:
+    """A report section that is a paragraph and a markdown table: its lines up to the first row."""
+    return ["", f"## {title}", "", text, "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
 def _certified(r: dict) -> list[str]:
     c = r.get("certified")
     if not c:
         return []
-    lines = ["", "## Certified for the loop that runs", "",
-             "Largest radius ||Delta|| for which each law is certified (LMIs re-checked in numpy, full Delta,"
-             " time-varying): on the paper's delay-free model, and on the causal loop with the true delay;"
-             " the smallest radius at which a destabilising constant Delta was found; and the radius beyond"
-             f" which no causal controller can be certified (full information). Tolerance {c['tolerance']:g}"
-             " relative.", "",
-             "| law | gains | tau | delay-free model | loop that runs | destabilised from | full-information bound |"
-             f" certified at {c['radius']:g} |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = _table("Certified for the loop that runs",
+                   "Largest radius ||Delta|| for which each law is certified (LMIs re-checked in numpy, full Delta,"
+                   " time-varying): on the paper's delay-free model, and on the causal loop with the true delay;"
+                   " the smallest radius at which a destabilising constant Delta was found; and the radius beyond"
+                   f" which no causal controller can be certified (full information). Tolerance {c['tolerance']:g}"
+                   " relative.",
+                   ["law", "gains", "tau", "delay-free model", "loop that runs", "destabilised from",
+                    "full-information bound", f"certified at {c['radius']:g}"])
     for x in c["rows"]:
         bad = "-" if x["destabilising_radius"] is None else _f(x["destabilising_radius"])
         lines.append(f"| {x['law']} | {x['gains']} | {x['tau']} | {_f(x['delay_free_radius'])} |"
@@ -118,12 +122,12 @@ def _radius_map(r: dict) -> list[str]:
     m = r.get("radius_map")
     if not m:
         return []
-    lines = ["", "## The radius certified against the delay", "",
-             "Inner loop certified for the loop that runs, and its ratio to the full-information bound: the"
-             " paper's structure (observer + predictor) fed by the corrected Theorem 1 design, and the largest"
-             f" radius at which Theorem 1 on the delayed plant is feasible. Tolerance {m['tolerance']:g} relative.",
-             "", "| tau | full-information bound | observer + predictor | ratio | augmented | ratio |",
-             "|---|---|---|---|---|---|"]
+    lines = _table("The radius certified against the delay",
+                   "Inner loop certified for the loop that runs, and its ratio to the full-information bound: the"
+                   " paper's structure (observer + predictor) fed by the corrected Theorem 1 design, and the largest"
+                   f" radius at which Theorem 1 on the delayed plant is feasible. Tolerance {m['tolerance']:g}"
+                   " relative.",
+                   ["tau", "full-information bound", "observer + predictor", "ratio", "augmented", "ratio"])
     for x in m["rows"]:
         b, p, a = x["stabilisability_radius"], x["predictor_radius"], x["augmented_radius"]
         aug = "- | -" if a is None else f"{_f(a)} | {a / b:.2f}"
