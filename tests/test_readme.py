@@ -1,26 +1,41 @@
-"""The README's Python examples run, and the lines that say what they give (``# True``) give it."""
+"""The Python examples of the README and of the user guide run, and the lines that say what they give
+(``# True``) give it."""
 
+import codeop
 import re
 from pathlib import Path
 
+import pytest
+
 README = Path(__file__).parent.parent / "README.md"
+GUIDE = Path(__file__).parent.parent / "docs" / "guide.md"
 
 
-def _blocks():
-    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+def _blocks(path=README):
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
 def test_the_readme_has_a_quick_start():
     assert any("ilc.ILCLoop" in b for b in _blocks())
 
 
-def test_readme_examples_run_and_say_the_truth():
-    for block in _blocks():
-        env: dict = {}
+@pytest.mark.parametrize("path", [README, GUIDE], ids=["README", "guide"])
+def test_examples_run_and_say_the_truth(path):
+    blocks = _blocks(path)
+    assert blocks
+    env: dict = {}
+    for block in blocks:
+        if path is README:
+            env = {}
+        pending = ""
         for line in block.splitlines():
-            code, _, comment = line.partition("#")
+            pending += line + "\n"
+            if codeop.compile_command(pending, symbol="exec") is None:
+                continue                # a statement over several lines: not complete yet
+            code, _, comment = pending.rstrip().rpartition("\n")[2].partition("#")
             word = comment.strip().split(":")[0].split()[0] if comment.strip() else ""
-            if word in ("True", "False") and code.strip():
+            if word in ("True", "False") and code.strip() and "\n" not in pending.rstrip():
                 assert bool(eval(code, env)) is (word == "True"), line
             else:
-                exec(line, env)
+                exec(pending, env)
+            pending = ""
