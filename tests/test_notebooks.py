@@ -10,6 +10,21 @@ def test_there_are_five_labs():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_each_lab_opens_with_objectives_prerequisites_and_time_and_has_one_parameters_cell(path):
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    opening = nb.cells[0].source
+    for part in ("**Learning objectives.**", "**Prerequisites.**", "**Time.**"):
+        assert part in opening, (path.stem, part)
+    tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1 and tagged[0].cell_type == "code", path.stem
+    # the parameters are plain assignments a student edits (and papermill can override)
+    import ast
+    assert all(isinstance(node, ast.Assign) for node in ast.parse(tagged[0].source).body), tagged[0].source
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs(path, executed_notebook):
     nb, seconds = executed_notebook(path)
     assert nb.cells[0].cell_type == "markdown" and nb.cells[0].source.startswith("# Lab")
