@@ -50,6 +50,7 @@ def test_the_labs_are_rendered_with_their_pictures(site):
         images = len(re.findall(r"<img [^>]*src=\"[^\"]*\.png\"", page))
         assert images >= 3, (path.stem, images)
         assert "Learning objectives" in page
+        assert "answers checked" not in page        # the checking cell is hidden on the site
 
 
 def test_the_guide_errata_and_lecturers_guide_are_pages(site):

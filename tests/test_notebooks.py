@@ -33,6 +33,10 @@ def test_notebook_runs(path, executed_notebook):
     stderr = [out["text"][:120] for c in nb.cells if c.cell_type == "code" for out in c.outputs
               if out.get("name") == "stderr"]
     assert not stderr, stderr
+    # the exercises' answers are checked by the lab's last cell (hidden on the site), and it ran
+    last = nb.cells[-1]
+    assert "remove-cell" in last.metadata.get("tags", []) and "assert " in last.source
+    assert any("answers checked" in out.get("text", "") for out in last.outputs)
     # the labs teach with pictures
     images = sum("image/png" in out.get("data", {}) for c in nb.cells if c.cell_type == "code" for out in c.outputs)
     assert images >= 3
