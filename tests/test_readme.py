@@ -39,3 +39,13 @@ def test_examples_run_and_say_the_truth(path):
             else:
                 exec(pending, env)
             pending = ""
+
+
+def test_the_start_is_two_lines_and_ci_runs_the_second():
+    start = README.read_text().split("## Start", 1)[1].split("## ", 1)[0]
+    lines = re.findall(r"```bash\n(.*?)```", start, flags=re.S)[0].strip().splitlines()
+    assert len(lines) == 2
+    assert "reproduce --out" in lines[0] and lines[0].startswith("python -m pip install")
+    assert lines[1] == 'python -m pip install -e ".[test]" && python -m pytest'
+    ci = (README.parent / ".ci" / "run").read_text().splitlines()
+    assert lines[1] in ci
