@@ -27,7 +27,7 @@ def test_sdist_contains_what_its_tests_need(sdist):
     need = {"tests/conftest.py", "tests/reference_loops.py", "tests/data/reproduce_quick_trials10.json",
             "notebooks/01_plant_and_delay.ipynb", "notebooks/04_robustness.ipynb", "docs/errata.md",
             "LICENSE", "README.md", "setup.cfg", "pyproject.toml", "ilc_control/py.typed",
-            "ilc_control/__init__.pyi", "benchmarks/bench_kernel.py"}
+            "ilc_control/__init__.pyi", "benchmarks/bench_kernel.py", ".ci/run", "docs/conf.py", "docs/api.rst"}
     assert need <= names, sorted(need - names)
     tracked = subprocess.run(["git", "ls-files", "tests", "notebooks", "docs", "ilc_control"], cwd=ROOT,
                              capture_output=True, text=True).stdout.split()
