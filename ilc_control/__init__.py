@@ -10,7 +10,8 @@ before it (``tests/test_layout.py`` checks this):
 uncertainty, signals, BatchProcess) -> ``laws`` (the law objects and every system built
 from them) -> ``sim`` (the compiled kernel, results, metrics, the ILC loops) -> ``lmi``
 (the only PICOS user) -> ``analysis`` (stability along the trial, Lyapunov test,
-H-infinity norm) -> ``design`` (the LMI designs and their one result type) -> ``paper``
+H-infinity norm) -> ``design`` (the LMI designs and their one result type) -> ``sweep`` (design-and-certify maps over a grid, on a
+process pool or a dask cluster) -> ``paper``
 (the case study, published gains, claims, report, figures, reproduce) -> ``__main__``.
 
 Names are loaded on first use (PEP 562), so ``import ilc_control`` imports neither
@@ -60,6 +61,8 @@ _LAZY = {
     "design_inner_loop": "design.inner",
     "design_indirect_ilc": "design.indirect",
     "design_direct_ilc": "design.direct",
+    "Sweep": "sweep.grid",
+    "SweepResult": "sweep.result",
     "reproduce": "paper.reproduce",
     "set_memory_limit": "_validation",
 }
@@ -75,6 +78,7 @@ _SUBMODULES = {
     "lmi": "lmi",
     "analysis": "analysis",
     "design": "design",
+    "sweep": "sweep",
     "paper": "paper",
 }
 _EXCEPTIONS = ["CertificateError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",

@@ -12,6 +12,7 @@ from . import paper as paper
 from . import plot as plot
 from .model import signals as signals
 from . import sim as sim
+from . import sweep as sweep
 
 from .analysis.lyapunov import lyapunov_test as lyapunov_test
 from .analysis.robust import RobustCertificate as RobustCertificate
@@ -46,6 +47,8 @@ from ._validation import set_memory_limit as set_memory_limit
 from .sim.loop import DirectILCLoop as DirectILCLoop
 from .sim.loop import ILCLoop as ILCLoop
 from .sim.results import TrialResult as TrialResult
+from .sweep.grid import Sweep as Sweep
+from .sweep.result import SweepResult as SweepResult
 from .exceptions import (CertificateError as CertificateError, DimensionError as DimensionError,
                          DivergenceWarning as DivergenceWarning, ModelWarning as ModelWarning,
                          InaccurateSolutionWarning as InaccurateSolutionWarning,

@@ -1,4 +1,5 @@
-"""Command line: ``python -m ilc_control reproduce`` (the whole of Section 5) and ``simulate`` (one case)."""
+"""Command line: ``python -m ilc_control reproduce`` (the whole of Section 5), ``simulate`` (one case) and
+``sweep`` (a robustness map over delays and radii)."""
 
 from __future__ import annotations
 
@@ -101,6 +102,60 @@ def _reproduce(args):
     return 0
 
 
+def _taus(text: str) -> list[int]:
+    # "0:20" -> 0..20 (both ends), "0:20:2" -> 0, 2, .., 20, "4" -> [4], "0,4,10" -> those
+    try:
+        if ":" in text:
+            parts = [int(p) for p in text.split(":")]
+            if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] <= 0):
+                raise ValueError
+            return list(range(parts[0], parts[1] + 1, parts[2] if len(parts) == 3 else 1))
+        return [int(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected first:last[:step] or a comma list of integers, got {text!r}") from None
+
+
+def _radii(text: str) -> list[float]:
+    # "0.05:1.5:20" -> 20 radii from 0.05 to 1.5 (numpy.linspace), "0.5" or "0.1,0.5" -> those
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            if int(n) < 1:
+                raise ValueError
+            return [float(v) for v in np.linspace(float(a), float(b), int(n))]
+        return [float(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected first:last:count or a comma list of numbers, got {text!r}") from None
+
+
+def _sweep(args):
+    from matplotlib.figure import Figure
+
+    from .paper.cases import injection_molding
+    from .sweep import Sweep
+
+    out = _writable(args.out)
+    sweep = Sweep(injection_molding, tau=args.tau, radius=args.radius, laws=args.laws.split(","),
+                  disturbance=args.disturbance, realisations=args.realisations, trials=args.trials, seed=args.seed)
+    client = None
+    if args.scheduler:
+        from distributed import Client      # the distributed extra
+        client = Client(args.scheduler)
+    store = out / "sweep.jsonl"
+    try:
+        res = sweep.run(client=client, workers=None if client else args.workers, store=store,
+                        progress=not args.no_progress)
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{sweep}: {res}")
+    fig = Figure(figsize=(5.5 * len(sweep.laws), 11), layout="constrained")
+    res.plot("certified", "converged", "rms_final_mean", figure=fig)
+    fig.savefig(out / "sweep.png", dpi=90)
+    print(f"records: {store}; heat maps: {out / 'sweep.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ilc_control",
                                      description="ilc-control: ILC for batch processes with input delay")
@@ -123,6 +178,22 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="few trials and realisations, low-resolution figures")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.set_defaults(func=_reproduce)
+    sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
+                                      " resumes from the records already in --out")
+    sw.add_argument("--tau", type=_taus, default=[0, 4, 10], help="delays: first:last[:step] or a,b,c (default 0,4,10)")
+    sw.add_argument("--radius", type=_radii, default=[0.1, 0.3, 0.5],
+                    help="uncertainty radii: first:last:count or a,b,c (default 0.1,0.3,0.5)")
+    sw.add_argument("--laws", default="indirect,direct", help="indirect, direct or both (default indirect,direct)")
+    sw.add_argument("--disturbance", choices=("none", "repetitive", "nonrepetitive"), default="repetitive",
+                    help="designed for and simulated with (default repetitive)")
+    sw.add_argument("--realisations", type=int, default=50, help="Monte-Carlo realisations per point (default 50)")
+    sw.add_argument("--trials", type=int, default=30, help="trials per realisation (default 30)")
+    sw.add_argument("--seed", type=_seed, default=0, help="seed the points' seeds are spawned from (default 0)")
+    sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: the CPUs)")
+    sw.add_argument("--scheduler", default=None, help="address of a dask scheduler to run the points on")
+    sw.add_argument("--out", default="ilc-sweep", help="folder for sweep.jsonl and sweep.png (default ilc-sweep)")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_sweep)
     return parser
 
 

@@ -10,7 +10,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_result", "plot_rms", "plot_trials"]
+__all__ = ["plot_result", "plot_rms", "plot_trials", "plot_sweep"]
 
 
 def plot_rms(results: Any, *, ax: Any = None, labels: list[str] | None = None, threshold: float | None = None,
@@ -108,4 +108,72 @@ def plot_result(result: Any, *, trials: list[int] | None = None, realisation: in
     ax_rms, ax_y = fig.subplots(1, 2)
     plot_rms(result, ax=ax_rms)
     plot_trials(result, trials=trials, realisation=realisation, ax=ax_y)
+    return fig
+
+
+def _sweep_grid(records, measure, x, y):
+    xs = sorted({r[x] for r in records})
+    ys = sorted({r[y] for r in records})
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for r in records:
+        v = r.get(measure)
+        if v is not None:
+            grid[ys.index(r[y]), xs.index(r[x])] = float(v)
+    return np.array(xs, dtype=float), np.array(ys, dtype=float), grid
+
+
+def plot_sweep(result: Any, measures: Any = ("certified", "rms_final_mean"), *, x: str = "tau", y: str = "radius",
+               where: dict | None = None, figure: Any = None) -> Any:
+    """Heat maps of sweep measures over two swept parameters: one row per measure, one column per law.
+
+    Boolean measures (``certified``, ``converged``) are drawn 0/1, RMS on a log scale. With ``y="radius"``
+    the full-information bound (``stabilisability_radius``, the largest radius any causal law can be
+    certified for) is drawn over each map as a line. Parameters swept besides ``x``, ``y`` and the law
+    are fixed with ``where={"disturbance": "repetitive", ...}``.
+    """
+    from matplotlib.colors import LogNorm
+
+    if isinstance(measures, str):
+        measures = (measures,)
+    records = [r for r in result.records if all(r.get(k) == v for k, v in (where or {}).items())]
+    if not records:
+        raise ValueError(f"where: no record matches {where!r}")
+    for name in (x, y):
+        if name not in records[0]:
+            raise ValueError(f"{name}: not a swept parameter (the records have {', '.join(records[0])})")
+    fixed = [k for k in result.sweep.points[0].params if k not in (x, y, "law")]
+    loose = [k for k in fixed if len({r[k] for r in records}) > 1]
+    if loose:
+        raise ValueError(f"where: {', '.join(loose)} take several values; fix them, e.g. where={{{loose[0]!r}: ...}}")
+    laws = [law for law in result.sweep.laws if any(r["law"] == law for r in records)]
+    fig = figure or plt.figure(figsize=(5.5 * len(laws), 3.8 * len(measures)), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(len(measures), len(laws), squeeze=False))
+    for i, measure in enumerate(measures):
+        for j, law in enumerate(laws):
+            ax = axes[i, j]
+            rows = [r for r in records if r["law"] == law]
+            xs, ys, grid = _sweep_grid(rows, measure, x, y)
+            logscale = "rms" in measure and np.any(grid > 0)
+            norm = LogNorm(vmin=np.nanmin(grid[grid > 0]), vmax=np.nanmax(grid)) if logscale else None
+            # no value (grey): the point has no design, or did not simulate
+            cmap = plt.get_cmap("viridis_r" if logscale else "RdYlGn").with_extremes(bad="lightgrey")
+            mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(grid), shading="nearest", norm=norm, cmap=cmap,
+                                 vmin=None if logscale else 0, vmax=None if logscale else 1)
+            fig.colorbar(mesh, ax=ax, label=measure)
+            if y == "radius":
+                bound = {r[x]: r["stabilisability_radius"] for r in rows if r.get("stabilisability_radius")}
+                if bound:
+                    bx = sorted(bound)
+                    half = 0.5 * np.ptp(ys) / max(len(ys) - 1, 1) if len(ys) > 1 else 0.5 * ys[0]
+                    top = ys.max() + half
+                    ax.plot(bx, [bound[b] for b in bx], "k-", marker="o", ms=3, lw=1.5,
+                            label="full-information bound")
+                    for b in bx:        # a bound above the map is written at its top edge, not lost
+                        if bound[b] > top:
+                            ax.annotate(f"{bound[b]:.2g}\u2191", (b, top), xytext=(0, -4), textcoords="offset points",
+                                        ha="center", va="top", fontsize="small")
+                    ax.set_ylim(ys.min() - half, top)
+                    ax.legend(loc="lower left", fontsize="small")
+            grey = " (grey: no design)" if np.isnan(grid).any() else ""
+            ax.set(xlabel=x, ylabel=y, title=f"{law}: {measure}{grey}")
     return fig

@@ -23,6 +23,7 @@ LAYERS = [
     {"lmi"},
     {"analysis"},
     {"design"},
+    {"sweep"},
     {"paper"},
     {"__main__", "__init__"},
 ]

@@ -1,0 +1,173 @@
+"""A sweep: the grid of points (process parameters x design parameters) and a seed for each point."""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import itertools
+import json
+import numbers
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_int, as_tolerance, choice
+from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES
+
+__all__ = ["Sweep", "Point", "Settings", "LAWS"]
+
+LAWS = ("indirect", "direct")
+
+
+def _scalar(name: str, value: Any) -> int | float | str | bool:
+    # what a point's parameter may be: a JSON scalar, so that the store and a data frame hold it as is
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        v = float(value)
+        if not np.isfinite(v):
+            raise ValueError(f"{name}: expected finite values, got {value!r}")
+        return v
+    if isinstance(value, str):
+        return value
+    raise TypeError(f"{name}: expected numbers or strings to sweep over, got {type(value).__name__} {value!r}")
+
+
+def _values(name: str, value: Any) -> list:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        value = [value]
+    out = [_scalar(name, v) for v in value]
+    if not out:
+        raise ValueError(f"{name}: expected at least one value, got none")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{name}: a value is given twice in {out}")
+    return out
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What every point does besides its parameters."""
+
+    uncertainty: str
+    realisations: int
+    trials: int
+    certified_radius: bool
+    tolerance: float
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of the grid: its index, its parameters, and its own seed."""
+
+    index: int
+    process: dict
+    radius: float
+    law: str
+    disturbance: str
+    seed: np.random.SeedSequence
+
+    @property
+    def params(self) -> dict:
+        return {**self.process, "radius": self.radius, "law": self.law, "disturbance": self.disturbance}
+
+
+class Sweep:
+    """Design, certify and simulate every point of a grid of processes and designs.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the :class:`~ilc_control.BatchProcess` of a point from keyword arguments, e.g.
+        ``ilc.cases.injection_molding``; the process's uncertainty radius is replaced by the point's.
+    laws : "indirect", "direct" or a sequence of them
+        The indirect scheme (Theorem 1 inner loop, Theorem 3 learning law, for the loop that runs) and
+        the direct law ((66)/(68)/(70) with learning gains for the loop that runs).
+    disturbance : str or sequence of str
+        ``"none"``, ``"repetitive"`` or ``"nonrepetitive"``: designed for and simulated with.
+    radius : float or sequence of float
+        The uncertainty radius each point's process has, is designed for and is certified at.
+    uncertainty : {"repeated", "fresh", "none"}
+        How kappa(t) varies in the simulation (see :meth:`ilc_control.ILCLoop.run`).
+    realisations, trials : int
+        Of the Monte-Carlo simulation of every designed point (only the RMS is kept).
+    seed : int
+        Point i simulates with the i-th child of ``numpy.random.SeedSequence(seed)``: its numbers do not
+        depend on which worker ran it, or when.
+    certified_radius : bool
+        Also bisect the certified radius of every designed law (the slowest measure).
+    **process_params
+        Parameters of ``factory`` to sweep over (a value or a sequence of values each), e.g.
+        ``tau=range(0, 21)``.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> sweep = ilc.Sweep(ilc.cases.injection_molding, tau=[0, 4], radius=[0.1, 0.3], realisations=4, trials=5)
+    >>> len(sweep), sweep.points[3].params
+    (4, {'tau': 4, 'radius': 0.3, 'law': 'indirect', 'disturbance': 'repetitive'})
+    """
+
+    def __init__(self, factory: Callable[..., Any], *, laws: Any = "indirect", disturbance: Any = "repetitive",
+                 radius: Any = 0.5, uncertainty: str = "repeated", realisations: int = 100, trials: int = 30,
+                 seed: int = 0, certified_radius: bool = False, tolerance: float = 1e-2,
+                 **process_params: Any) -> None:
+        if not callable(factory):
+            raise TypeError(f"factory: expected a callable that returns a BatchProcess, got {factory!r}")
+        try:
+            sig = inspect.signature(factory)
+        except (TypeError, ValueError):
+            sig = None
+        if sig is not None and not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+            unknown = sorted(set(process_params) - set(sig.parameters))
+            if unknown:
+                raise TypeError(f"{', '.join(unknown)}: not parameters of {getattr(factory, '__name__', factory)}"
+                                f" (it takes {', '.join(sig.parameters) or 'none'})")
+        self.factory = factory
+        self.process_params = {k: _values(k, v) for k, v in process_params.items()}
+        self.laws = [choice("laws", v, LAWS) for v in _values("laws", laws)]
+        self.disturbances = [choice("disturbance", v, DISTURBANCE_KINDS) for v in _values("disturbance", disturbance)]
+        self.radii = [float(v) for v in _values("radius", radius)]
+        if any(r <= 0 for r in self.radii):
+            raise ValueError(f"radius: expected positive values, got {self.radii}")
+        choice("uncertainty", uncertainty, tuple(m for m in UNCERTAINTY_MODES if m != "fixed"))
+        if not isinstance(certified_radius, bool):
+            raise TypeError(f"certified_radius: expected True or False, got {certified_radius!r}")
+        self.settings = Settings(uncertainty=uncertainty,
+                                 realisations=as_int("realisations", realisations, minimum=1),
+                                 trials=as_int("trials", trials, minimum=2), certified_radius=certified_radius,
+                                 tolerance=as_tolerance("tolerance", tolerance))
+        self.seed = as_int("seed", seed, minimum=0)       # a sweep's seeds are spawned from it
+        names = list(self.process_params)
+        grid = itertools.product(*self.process_params.values(), self.radii, self.laws, self.disturbances)
+        combos = list(grid)
+        seeds = np.random.SeedSequence(self.seed).spawn(len(combos))
+        self.points = [Point(i, dict(zip(names, c[:len(names)])), c[-3], c[-2], c[-1], seeds[i])
+                       for i, c in enumerate(combos)]
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __repr__(self) -> str:
+        axes = ", ".join(f"{k}={len(v)}" for k, v in {**self.process_params, "radius": self.radii,
+                                                          "laws": self.laws, "disturbance": self.disturbances}.items())
+        return f"Sweep({getattr(self.factory, '__name__', 'factory')}, {axes}: {len(self)} points)"
+
+    def spec(self) -> dict:
+        """Everything that decides the numbers of the sweep, as JSON data (the store keeps it)."""
+        return {"factory": f"{getattr(self.factory, '__module__', '?')}.{getattr(self.factory, '__qualname__', '?')}",
+                "process_params": self.process_params, "radius": self.radii, "laws": self.laws,
+                "disturbance": self.disturbances, "seed": self.seed,
+                "settings": self.settings.__dict__}
+
+    def spec_hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.spec(), sort_keys=True).encode()).hexdigest()[:16]
+
+    def run(self, *, client: Any = None, workers: int | None = None, store: Any = None,
+            progress: bool = True) -> Any:
+        """Evaluate every point not yet in ``store``; see :func:`ilc_control.sweep.run.run_sweep`."""
+        from .run import run_sweep
+        return run_sweep(self, client=client, workers=workers, store=store, progress=progress)

@@ -1,0 +1,106 @@
+"""Running a sweep: serially, on the standard library's process pool, or on a dask cluster.
+
+No scheduler of our own: the pool's or dask's queue holds the points; results come back as they
+finish, and each is written to the store before the next is taken, so an interrupted sweep keeps
+every point that finished and a rerun computes only the others.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+from .._validation import as_int
+from .grid import Point, Sweep
+from .point import evaluate
+from .result import SweepResult
+from .store import Store
+
+__all__ = ["run_sweep"]
+
+
+def _serial(sweep: Sweep, todo: list[Point]) -> Iterator[dict]:
+    for p in todo:
+        yield evaluate(sweep.factory, p, sweep.settings)
+
+
+def _pool(sweep: Sweep, todo: list[Point], workers: int) -> Iterator[dict]:
+    # "spawn": a clean interpreter per worker on every platform (a forked copy of a process that holds
+    # threads, numba's or BLAS's, can deadlock)
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(evaluate, sweep.factory, p, sweep.settings) for p in todo]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def _dask(sweep: Sweep, todo: list[Point], client: Any) -> Iterator[dict]:
+    from distributed import as_completed as dask_completed
+
+    # pure=False: dask must not reuse one point's result for another; retries are dask's
+    futures = client.map(evaluate, [sweep.factory] * len(todo), todo, [sweep.settings] * len(todo),
+                         pure=False, retries=1, key=[f"ilc-point-{sweep.spec_hash()}-{p.index}" for p in todo])
+    try:
+        for fut in dask_completed(futures):
+            yield fut.result()
+    finally:
+        client.cancel(futures)
+
+
+def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, store: Any = None,
+              progress: bool = True) -> SweepResult:
+    """Evaluate every point of ``sweep`` that ``store`` does not hold yet.
+
+    Parameters
+    ----------
+    client : distributed.Client, optional
+        Run the points on this dask cluster (``pip install ilc-control[distributed]``).
+    workers : int, optional
+        Without a client: 1 runs serially in this process; more (default: the number of CPUs) on a
+        local process pool.
+    store : str or path, optional
+        A ``.jsonl`` file; every finished point is written to it at once, and a rerun with the same
+        sweep and store computes only the points it lacks.
+    progress : bool
+        A progress bar (tqdm) of the points.
+
+    Returns
+    -------
+    SweepResult
+    """
+    if client is not None and workers is not None:
+        raise ValueError("workers: only without a client (the cluster has its own workers)")
+    workers = (os.cpu_count() or 1) if workers is None else as_int("workers", workers, minimum=1)
+    if not isinstance(progress, bool):
+        raise TypeError(f"progress: expected True or False, got {progress!r}")
+    st = None if store is None else Store(store, sweep.spec(), sweep.spec_hash())
+    records: dict[int, dict] = {} if st is None else {i: r for i, r in st.records.items() if i < len(sweep)}
+    todo = [p for p in sweep.points if p.index not in records]
+    if client is not None:
+        stream = _dask(sweep, todo, client)
+    elif workers == 1 or len(todo) <= 1:
+        stream = _serial(sweep, todo)
+    else:
+        stream = _pool(sweep, todo, min(workers, len(todo)))
+    bar = None
+    if progress and todo:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(sweep), initial=len(records), desc="sweep", unit="point")
+    try:
+        for rec in stream:
+            if st is not None:
+                st.add(rec)
+            records[rec["index"]] = rec
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
+    return SweepResult(sweep, [records[i] for i in sorted(records)])

@@ -1,0 +1,166 @@
+"""Sweeps: the grid and its seeds, the same bits serially, on a process pool and on a dask cluster,
+nothing lost when a worker dies, every point recorded, the records as a data frame and heat maps."""
+
+import json
+import subprocess
+import sys
+import warnings
+from concurrent.futures.process import BrokenProcessPool
+
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from sweep_factories import dies_once, fails_at
+
+SMALL = dict(tau=[2, 4], radius=[0.1, 0.3], realisations=4, trials=6, seed=3)
+
+
+def _numbers(result):
+    # every field but the time taken
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in result.records]
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return ilc.Sweep(ilc.cases.injection_molding, **SMALL).run(workers=1, progress=False)
+
+
+def test_grid_order_and_seeds():
+    sweep = ilc.Sweep(ilc.cases.injection_molding, tau=[0, 4, 10], radius=[0.1, 0.5], laws=("indirect", "direct"),
+                      seed=7)
+    assert len(sweep) == 12
+    assert [p.params for p in sweep.points[:3]] == [
+        {"tau": 0, "radius": 0.1, "law": "indirect", "disturbance": "repetitive"},
+        {"tau": 0, "radius": 0.1, "law": "direct", "disturbance": "repetitive"},
+        {"tau": 0, "radius": 0.5, "law": "indirect", "disturbance": "repetitive"}]
+    children = np.random.SeedSequence(7).spawn(12)
+    for p, c in zip(sweep.points, children):
+        assert p.seed.spawn_key == c.spawn_key and p.seed.entropy == 7
+        assert np.array_equal(p.seed.generate_state(4), c.generate_state(4))
+
+
+def test_bad_sweeps_are_clear_errors():
+    f = ilc.cases.injection_molding
+    with pytest.raises(TypeError, match="taus: not parameters of injection_molding .*tau, alpha"):
+        ilc.Sweep(f, taus=[1])
+    with pytest.raises(ValueError, match="laws: expected one of 'indirect', 'direct', got 'pd'"):
+        ilc.Sweep(f, laws="pd")
+    with pytest.raises(ValueError, match=r"radius: expected positive values, got \[0.0\]"):
+        ilc.Sweep(f, radius=0)
+    with pytest.raises(ValueError, match="tau: a value is given twice"):
+        ilc.Sweep(f, tau=[4, 4])
+    with pytest.raises(TypeError, match="tau: expected numbers or strings to sweep over, got list"):
+        ilc.Sweep(f, tau=[[4]])
+    with pytest.raises(TypeError, match="seed: expected an integer"):
+        ilc.Sweep(f, seed=np.random.default_rng(0))
+    with pytest.raises(TypeError, match="factory: expected a callable"):
+        ilc.Sweep("injection_molding")
+    with pytest.raises(ValueError, match="uncertainty: expected one of 'none', 'repeated', 'fresh'"):
+        ilc.Sweep(f, uncertainty="fixed")
+    with pytest.raises(ValueError, match="workers: only without a client"):
+        ilc.Sweep(f).run(client=object(), workers=2)
+    with pytest.raises(ValueError, match=r"store: expected a path ending in \.jsonl"):
+        ilc.Sweep(f, tau=[0]).run(store="sweep.parquet", progress=False)
+
+
+def test_a_record_is_the_chain_run_by_hand(serial):
+    # point 3: tau = 4, radius 0.3, the indirect law; designed, certified and simulated with the i-th seed
+    rec = serial.records[3]
+    assert (rec["tau"], rec["radius"], rec["law"], rec["status"]) == (4, 0.3, "indirect", "designed")
+    proc = ilc.cases.injection_molding(tau=4)           # its radius is 0.5: the point's is 0.3
+    import dataclasses
+    proc = dataclasses.replace(proc, uncertainty=dataclasses.replace(proc.uncertainty, radius=0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        law = ilc.design_indirect_ilc(proc, ilc.design_inner_loop(proc, radius=0.3), disturbance="repetitive",
+                                      radius=0.3)
+        cert = ilc.certify(proc, law, radius=0.3)
+        seed = np.random.SeedSequence(3).spawn(4)[3]
+        res = ilc.ILCLoop(proc, law).run(6, uncertainty="repeated", disturbance="repetitive", realisations=4,
+                                         seed=np.random.default_rng(seed))
+    assert rec["certified"] == cert.certified and rec["worst_rho"] == cert.worst_rho
+    assert rec["rms_final_mean"] == res.rms.mean(axis=0)[-1] and rec["rms_final_max"] == res.rms[:, -1].max()
+    assert rec["rms_first"] == res.rms.mean(axis=0)[0]
+    mean = res.rms.mean(axis=0)
+    below = np.flatnonzero(mean >= 3.0)          # 1 % of the reference level 300, sustained
+    assert rec["trials_to_1pct"] == (None if below.size and below[-1] == 5 else (below[-1] + 1 if below.size else 0))
+    assert rec["stabilisability_radius"] == ilc.stabilisability_radius(proc, tol=1e-2)
+    assert rec["seed"] == [3, 3]
+
+
+def test_the_same_bits_serially_on_a_process_pool_and_on_dask(serial):
+    from distributed import Client, LocalCluster
+
+    sweep = ilc.Sweep(ilc.cases.injection_molding, **SMALL)
+    pool = sweep.run(workers=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        dask = sweep.run(client=client, progress=False)
+    assert _numbers(pool) == _numbers(serial)
+    assert _numbers(dask) == _numbers(serial)
+    assert all(r["status"] == "designed" for r in serial.records)
+
+
+def test_a_killed_worker_loses_nothing_and_a_rerun_computes_only_the_rest(tmp_path, serial):
+    marker, store = tmp_path / "died", tmp_path / "sweep.jsonl"
+    args = dict(SMALL, marker=str(marker))
+    sweep = ilc.Sweep(dies_once, **args)
+    with pytest.raises(BrokenProcessPool):
+        sweep.run(workers=2, store=store, progress=False)
+    assert marker.exists()
+    lines = store.read_text().splitlines()
+    kept = [json.loads(line)["index"] for line in lines[1:]]
+    assert len(kept) < len(sweep)
+    # a torn line, as an interruption while writing leaves, is dropped and its point computed again
+    with open(store, "a") as f:
+        f.write('{"index": 1, "tau"')
+    again = sweep.run(workers=2, store=store, progress=False)
+    assert again.complete
+    # every point is the uninterrupted serial run's (the factory's extra argument aside)
+    clean = [{k: v for k, v in r.items() if k != "marker"} for r in _numbers(again)]
+    assert clean == _numbers(serial)
+    # and a third run computes nothing: every record is read back from the store
+    before = store.read_text()
+    third = sweep.run(workers=2, store=store, progress=False)
+    assert store.read_text() == before and _numbers(third) == _numbers(again)
+    with pytest.raises(ValueError, match="holds another sweep"):
+        ilc.Sweep(dies_once, **dict(args, seed=4)).run(store=store, progress=False)
+
+
+def test_a_point_that_raises_is_recorded_and_an_infeasible_one_says_why():
+    res = ilc.Sweep(fails_at, tau=[0, 2], radius=[0.2, 9.0], realisations=2, trials=3).run(workers=1, progress=False)
+    status = {(r["tau"], r["radius"]): (r["status"], r["message"]) for r in res.records}
+    assert status[(2, 0.2)] == ("error", "RuntimeError: no process for tau = 2")
+    assert status[(0, 0.2)][0] == "designed"
+    # radius 9 is beyond the full-information bound at tau = 0 (7.75): no causal law exists
+    st, msg = status[(0, 9.0)]
+    assert st == "infeasible" and msg, msg
+    assert res.records[0]["stabilisability_radius"] < 9.0
+
+
+def test_records_as_a_data_frame_and_heat_maps(serial):
+    df = serial.to_dataframe()
+    assert list(df.index) == [0, 1, 2, 3] and {"tau", "radius", "certified", "rms_final_mean"} <= set(df.columns)
+    assert df.loc[3, "rms_final_mean"] == serial.records[3]["rms_final_mean"]
+    import matplotlib
+    matplotlib.use("Agg")
+    fig = serial.plot("certified", "rms_final_mean")
+    assert len([a for a in fig.axes if a.get_label() != "<colorbar>"]) == 2
+    with pytest.raises(ValueError, match="speed: not a swept parameter"):
+        serial.plot("certified", x="speed")
+
+
+def test_cli_sweep_writes_records_and_maps_and_resumes(tmp_path):
+    cmd = [sys.executable, "-m", "ilc_control", "sweep", "--tau", "0:4:4", "--radius", "0.1:0.3:2",
+           "--laws", "indirect", "--realisations", "2", "--trials", "4", "--workers", "1", "--out", str(tmp_path),
+           "--no-progress"]
+    first = subprocess.run(cmd, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    assert "4 of 4 points: 4 designed" in first.stdout
+    assert (tmp_path / "sweep.png").stat().st_size > 0
+    records = (tmp_path / "sweep.jsonl").read_text()
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 0 and (tmp_path / "sweep.jsonl").read_text() == records
+    bad = subprocess.run(cmd[:4] + ["--tau", "0:x"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--tau: expected first:last[:step]" in bad.stderr
