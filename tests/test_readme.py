@@ -20,7 +20,8 @@ def test_the_readme_has_a_quick_start():
 
 
 @pytest.mark.parametrize("path", [README, GUIDE], ids=["README", "guide"])
-def test_examples_run_and_say_the_truth(path):
+def test_examples_run_and_say_the_truth(path, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)         # what the examples write (a sweep's store) goes there
     blocks = _blocks(path)
     assert blocks
     env: dict = {}
