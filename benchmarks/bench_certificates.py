@@ -66,6 +66,7 @@ def main():
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
     path = Path(args.out) / "radius_vs_tau.png"
+    path.parent.mkdir(parents=True, exist_ok=True)      # a new --out folder, made at the end as at the start
     fig.savefig(path, dpi=110)
     print(f"figure: {path}")
 
