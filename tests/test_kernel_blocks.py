@@ -44,6 +44,43 @@ def test_blocks_of_realisations_are_bitwise_one_whole_array_draw(loop):
     assert g.bit_generator.state == rng.bit_generator.state
 
 
+@pytest.mark.parametrize("loop", [ilc.ILCLoop(PROC, IND), ilc.DirectILCLoop(PROC, DIR)], ids=["indirect", "direct"])
+def test_threads_change_nothing_but_the_time(loop):
+    # 3 threads on 700 realisations: blocks of 234 drawn and run side by side, against one thread
+    # running blocks of 256; the caller's generator ends where one whole-array draw leaves it
+    g1, g3 = np.random.default_rng(8), np.random.default_rng(8)
+    one = loop.run(5, realisations=700, seed=g1, threads=1, **FRESH)
+    three = loop.run(5, realisations=700, seed=g3, threads=3, **FRESH)
+    np.testing.assert_array_equal(one.outputs, three.outputs)
+    np.testing.assert_array_equal(one.rms, three.rms)
+    np.testing.assert_array_equal(one.kappa, three.kappa)
+    assert g1.bit_generator.state == g3.bit_generator.state
+    rng = np.random.default_rng(8)
+    rng.uniform(size=700 * 5 * PROC.samples * 2)
+    assert g3.bit_generator.state == rng.bit_generator.state
+    with pytest.raises(ValueError, match="threads"):
+        loop.run(2, threads=0)
+
+
+def test_an_error_in_a_block_thread_reaches_the_caller():
+    from ilc_control.sim.engine import _each
+
+    done = []
+
+    def call(i0, a, b):
+        if i0 == 2:
+            raise FloatingPointError("block 2")
+        done.append(i0)
+
+    blocks = [(i, lambda: (None, None)) for i in range(6)]
+    with pytest.raises(FloatingPointError, match="block 2"):
+        _each(call, blocks, 2)
+    assert 2 not in done
+    done.clear()
+    _each(call, blocks[:2], 2)
+    assert sorted(done) == [0, 1]
+
+
 def test_a_generator_that_cannot_jump_draws_everything_at_once():
     loop = ilc.ILCLoop(PROC, IND)
     M = BLOCK + 5
@@ -105,8 +142,8 @@ def test_keep_rms_holds_no_signal_in_memory():
 
     signals = 8 * 2000 * 30 * 201        # one (M, K, T) float64 array at M = 2000: 96.5 MB
     assert peak(2000, "all") > 4 * signals    # y, u, set-points, kappa kept
-    # keep="rms": the draws of at most two blocks in flight (kappa, w, sin + w: 3 x 12.3 MB each) and
-    # the RMS; nothing that grows with the samples of every realisation
+    # keep="rms": the draws of the blocks in flight (kappa and sin + w, 12.3 MB each per block; two
+    # blocks on two threads) and the RMS; nothing that grows with the samples of every realisation
     block = 8 * BLOCK * 30 * 201
     small, large = peak(1000, "rms"), peak(4000, "rms")
     assert small < 6 * block and large - small < 8 * 3000 * 30 * 2, (small, large)

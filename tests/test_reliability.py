@@ -118,10 +118,10 @@ def test_solver_options_survive_designs_in_threads():
 def test_memory_is_estimated_before_anything_is_allocated():
     g = ilc.cases.paper_gains(2, "indirect")
     # 1e5 realisations x 30 trials x 201 samples: outputs, inputs, set-points, errors and the fresh
-    # kappa kept are 5 arrays of 8 * 6.03e8 bytes: 22.5 GiB, refused at once (the draws are made in
-    # blocks of 256 realisations: 0.1 GiB)
+    # kappa kept are 5 arrays of 8 * 6.03e8 bytes: 22.46 GiB, refused at once (on one thread the
+    # draws are made in one block of 256 realisations at a time: 0.02 GiB; the RMS 0.02 GiB)
     with pytest.raises(ilc.TooLargeError, match=r"realisations=100000, keep='all'\) needs about 22.5 GiB"):
-        ilc.ILCLoop(PROC, g).run(trials=30, realisations=10**5, uncertainty="fresh")
+        ilc.ILCLoop(PROC, g).run(trials=30, realisations=10**5, uncertainty="fresh", threads=1)
     with pytest.raises(ilc.TooLargeError, match="74.5 GiB"):       # (1e5 + 2)^2 * 8 bytes and B, C
         ilc.add_input_delay(PROC.plant, 10**5)
     old = ilc.set_memory_limit(2 ** 20)
@@ -193,6 +193,8 @@ def _calls():
      "run(real)": lambda v: ilc.ILCLoop(proc, g).run(2, realisations=v),
      "run(seed)": lambda v: ilc.ILCLoop(proc, g).run(2, seed=v),
      "run(model)": lambda v: ilc.ILCLoop(proc, g).run(2, model=v),
+     "run(keep)": lambda v: ilc.ILCLoop(proc, g).run(2, keep=v),
+     "run(threads)": lambda v: ilc.ILCLoop(proc, g).run(2, threads=v),
      "DirectILCLoop(fb0)": lambda v: ilc.DirectILCLoop(proc, gd, feedback_trial0=v),
      "trials_to": lambda v: ilc.ILCLoop(proc, g).run(3).trials_to(v),
      "response": lambda v: ilc.ILCLoop(proc, g).run(3).response(v),

@@ -124,7 +124,8 @@ class Disturbance:
         rng = np.random.default_rng(rng)
         w = rng.uniform(-self.bound, self.bound,
                         size=(realisations, trials, self.channels, self.samples))
-        return base + w
+        w += base       # in place: one array of draws alive, not two
+        return w
 
     def __repr__(self):
         return f"Disturbance(label={self.label!r}, channels={self.channels}, bound={self.bound})"

@@ -5,14 +5,16 @@ A Monte-Carlo run of 10000 realisations x 30 trials x 201 samples with fresh kap
 drawn so that the numbers are *bitwise* those of drawing everything at once (all of kappa, then
 all of the disturbance, from the one generator): numpy fills arrays in C order, one 64-bit draw
 per double, so consecutive blocks of realisations are consecutive pieces of the one stream; the
-disturbance comes from a copy of the generator advanced past every kappa draw. That needs a
+disturbance comes after every kappa draw. Each block draws from a copy of the generator advanced
+to its place in that stream, so blocks are drawn independently (on the threads that run them). That needs a
 generator that can jump ahead by a number of draws (PCG64, numpy's default, and PCG64DXSM);
 any other bit generator draws everything at once, as before.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -49,7 +51,12 @@ class Draws:
         return proc.uncertainty.realise(self.mode, trials=self.trials, samples=proc.samples, realisations=m,
                                         kappa=self.kappa, rng=rng)
 
-    def __iter__(self) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    def __iter__(self) -> Iterator[tuple[int, Callable[[], tuple[np.ndarray, np.ndarray]]]]:
+        """``(i0, draw)`` per block: ``draw()`` returns the block's ``(kappa, dist)``.
+
+        When streamed, every block draws from its own copy of the generator advanced to the
+        block's place in the one stream, so blocks may be drawn in any order, on any thread
+        (numpy releases the GIL while it fills an array)."""
         if not self.streamed:
             kap = self._kappa(self.M, self.rng)
             d = self.dist.realise(trials=self.trials, realisations=self.M, rng=self.rng)
@@ -57,21 +64,35 @@ class Draws:
                 self.kappa_kept[...] = kap
             for i0 in range(0, self.M, self.block):
                 i1 = min(i0 + self.block, self.M)
-                yield i0, kap[i0:i1], d[i0:i1] if d.shape[0] > 1 else d
+                yield i0, _ready(kap[i0:i1], d[i0:i1] if d.shape[0] > 1 else d)
             return
-        rng_d = self.rng
-        if self.kappa_draws and not self.dist.repetitive:
-            bg = self.rng.bit_generator
-            copy: Any = type(bg)()
-            copy.state = bg.state
-            copy.advance(self.kappa_draws)
-            rng_d = np.random.Generator(copy)
+        T, nd = self.process.samples, self.dist.channels
+        # the blocks jump from where the stream starts: the caller's generator moves on below,
+        # possibly while blocks are still being drawn
+        self._start = self.rng.bit_generator.state
+        per_kappa = self.kappa_draws // self.M
+        per_dist = 0 if self.dist.repetitive else self.trials * nd * T
         for i0 in range(0, self.M, self.block):
             i1 = min(i0 + self.block, self.M)
-            kap = self._kappa(i1 - i0, self.rng)
-            if self.kappa_kept is not None:
-                self.kappa_kept[i0:i1] = kap
-            yield i0, kap, self.dist.realise(trials=self.trials, realisations=i1 - i0, rng=rng_d)
-        if rng_d is not self.rng:
-            # leave the caller's generator where drawing everything at once would have left it
-            self.rng.bit_generator.state = rng_d.bit_generator.state
+            yield i0, partial(self._draw_block, i0, i1, per_kappa, per_dist)
+        # leave the caller's generator where drawing everything at once would have left it
+        bg: Any = self.rng.bit_generator
+        bg.advance(self.kappa_draws + self.M * per_dist)
+
+    def _jumped(self, draws: int) -> np.random.Generator:
+        copy: Any = type(self.rng.bit_generator)()
+        copy.state = self._start
+        copy.advance(draws)
+        return np.random.Generator(copy)
+
+    def _draw_block(self, i0: int, i1: int, per_kappa: int, per_dist: int) -> tuple[np.ndarray, np.ndarray]:
+        kap = self._kappa(i1 - i0, self._jumped(i0 * per_kappa))
+        if self.kappa_kept is not None:
+            self.kappa_kept[i0:i1] = kap
+        d = self.dist.realise(trials=self.trials, realisations=i1 - i0,
+                              rng=self._jumped(self.kappa_draws + i0 * per_dist))
+        return kap, d
+
+
+def _ready(kap: np.ndarray, d: np.ndarray) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+    return lambda: (kap, d)

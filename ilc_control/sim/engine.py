@@ -2,14 +2,60 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from typing import Any
 
 import numpy as np
 
-from .kernel import KEEP, _direct_block, _indirect_block
+from .kernel import BLOCK, KEEP, _direct_block, _indirect_block
 from .results import kept_count
 
-__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks"]
+__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks", "default_threads",
+           "block_size"]
+
+
+#: fewest realisations a thread of a run is given
+PER_THREAD = 32
+
+
+def default_threads() -> int:
+    """The cores this process may run on (its CPU affinity where the OS tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:      # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def block_size(M: int, threads: int) -> int:
+    """Realisations per kernel call: at most BLOCK, and small enough that every thread gets one;
+    a thread is only worth its start below PER_THREAD realisations (measured: 32 on 2 threads
+    break even, 10 lose 10 %)."""
+    threads = min(threads, max(1, M // PER_THREAD))
+    if threads <= 1:
+        return BLOCK
+    return min(BLOCK, -(-M // threads))
+
+
+def _each(call: Callable[..., None], blocks: Iterable[Any], threads: int) -> None:
+    # `blocks` yields (i0, draw): draw() gives the block's (kappa, dist), on the thread that runs it.
+    # The blocks write disjoint realisation ranges of the outputs, so they may run in any order;
+    # at most `threads` are submitted at once, so only as many blocks of draws are alive.
+    if threads <= 1:
+        for i0, draw in blocks:
+            call(i0, *draw())
+        return
+    with ThreadPoolExecutor(threads, thread_name_prefix="ilc-kernel") as pool:
+        running: set = set()
+        for i0, draw in blocks:
+            if len(running) >= threads:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                for job in done:
+                    job.result()
+            running.add(pool.submit(lambda i0=i0, draw=draw: call(i0, *draw())))
+        for job in running:
+            job.result()
 
 
 def predictor_matrices(A: np.ndarray, B: np.ndarray, tau: int) -> tuple[np.ndarray, np.ndarray]:
@@ -48,8 +94,10 @@ def _signals(M, trials, keep, channels, T):
 
 
 def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: int, *, keep: str = "all",
-               delay_free: bool = False, feedback_trial0: bool = False) -> tuple:
-    """Run M realisations, ``blocks`` yielding ``(i0, kappa, dist)`` for consecutive blocks of them.
+               delay_free: bool = False, feedback_trial0: bool = False, threads: int = 1) -> tuple:
+    """Run M realisations, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
+    (``draw()`` returns the block's ``(kappa, dist)``),
+    on up to ``threads`` threads (the kernels release the GIL; the numbers do not depend on it).
 
     Returns ``(rms (M, K), outputs, inputs, setpoints or None)``, the signals ``(M, K kept, ch, T)``
     (views of realisation-innermost arrays) or None when ``keep="rms"``.
@@ -69,18 +117,23 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
         L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
         AtL = Atau @ L
         y, u, s = _signals(M, trials, keep, (p, B.shape[1], p), T)
-        for i0, kappa, dist in blocks:
-            _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4),
-                            Atau, Phi, AtL, bool(delay_free or augmented), lead, -lead if augmented else 0,
+        G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
+        measured, start = bool(delay_free or augmented), -lead if augmented else 0
+
+        def call(i0, kappa, dist):
+            _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                             r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
     else:
         Ld = _c(gains.Ld)
         AtL = Atau @ Ld
         y, u = _signals(M, trials, keep, (p, B.shape[1]), T)
         s = None
-        for i0, kappa, dist in blocks:
-            _direct_block(A, B, C, Bd, dA1, dB1, Ld, _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3), Atau, Phi,
-                          AtL, bool(feedback_trial0), r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
+        Kd1, Kd2, Kd3 = _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3)
+
+        def call(i0, kappa, dist):
+            _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
+                          r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
+    _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
     view = [None if a is None else np.moveaxis(a, 3, 0) for a in (y, u, s)]
@@ -88,7 +141,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
 
 
 def _one_block(kappa, dist):
-    return [(0, kappa, dist)], max(kappa.shape[0], dist.shape[0])
+    return [(0, lambda: (kappa, dist))], max(kappa.shape[0], dist.shape[0])
 
 
 def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,

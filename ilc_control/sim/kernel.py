@@ -25,6 +25,7 @@ The predictor is advanced recursively,
 definition and the observer), and recomputed from its definition every tau samples so that
 rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
 RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
+The block kernels release the GIL: blocks of one run are independent and run on threads.
 
 The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for
 the block of Mb realisations; an axis of length 1 means "the same for every realisation /
@@ -189,7 +190,7 @@ def _kill(dead, keep, K, i0, out):
                         out[k, c, t, i0 + i] = np.nan
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
     # The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
@@ -276,7 +277,7 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
         _kill(dead, keep, K, i0, out)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, nogil=True)
 def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
     Mb = max(kappa.shape[0], dist.shape[0])

@@ -19,8 +19,8 @@ from ..exceptions import DimensionError
 from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
-from .engine import run_blocks
-from .kernel import BLOCK, KEEP
+from .engine import block_size, default_threads, run_blocks
+from .kernel import KEEP
 from .results import TrialResult, kept_count
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
@@ -66,13 +66,13 @@ class _Loop(ABC):
         return self.law.closed_loop(self.process, model=model)
 
     @abstractmethod
-    def _simulate(self, draws: Draws, M: int, trials: int, delay_free: bool, keep: str) -> tuple:
+    def _simulate(self, draws: Draws, M: int, trials: int, delay_free: bool, keep: str, threads: int) -> tuple:
         """The kernel calls of the loop's law: ``(rms, outputs, inputs, setpoints or None)``."""
 
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
             seed: int | np.random.Generator | None = None, model: str = "causal",
-            keep: str = "all") -> TrialResult:
+            keep: str = "all", threads: int | None = None) -> TrialResult:
         """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
 
         Parameters
@@ -101,6 +101,10 @@ class _Loop(ABC):
             (default), the last trial's only, or none (Monte Carlo at scale: memory then
             grows with ``realisations x trials``, not with the samples). With ``"last"`` or
             ``"rms"`` and ``uncertainty="fresh"`` the kappa drawn is not kept either.
+        threads : int, optional
+            Threads that run blocks of realisations side by side (default: every core this
+            process may use; a run of one block uses one). The numbers do not depend on it.
+            Give 1 where processes already share the cores (a process pool, a dask worker).
 
         Returns
         -------
@@ -113,6 +117,9 @@ class _Loop(ABC):
         multiple = realisations is not None
         M = 1 if realisations is None else as_int("realisations", realisations, minimum=1)
         seed = as_seed("seed", seed)
+        threads = default_threads() if threads is None else as_int("threads", threads, minimum=1)
+        block = block_size(M, threads)
+        threads = min(threads, -(-M // block))
         proc = self.process
         if uncertainty != "none" and proc.uncertainty is None:
             raise ValueError(f"uncertainty={uncertainty!r}: this process has no uncertainty description")
@@ -125,12 +132,12 @@ class _Loop(ABC):
         dist = _disturbance(proc, disturbance)
         rng = np.random.default_rng(seed)
         fresh = uncertainty == "fresh"
-        draws = Draws(proc, dist, mode=uncertainty, kappa=kappa, M=M, trials=trials, rng=rng, block=BLOCK,
+        draws = Draws(proc, dist, mode=uncertainty, kappa=kappa, M=M, trials=trials, rng=rng, block=block,
                       keep_kappa=keep == "all" or not fresh)
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
-                     _memory(proc, M, trials, keep, fresh, draws.streamed),
+                     _memory(proc, M, trials, keep, fresh, draws.streamed, block * threads),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
-        rms, y, u, s = self._simulate(draws, M, trials, model == "delay_free", keep)
+        rms, y, u, s = self._simulate(draws, M, trials, model == "delay_free", keep, threads)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap = draws.kappa_kept
         if kap is not None:
@@ -141,12 +148,14 @@ class _Loop(ABC):
             seed=seed if isinstance(seed, numbers.Integral) else None)
 
 
-def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, streamed: bool) -> float:
+def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, streamed: bool,
+            in_flight: int) -> float:
     """Bytes a run holds at its peak: the signals kept (and the errors made from them on access),
-    the draws (one block of realisations when streamed), the kappa kept."""
+    the draws (the ``in_flight`` realisations of the blocks drawn and running when streamed),
+    the kappa kept."""
     p, m, nd, T = proc.n_outputs, proc.n_inputs, proc.n_disturbances, proc.samples
     kept = kept_count(keep, trials)
-    drawn = min(M, BLOCK) if streamed else M
+    drawn = min(M, in_flight) if streamed else M
     kappa_kept = M * T * (trials if fresh else 1) if keep == "all" or not fresh else 0
     return 8.0 * (M * kept * T * (3 * p + m) + drawn * trials * T * (nd + (1 if fresh else 0))
                   + kappa_kept + 2 * M * trials)
@@ -176,8 +185,9 @@ class ILCLoop(_Loop):
     law_name = "indirect"
     _law_type = IndirectLaw
 
-    def _simulate(self, draws, M, trials, delay_free, keep):
-        return run_blocks("indirect", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free)
+    def _simulate(self, draws, M, trials, delay_free, keep, threads):
+        return run_blocks("indirect", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free,
+                          threads=threads)
 
 
 class DirectILCLoop(_Loop):
@@ -205,6 +215,6 @@ class DirectILCLoop(_Loop):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
 
-    def _simulate(self, draws, M, trials, delay_free, keep):
+    def _simulate(self, draws, M, trials, delay_free, keep, threads):
         return run_blocks("direct", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free,
-                          feedback_trial0=self.feedback_trial0)
+                          feedback_trial0=self.feedback_trial0, threads=threads)

@@ -55,7 +55,8 @@ def _design(proc: Any, point: Point) -> Any:
 def _simulate(proc: Any, law: Any, point: Point, settings: Settings) -> dict:
     loop = (ILCLoop if point.law == "indirect" else DirectILCLoop)(proc, law)
     res = loop.run(settings.trials, uncertainty=settings.uncertainty, disturbance=point.disturbance,
-                   realisations=settings.realisations, seed=np.random.default_rng(point.seed), keep="rms")
+                   realisations=settings.realisations, seed=np.random.default_rng(point.seed), keep="rms",
+                   threads=1)   # a sweep runs its points side by side: one thread each, not cores x cores
     with np.errstate(invalid="ignore", over="ignore"):
         mean = res.rms.mean(axis=0)
         last = res.rms[:, -1]
