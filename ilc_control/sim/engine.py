@@ -38,13 +38,17 @@ def block_size(M: int, threads: int) -> int:
     return min(BLOCK, -(-M // threads))
 
 
+def _draw_and_call(call: Callable[..., None], i0: int, draw: Callable[[], tuple]) -> None:
+    call(i0, *draw())
+
+
 def _each(call: Callable[..., None], blocks: Iterable[Any], threads: int) -> None:
     # `blocks` yields (i0, draw): draw() gives the block's (kappa, dist), on the thread that runs it.
     # The blocks write disjoint realisation ranges of the outputs, so they may run in any order;
     # at most `threads` are submitted at once, so only as many blocks of draws are alive.
     if threads <= 1:
         for i0, draw in blocks:
-            call(i0, *draw())
+            _draw_and_call(call, i0, draw)
         return
     with ThreadPoolExecutor(threads, thread_name_prefix="ilc-kernel") as pool:
         running: set = set()
@@ -53,7 +57,7 @@ def _each(call: Callable[..., None], blocks: Iterable[Any], threads: int) -> Non
                 done, running = wait(running, return_when=FIRST_COMPLETED)
                 for job in done:
                     job.result()
-            running.add(pool.submit(lambda i0=i0, draw=draw: call(i0, *draw())))
+            running.add(pool.submit(_draw_and_call, call, i0, draw))
         for job in running:
             job.result()
 
