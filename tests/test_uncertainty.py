@@ -44,6 +44,15 @@ def test_realisation_modes(unc, mode, depth):
         np.testing.assert_array_equal(k, unc.realise(mode, trials=7, samples=201, realisations=3, rng=1))
 
 
+@pytest.mark.parametrize("radius", [0.5, 0.123, 1.7])
+def test_random_kappa_is_numpys_uniform_bitwise(unc, radius):
+    # kappa is drawn as a bare fill scaled in place, for speed: the same doubles as rng.uniform
+    import dataclasses
+    u = dataclasses.replace(unc, radius=radius)
+    k = u.realise("fresh", trials=7, samples=201, realisations=30, rng=np.random.default_rng(5))
+    np.testing.assert_array_equal(k, np.random.default_rng(5).uniform(-radius, radius, (30, 7, 201)))
+
+
 @pytest.mark.parametrize("kwargs, exc, words", [
     (dict(mode="sometimes"), ValueError, "uncertainty: expected one of"),
     (dict(mode="fixed"), ValueError, "needs a kappa"),

@@ -153,4 +153,9 @@ class NormBoundedUncertainty:
             return np.full((realisations, 1, samples), kappa)
         rng = np.random.default_rng(rng)
         depth = 1 if mode == "repeated" else trials
-        return rng.uniform(-self.radius, self.radius, size=(realisations, depth, samples))
+        # rng.uniform(-r, r, size), bitwise (numpy computes low + (high - low) * u from the same
+        # doubles u), in a third less time: the bare fill and two passes in place
+        k = rng.random(size=(realisations, depth, samples))
+        k *= self.radius - (-self.radius)
+        k += -self.radius
+        return k
