@@ -179,3 +179,53 @@ def test_recursive_predictor_stays_exact_through_an_unstable_plant():
     scale = np.abs(y).max()
     assert np.max(np.abs(np.linalg.eigvals(p.A))) == pytest.approx(1.2)
     np.testing.assert_allclose(res.outputs[1], y[0], rtol=0, atol=1e-9 * scale)
+
+
+def _augmented_law(proc):
+    # a hand-made law of the augmented structure (observer of [x; input register]): only the
+    # kernel's arithmetic is compared, the gains need not be a design
+    n = proc.n_states + proc.tau
+    return ilc.IndirectLaw(L=np.r_[0.8, -0.4, np.zeros(n - 2)], K1=0.9, K2=np.r_[-0.01, -0.4, np.zeros(n - 2)],
+                           K3=0.6, K4=0.4, structure="augmented")
+
+
+SERIAL_CASES = [
+    ("indirect", 4, {}, {}),
+    ("indirect", 0, {}, {}),
+    ("indirect", 4, {}, dict(model="delay_free")),
+    ("indirect", 2, {"augmented": True}, {}),
+    ("indirect", 4, {"K3": 5.0}, dict(trials=200, uncertainty="none", disturbance="none")),   # overflows
+    ("direct", 4, {}, {}),
+    ("direct", 10, {"feedback_trial0": True}, {}),
+    ("direct", 0, {}, dict(keep="last")),
+]
+
+
+@pytest.mark.parametrize("law, tau, how, run", SERIAL_CASES)
+@pytest.mark.parametrize("M", [1, 2])
+@pytest.mark.filterwarnings("ignore::ilc_control.DivergenceWarning")   # the K3 = 5 and hand-made laws grow
+def test_the_serial_kernels_are_the_block_kernels_bitwise(monkeypatch, law, tau, how, run, M):
+    # One or two realisations run on the serial kernels: the same operations in the same order
+    # (no fast-math reordering in either), so the block kernels give the same bits
+    from ilc_control.sim import engine
+
+    proc = ilc.cases.injection_molding(tau=tau)
+    if law == "indirect":
+        g = _augmented_law(proc) if how.get("augmented") else IND
+        if "K3" in how:
+            g = ilc.IndirectLaw(g.L, g.K1, g.K2, how["K3"], g.K4)
+        loop = ilc.ILCLoop(proc, g)
+    else:
+        loop = ilc.DirectILCLoop(proc, DIR, feedback_trial0=how.get("feedback_trial0", False))
+    kw = dict(trials=6, realisations=M, seed=3, **FRESH)
+    kw.update(run)
+    serial = loop.run(**kw)
+    monkeypatch.setattr(engine, "SERIAL_BELOW", 0)
+    block = loop.run(**kw)
+    np.testing.assert_array_equal(serial.rms, block.rms)
+    np.testing.assert_array_equal(serial.outputs, block.outputs)
+    np.testing.assert_array_equal(serial.inputs, block.inputs)
+    if law == "indirect":
+        np.testing.assert_array_equal(serial.setpoints, block.setpoints)
+    if "K3" in how:
+        assert np.isnan(serial.rms[:, -1]).all() and np.isfinite(serial.rms[:, 1]).all()

@@ -11,6 +11,7 @@ import numpy as np
 
 from .kernel import BLOCK, KEEP, _direct_block, _indirect_block
 from .results import kept_count
+from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks", "default_threads",
            "block_size"]
@@ -124,8 +125,10 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
         G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
         measured, start = bool(delay_free or augmented), -lead if augmented else 0
 
+        indirect = _indirect_serial if M < SERIAL_BELOW else _indirect_block
+
         def call(i0, kappa, dist):
-            _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
+            indirect(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                             r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
     else:
         Ld = _c(gains.Ld)
@@ -134,8 +137,10 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
         s = None
         Kd1, Kd2, Kd3 = _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3)
 
+        direct = _direct_serial if M < SERIAL_BELOW else _direct_block
+
         def call(i0, kappa, dist):
-            _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
+            direct(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
                           r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
     _each(call, blocks, threads)
     if code == 0:

@@ -26,6 +26,9 @@ definition and the observer), and recomputed from its definition every tau sampl
 rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
 RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
 The block kernels release the GIL: blocks of one run are independent and run on threads.
+No fast-math: the lines are loops over independent realisations, which vectorise without
+reordering any sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial`,
+which do the same operations in the same order, then give the same bits.
 
 The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for
 the block of Mb realisations; an axis of length 1 means "the same for every realisation /
@@ -47,12 +50,11 @@ BLOCK = 256
 #: Beyond this magnitude the squares of the RMS (57) overflow: the realisation has overflowed.
 OVERFLOW = 1e150
 
-_FAST = {"reassoc", "contract"}
 
 
 # --- one line of the recursion for a block of realisations: out[a, :] (+)= sum_b M[a, b] v[b, :] ---
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _matvec(Mat, v, out, add):
     for a in range(Mat.shape[0]):
         if not add:
@@ -74,7 +76,7 @@ def _copy(src, dst):
         b[i] = a[i]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _predict(Atau, Phi, xh, hist, t, xp):
     # x_p(t) from its definition; the command u(s) sits at hist[s + tau], so u(t - tau + j)
     # is hist[t + j]; commands before -tau are 0.
@@ -84,7 +86,7 @@ def _predict(Atau, Phi, xh, hist, t, xp):
             _matvec(Phi[j], hist[t + j], xp, True)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
     # x_p(t+1) = A x_p(t) + B u(t) + A^tau L innov(t)
     _matvec(A, xp, xpn, False)
@@ -93,7 +95,7 @@ def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
     _copy(xpn, xp)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
     # One sample of the uncertain plant and of the observer for the block; x, xh in place.
     # innov = y - C xh is left for the predictor.
@@ -190,7 +192,7 @@ def _kill(dead, keep, K, i0, out):
                         out[k, c, t, i0 + i] = np.nan
 
 
-@njit(cache=True, fastmath=_FAST, nogil=True)
+@njit(cache=True, nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
     # The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
@@ -277,7 +279,7 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
         _kill(dead, keep, K, i0, out)
 
 
-@njit(cache=True, fastmath=_FAST, nogil=True)
+@njit(cache=True, nogil=True)
 def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
     Mb = max(kappa.shape[0], dist.shape[0])

@@ -1,0 +1,338 @@
+"""The serial kernels: the same loops as :mod:`ilc_control.sim.kernel`, one realisation at a time.
+
+For one or two realisations the block kernels' vector lines are a few elements long and each
+pays its set-up (measured: ~0.8 us per sample for one realisation). Here every vector of one
+realisation is a row of a small 2-D array, passed with its row index (no view is made inside the
+time loop), and every line is a scalar sum: ~0.3 us per sample. Same arguments, same outputs and the same overflow rule as the
+block kernels (the arithmetic is the same; the summation order of a line may differ, so results
+agree to rounding, not bitwise). A realisation that has overflowed is not integrated further:
+its later trials are NaN, as in the block kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .kernel import OVERFLOW, _copy
+
+__all__ = ["SERIAL_BELOW"]
+
+#: runs of fewer realisations than this use the serial kernels (measured, 30 trials of the paper's
+#: loop: serial 1.9 / 3.7 / 5.5 ms for 1 / 2 / 3 realisations, a block of any of them 5.1 ms)
+SERIAL_BELOW = 3
+
+@njit(cache=True)
+def _zero(a):
+    # a[...] = 0 without a slice assignment (whose broadcasting error message is 3 s of compile)
+    b = a.reshape(a.size)
+    for i in range(b.shape[0]):
+        b[i] = 0.0
+
+
+@njit(cache=True)
+def _names(n):
+    # The rows of the state work array S (x, xh, x_p, two scratch rows; n wide), of the output
+    # work array Yw (y, innovation; p wide), and False / True, as run-time values: numba compiles
+    # a callee once for every distinct *literal* argument (measured: 5 copies of _mv, 3 of
+    # _plant_step, 1.4 s of the cold compile), once for run-time ones.
+    # (made from the argument: constants returned would stay literal)
+    z = n - n
+    return z + X, z + XH, z + XP, z + TMP, z + XN, z + Y, z + INNOV, z > 0, z == 0
+
+
+# rows of S and Yw, for indexing (calls take the run-time copies from _names(S.shape[0]))
+X, XH, XP, TMP, XN = 0, 1, 2, 3, 4
+Y, INNOV = 0, 1
+
+
+@njit(cache=True)
+def _mv(Mat, V, j, O, o, add):
+    # O[o] (+)= Mat V[j], the zero coefficients skipped, in kernel._matvec's order of operations.
+    # Every vector is a row of a 2-D array passed with its index: a view per call, with its
+    # reference counting, was measured at a third of the time per sample.
+    for a in range(Mat.shape[0]):
+        s = O[o, a] if add else 0.0
+        for b in range(Mat.shape[1]):
+            c = Mat[a, b]
+            if c != 0.0:
+                s += c * V[j, b]
+        O[o, a] = s
+
+
+@njit(cache=True)
+def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Yw):
+    # kernel._step for one realisation, operation for operation: innov = y - C xh;
+    # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
+    # Before the trial (with_d False) d is 0, as the block kernel's zero disturbance.
+    n = S.shape[1]
+    for c in range(Yw.shape[1]):
+        s = 0.0
+        for b in range(n):
+            cc = C[c, b]
+            if cc != 0.0:
+                s += cc * S[XH, b]
+        Yw[INNOV, c] = Yw[Y, c] - s
+    for a in range(n):
+        s = 0.0
+        for b in range(n):
+            c = A[a, b]
+            if c != 0.0:
+                s += c * S[X, b]
+        for b in range(V.shape[1]):
+            c = B[a, b]
+            if c != 0.0:
+                s += c * V[j, b]
+        for b in range(Bd.shape[1]):
+            c = Bd[a, b]
+            if c != 0.0:
+                s += c * (dist[di, dk, b, ts] if with_d else 0.0)
+        for b in range(n):
+            c = dA1[a, b]
+            if c != 0.0:
+                s += kap * c * S[X, b]
+        for b in range(V.shape[1]):
+            c = dB1[a, b]
+            if c != 0.0:
+                s += kap * c * V[j, b]
+        S[XN, a] = s
+    for a in range(n):
+        h = 0.0
+        for b in range(n):
+            c = A[a, b]
+            if c != 0.0:
+                h += c * S[XH, b]
+        for b in range(V.shape[1]):
+            c = B[a, b]
+            if c != 0.0:
+                h += c * V[j, b]
+        for b in range(Yw.shape[1]):
+            c = L[a, b]
+            if c != 0.0:
+                h += c * Yw[INNOV, b]
+        S[TMP, a] = h
+    for a in range(n):
+        S[X, a] = S[XN, a]
+        S[XH, a] = S[TMP, a]
+
+
+@njit(cache=True)
+def _predict(Atau, Phi, S, hist, t):
+    # x_p from its definition; u(t - tau + j) is hist[t + j], commands before -tau are 0
+    _, xh_, xp_, _, _, _, _, no, _ = _names(S.shape[0])
+    _mv(Atau, S, xh_, S, xp_, no)
+    for j in range(Phi.shape[0]):
+        if t + j >= 0:
+            for a in range(Phi.shape[1]):
+                s = S[XP, a]
+                for b in range(Phi.shape[2]):
+                    c = Phi[j, a, b]
+                    if c != 0.0:
+                        s += c * hist[t + j, b]
+                S[XP, a] = s
+
+
+@njit(cache=True)
+def _advance(A, B, AtL, S, hist, j, Yw):
+    # x_p <- A x_p + B u + A^tau L innov, u = hist[j]
+    _, _, xp_, tmp_, _, _, in_, no, yes = _names(S.shape[0])
+    _mv(A, S, xp_, S, tmp_, no)
+    _mv(B, hist, j, S, tmp_, yes)
+    _mv(AtL, Yw, in_, S, tmp_, yes)
+    for a in range(S.shape[1]):
+        S[XP, a] = S[TMP, a]
+
+
+@njit(cache=True)
+def _measure(C, S, r, t, Yw, E, sq):
+    # y = C x, E[t] = r(t) - y, sq[0] += e^2 for t >= 1 (channel by channel, as the block kernel);
+    # returns whether an output overflowed
+    bad = False
+    for c in range(C.shape[0]):
+        s = 0.0
+        for b in range(C.shape[1]):
+            cc = C[c, b]
+            if cc != 0.0:
+                s += cc * S[X, b]
+        Yw[Y, c] = s
+        err = r[c, t] - s
+        E[t, c] = err
+        if t >= 1:
+            sq[0] += err * err
+        if not np.abs(s) <= OVERFLOW:      # NaN fails the comparison too
+            bad = True
+    return bad
+
+
+@njit(cache=True)
+def _keep(keep, k, K, t, col, V, j, out):
+    # out[trial kept, :, t, col] = V[j]
+    if keep == 2 or (keep == 1 and k == K - 1):
+        kk = k if keep == 2 else 0
+        for c in range(V.shape[1]):
+            out[kk, c, t, col] = V[j, c]
+
+
+@njit(cache=True)
+def _after_overflow(keep, K, k_dead, col, out):
+    # NaN for the signals kept of the trials after the overflow of trial k_dead
+    if keep == 0:
+        return
+    first = k_dead + 1 if keep == 2 else (0 if k_dead < K - 1 else out.shape[0])
+    for k in range(first, out.shape[0]):
+        for c in range(out.shape[1]):
+            for t in range(out.shape[2]):
+                out[k, c, t, col] = np.nan
+
+
+@njit(cache=True, nogil=True)
+def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
+                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
+    # The same loop as kernel._indirect_block (see its comments), one realisation after another.
+    Mb = max(kappa.shape[0], dist.shape[0])
+    p, T = r.shape
+    n, m = B.shape
+    tau = Phi.shape[0]
+    reset = max(tau, 1)
+    S, Yw, Z, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros((1, m)), np.zeros(1)
+    hist, yr, e = np.zeros((T, m)), np.zeros((T, p)), np.zeros((T, p))
+    x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
+    for i in range(Mb):
+        ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
+        col = i0 + i
+        _zero(yr)
+        _zero(e)
+        dead = -1 + 0 * K     # an int variable, not the literal -1 (one compiled signature less)
+        for k in range(K):
+            if dead >= 0:
+                rms_out[col, k] = np.nan
+                continue
+            if k > 0:
+                for t in range(T):
+                    tn = t + 1 if t + 1 < T else t
+                    for a in range(p):
+                        s = yr[t, a]
+                        for b in range(p):
+                            s += K3[a, b] * e[t, b] + K4[a, b] * (e[tn, b] - e[t, b])
+                        yr[t, a] = s
+            kk, dk = min(k, kappa.shape[1] - 1), min(k, dist.shape[1] - 1)
+            _zero(S)
+            _zero(Yw)
+            _zero(hist)
+            sq[0] = 0.0
+            bad = False
+            for t in range(-lead, T):
+                if t >= start and t >= 0:
+                    bad = _measure(C, S, r, t, Yw, e, sq) or bad
+                    _keep(keep, k, K, t, col, Yw, y_, y_out)
+                    _keep(keep, k, K, t, col, yr, t, s_out)
+                elif t >= start:
+                    _mv(C, S, x_, Yw, y_, no)
+                if t + lead < T:
+                    jc = t + lead
+                    if tau == 0:
+                        for a in range(n):
+                            S[XP, a] = S[XH, a]
+                    elif jc % reset == 0:
+                        _predict(Atau, Phi, S, hist, jc - tau)
+                    _mv(K1, yr, jc, hist, jc, no)
+                    if measured:
+                        for a in range(m):
+                            for b in range(p):
+                                hist[jc, a] -= K1[a, b] * Yw[Y, b]
+                        _mv(K2, S, xp_, hist, jc, yes)
+                    else:
+                        _mv(G, S, xp_, hist, jc, yes)
+                if t >= start:
+                    j = t - tau + lead
+                    if t >= 0:
+                        _keep(keep, k, K, t, col, hist, t, u_out)
+                    # before the trial (augmented plant): at rest, no disturbance, kappa irrelevant
+                    ts = max(t, 0)
+                    kap = kappa[ki, kk, ts] if t >= 0 else 0.0
+                    V, jv = (hist, j) if j < T else (Z, 0 * j)
+                    _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, t >= 0, S, V, jv, Yw)
+                if tau > 0 and t + lead + 1 < T:
+                    _advance(A, B, AtL, S, hist, t + lead, Yw)
+                    if t < 0:
+                        for c in range(p):
+                            Yw[INNOV, c] = 0.0
+            rms_out[col, k] = np.sqrt(sq[0] / (T - 1))
+            if bad:
+                dead = k
+        if dead >= 0:
+            for out in (y_out, u_out, s_out):
+                _after_overflow(keep, K, dead, col, out)
+
+
+@njit(cache=True, nogil=True)
+def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
+                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
+    # The same loop as kernel._direct_block (see its comments), one realisation after another.
+    Mb = max(kappa.shape[0], dist.shape[0])
+    p, T = r.shape
+    n, m = B.shape
+    tau = Phi.shape[0]
+    reset = max(tau, 1)
+    S, Yw, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros(1)
+    hist, u_prev = np.zeros((T, m)), np.zeros((T, m))
+    xp_now, xp_prev = np.zeros((T, n)), np.zeros((T, n))
+    e_now, e_prev = np.zeros((T, p)), np.zeros((T, p))
+    x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
+    for i in range(Mb):
+        ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
+        col = i0 + i
+        dead = -1 + 0 * K
+        for k in range(K):
+            if dead >= 0:
+                rms_out[col, k] = np.nan
+                continue
+            kk, dk = min(k, kappa.shape[1] - 1), min(k, dist.shape[1] - 1)
+            _zero(S)
+            _zero(Yw)
+            _zero(hist)
+            sq[0] = 0.0
+            bad = False
+            for t in range(-tau, T):
+                if t >= 0:
+                    bad = _measure(C, S, r, t, Yw, e_now, sq) or bad
+                    _keep(keep, k, K, t, col, Yw, y_, y_out)
+                if t + tau < T:
+                    j = t + tau
+                    if tau == 0:
+                        for a in range(n):
+                            S[XP, a] = S[XH, a]
+                    elif j % reset == 0:
+                        _predict(Atau, Phi, S, hist, t)
+                    for a in range(n):
+                        xp_now[j, a] = S[XP, a]
+                    if k > 0:
+                        jn = j + 1 if j + 1 < T else j
+                        for a in range(m):
+                            s = u_prev[j, a]
+                            for b in range(n):
+                                c = Kd1[a, b]
+                                if c != 0.0:
+                                    s += c * (S[XP, b] - xp_prev[j, b])
+                            for b in range(p):
+                                s += Kd2[a, b] * e_prev[j, b] + Kd3[a, b] * (e_prev[jn, b] - e_prev[j, b])
+                            hist[j, a] = s
+                    elif feedback0:
+                        _mv(Kd1, S, xp_, hist, j, no)
+                if t >= 0:
+                    _keep(keep, k, K, t, col, hist, t, u_out)
+                    _plant_step(A, B, Bd, dA1, dB1, Ld, C, kappa[ki, kk, t], dist, di, dk, t, yes, S, hist, t, Yw)
+                if tau > 0 and t + tau + 1 < T:
+                    _advance(A, B, AtL, S, hist, t + tau, Yw)
+                    if t < 0:
+                        for c in range(p):
+                            Yw[INNOV, c] = 0.0
+            _copy(hist, u_prev)
+            _copy(xp_now, xp_prev)
+            _copy(e_now, e_prev)
+            rms_out[col, k] = np.sqrt(sq[0] / (T - 1))
+            if bad:
+                dead = k
+        if dead >= 0:
+            for out in (y_out, u_out):
+                _after_overflow(keep, K, dead, col, out)
