@@ -124,3 +124,17 @@ def test_convergence_is_said_honestly(proc):
     growth = max(np.linalg.norm(e[k]) / np.linalg.norm(e[1]) for k in range(2, 16))
     assert growth > 1e3 and growth <= c.peak_growth * (1 + 1e-9)
     assert ilc.trial_convergence(proc, ilc.cases.paper_gains(1, "indirect")).verdict == "converges monotonically"
+
+
+@pytest.mark.parametrize("shape", [(300, 2, 2), (300, 1, 3), (300, 3, 1), (300, 3, 3), (4, 50, 2, 4)])
+def test_stacked_spectral_norms_and_solves_are_numpys(shape):
+    # the closed forms that make MIMO analysis fast, against numpy's SVD and LAPACK solve
+    from ilc_control.analysis.stability import _norm2, _solve
+    rng = np.random.default_rng(sum(shape))
+    M = rng.normal(size=shape) + 1j * rng.normal(size=shape)
+    np.testing.assert_allclose(_norm2(M), np.linalg.norm(M, 2, axis=(-2, -1)), rtol=1e-12)
+    k = shape[-1]
+    S = rng.normal(size=shape[:-2] + (k, k)) + 1j * rng.normal(size=shape[:-2] + (k, k))
+    H = rng.normal(size=(1,) * (len(shape) - 2) + (k, 2)) + 0j
+    expected = np.linalg.solve(S, np.broadcast_to(H, S.shape[:-2] + H.shape[-2:]))
+    np.testing.assert_allclose(_solve(S, H), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())

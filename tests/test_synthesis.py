@@ -214,6 +214,26 @@ def test_hinf_norm_with_poles_at_zero():
     assert hinf_norm(sys) == pytest.approx(2.0, rel=1e-8)               # 1 / (1 - 0.5), at w = 0
 
 
+@pytest.mark.parametrize("p, m", [(2, 1), (1, 2), (3, 2)])
+def test_hinf_norm_of_non_square_systems(p, m):
+    # python-control 0.10 without Slycot fails (numpy shape error) on non-square systems; the
+    # norm is the largest singular value over a dense frequency sweep
+    from ilc_control.analysis import hinf_norm
+    rng = np.random.default_rng(p + 10 * m)
+    w = np.linspace(0, np.pi, 20001)
+    A = np.diag(rng.uniform(-0.9, 0.9, 4))
+    A[0, 1] = 0.5
+    sys = ct.ss(A, rng.normal(size=(4, m)), rng.normal(size=(p, 4)), np.zeros((p, m)), 1)
+    resp = sys(np.exp(1j * w))                        # (p, m, frequencies)
+    sweep = max(np.linalg.norm(resp[:, :, i], 2) for i in range(w.size))
+    assert sweep * (1 - 1e-8) <= hinf_norm(sys) <= sweep * (1 + 1e-5)
+    # a column of SISO systems: sigma_max = the root of the summed squares, a closed form per frequency
+    g = [ct.ss([[a]], [[1.0]], [[1.0]], [[0.0]], 1) for a in (0.5, -0.3)]
+    col = ct.ss(np.diag([0.5, -0.3]), [[1.0], [1.0]], np.eye(2), np.zeros((2, 1)), 1)
+    closed = np.sqrt(sum(np.abs(gi(np.exp(1j * w))) ** 2 for gi in g)).max()
+    assert hinf_norm(col) == pytest.approx(closed, rel=1e-6)
+
+
 def test_a_first_order_plant_designs():
     # the minimal case of a deadbeat optimum: the inner loop's check used to fail inside python-control
     p = ilc.BatchProcess(plant=ilc.plant_from_tf([0, 1], [1, 0]), Bd=[[1.0]], tau=0, alpha=50, reference=np.ones(51))

@@ -15,12 +15,29 @@ def _to_continuous(sys: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(Mi @ (A - np.eye(A.shape[0])), np.sqrt(2) * Mi @ B, np.sqrt(2) * C @ Mi, D - C @ Mi @ B)
 
 
+def _square(sys: ct.StateSpace) -> ct.StateSpace:
+    """``[G, 0]`` or ``[G; 0]``: zero inputs or outputs that make G square; singular values unchanged.
+
+    python-control 0.10 without Slycot builds its Hamiltonian for square systems only (a 1-input,
+    2-output system raises a numpy shape error inside ``ct.norm``)."""
+    p, m = sys.noutputs, sys.ninputs
+    if p == m:
+        return sys
+    k = max(p, m)
+    B = np.hstack([sys.B, np.zeros((sys.nstates, k - m))])
+    C = np.vstack([sys.C, np.zeros((k - p, sys.nstates))])
+    D = np.zeros((k, k))
+    D[:p, :m] = sys.D
+    return ct.ss(sys.A, B, C, D, sys.dt)
+
+
 def hinf_norm(sys: ct.StateSpace) -> float:
     """True H-infinity norm of a discrete StateSpace by python-control (inf if unstable).
 
     python-control without Slycot refuses discrete systems with poles at ``z = 0`` (a deadbeat
     observer, a first-order plant, an input register): those are mapped to continuous time by
-    the bilinear transform, which keeps the norm, and measured there.
+    the bilinear transform, which keeps the norm, and measured there. A system with more outputs
+    than inputs (or the reverse) is padded with zero inputs (outputs) first, for the same reason.
 
     Examples
     --------
@@ -33,6 +50,7 @@ def hinf_norm(sys: ct.StateSpace) -> float:
         return np.inf
     if sys.nstates == 0:
         return float(np.linalg.norm(sys.D, 2))
+    sys = _square(sys)
     try:
         return float(ct.norm(sys, "inf", tol=1e-9))
     except ct.ControlArgument:
