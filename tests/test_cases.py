@@ -34,3 +34,70 @@ def test_gain_shapes_are_checked():
         ilc.ILCLoop(proc, g)
     with pytest.raises(ValueError, match="finite"):
         ilc.DirectGains(Ld=[1, np.nan], Kd1=[1, 2], Kd2=1, Kd3=1)
+
+
+# --- the 2 x 2 batch reactor: a coupled process beyond the paper's single loop ---------------------
+
+def test_batch_reactor_is_its_source_sampled():
+    import scipy.linalg
+
+    A, B = np.array(ilc.cases.REACTOR_A), np.array(ilc.cases.REACTOR_B)
+    # the stable poles of the continuous reactor are the two that Kautsky, Nichols and Van Dooren's
+    # example keeps in place (-5.0566, -8.6659); two modes are unstable
+    ev = np.sort(np.linalg.eigvals(A).real)
+    np.testing.assert_allclose(ev[:2], [-8.6659, -5.0566], atol=1e-4)
+    assert ev[2] > 0 and ev[3] > 0
+    proc = ilc.cases.batch_reactor()
+    assert (proc.n_states, proc.n_inputs, proc.n_outputs, proc.tau, proc.alpha, proc.radius) == (4, 2, 2, 2, 100, 0.3)
+    # zero-order hold at Ts = 0.1 by the exponential of [[A, B], [0, 0]] Ts (Van Loan), not python-control's
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((2, 6))]]) * 0.1)
+    np.testing.assert_allclose(proc.A, E[:4, :4], rtol=1e-12)
+    np.testing.assert_allclose(proc.B, E[:4, 4:], rtol=1e-12, atol=1e-15)
+    assert proc.plant.dt == 0.1 and np.max(np.abs(np.linalg.eigvals(proc.A))) == pytest.approx(np.exp(0.1 * ev[3]))
+    t = np.arange(101)
+    np.testing.assert_allclose(proc.reference, [1 - np.cos(np.pi * t / 100), np.sin(np.pi * t / 100)], atol=1e-15)
+    np.testing.assert_allclose(proc.uncertainty.perturbation(0.3)[0], 0.015 * proc.A)     # +-1.5 % of A
+    with pytest.raises(ValueError, match="Ts"):
+        ilc.cases.batch_reactor(Ts=0)
+
+
+@pytest.fixture(scope="module")
+def reactor_designs():
+    proc = ilc.cases.batch_reactor(tau=2)
+    inner = ilc.design_inner_loop(proc)
+    return proc, inner, ilc.design_indirect_ilc(proc, inner, disturbance="repetitive"), \
+        ilc.design_direct_ilc(proc, disturbance="repetitive")
+
+
+def test_batch_reactor_designs_certify_and_learn(reactor_designs):
+    from ilc_control.analysis import hinf_norm
+
+    proc, inner, pd, direct = reactor_designs
+    assert inner.valid and inner.law.K1.shape == (2, 2) and inner.law.L.shape == (4, 2)
+    # the certificate is the loop that runs, with its delay, at the process's radius
+    for design in (pd, direct):
+        cert = ilc.certify(proc, design)
+        assert design.valid and cert.certified and cert.radius == 0.3
+    # the nominal inner loop's H-infinity norm from d to e_r, by a dense frequency sweep, is below gamma
+    cl = inner.law.closed_loop(proc)
+    w = np.linspace(0, np.pi, 8001)
+    resp = cl(np.exp(1j * w))[:2, 2:]                 # outputs y (= -e_r, r = 0), input d
+    sweep = np.sqrt((np.abs(resp) ** 2).sum(axis=(0, 1))).max()
+    assert sweep <= hinf_norm(cl[:2, 2:]) * (1 + 1e-6)
+    # at both vertices of the uncertainty, held on every trial, both laws learn: the error RMS falls
+    for loop in (ilc.ILCLoop(proc, pd), ilc.DirectILCLoop(proc, direct, feedback_trial0=True)):
+        for kappa in (-0.3, 0.3):
+            rms = loop.run(30, uncertainty="fixed", kappa=kappa, disturbance="repetitive").rms
+            assert rms[-1] < 0.5 * rms[0], (loop, kappa, rms[[0, -1]])
+
+
+def test_batch_reactor_lifted_map_is_the_simulated_trial_to_trial_map(reactor_designs):
+    # p = 2: the block Toeplitz map, samples stacked one after the other, on the delay-free model
+    proc, _, pd, _ = reactor_designs
+    res = ilc.ILCLoop(proc, pd).run(trials=3, uncertainty="fixed", kappa=0.2, model="delay_free")
+    G = ilc.lifted_map(proc, pd, 0.2)
+    assert G.shape == (2 * 101, 2 * 101)
+    e1, e2 = res.errors[1].T.ravel(), res.errors[2].T.ravel()
+    np.testing.assert_allclose(G @ e1, e2, atol=1e-9 * np.abs(e2).max())
+    rho, norm = ilc.finite_trial_convergence(proc, pd, 0.2)
+    assert rho == pytest.approx(np.max(np.abs(np.linalg.eigvals(ilc.repetitive_form(proc, pd, 0.2).D))))

@@ -16,7 +16,7 @@ from .uncertainty import NormBoundedUncertainty
 __all__ = ["BatchProcess"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class BatchProcess:
     """A batch process with input delay: the data every design and simulation starts from.
 
@@ -110,6 +110,13 @@ class BatchProcess:
     @property
     def C(self) -> np.ndarray:
         return self.plant.C
+
+    def __repr__(self) -> str:
+        # the dataclass repr prints every matrix and the whole reference: pages in a notebook
+        unc = "nominal" if self.uncertainty is None else f"radius={self.uncertainty.radius:g}"
+        n, m, p = self.n_states, self.n_inputs, self.n_outputs
+        return (f"BatchProcess({self.name or 'unnamed'!r}: {n} state{'s' * (n != 1)}, {m} input{'s' * (m != 1)},"
+                f" {p} output{'s' * (p != 1)}, tau={self.tau}, alpha={self.alpha}, {unc})")
 
     @property
     def n_states(self) -> int:
