@@ -1,4 +1,4 @@
-"""Property tests (hypothesis): random plants of order 1-6, stable and unstable, tau 0-12.
+"""Property tests (hypothesis): random plants of order 1-6, SISO and 2 x 2, stable and unstable, tau 0-12.
 
 Each example is a plant drawn from a seed (numpy), so a failure prints a seed that reproduces it.
 The number of examples is bounded so that the suite stays well under its time budget.
@@ -20,10 +20,15 @@ SLOW = settings(max_examples=8, deadline=None, suppress_health_check=[HealthChec
 ALLOWED = (ilc.InfeasibleDesignError, TypeError, ValueError)      # the package's own, and bad input
 
 
-def random_process(seed, *, tau=None, robust=True):
+def random_process(seed, *, tau=None, robust=True, outputs=1):
     """A SISO plant P(z^-1) of order 1-6 with real poles in (-1.4, 1.4) (some unstable), |C B| >= 0.1,
     built by :func:`ilc.plant_from_tf` (the observable canonical realisation a user gets from a transfer
-    function, errata C1), with the injection-molding uncertainty shape scaled to it."""
+    function, errata C1), with the injection-molding uncertainty shape scaled to it.
+
+    ``outputs=2``: a 2 x 2 plant of order 2-6, the same poles in a random basis, ``C B`` with singular
+    values of at least 0.1 (learning needs it invertible), the uncertainty of rank one."""
+    if outputs == 2:
+        return _random_mimo(seed, tau, robust)
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 7))
     den = np.poly(rng.uniform(-1.4, 1.4, n))                  # 1 + a1 z^-1 + .. + an z^-n
@@ -37,25 +42,48 @@ def random_process(seed, *, tau=None, robust=True):
                             reference=np.ones(61), uncertainty=unc, name=f"random plant, seed {seed}")
 
 
+def _random_mimo(seed, tau, robust):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    T = rng.normal(size=(n, n)) + n * np.eye(n)                 # a well-conditioned random basis
+    A = T @ np.diag(rng.uniform(-1.4, 1.4, n)) @ np.linalg.inv(T)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(2, n))
+    U, sv, Vt = np.linalg.svd(C @ B)
+    B = B + np.linalg.pinv(C) @ U @ np.diag(np.maximum(sv, 0.1) - sv) @ Vt    # lift C B's small singular values
+    plant = ct.ss(A, B, C, np.zeros((2, 2)), 1)
+    tau = int(rng.integers(0, 13)) if tau is None else tau
+    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(n, 1)), Fa=0.1 * rng.normal(size=(1, n)),
+                                     Fb=0.1 * rng.normal(size=(1, 2)), radius=0.2) if robust else None
+    return ilc.BatchProcess(plant=plant, Bd=rng.normal(size=(n, 1)), tau=tau, alpha=60,
+                            reference=np.ones((2, 61)), uncertainty=unc, name=f"random 2x2 plant, seed {seed}")
+
+
+OUTPUTS = pytest.mark.parametrize("outputs", [1, 2], ids=["siso", "2x2"])
+
+
+@OUTPUTS
 @FAST
 @given(SEEDS, st.integers(min_value=0, max_value=12))
-def test_delay_augmentation_is_z_to_the_minus_tau(seed, tau):
-    p = random_process(seed, tau=tau, robust=False)
+def test_delay_augmentation_is_z_to_the_minus_tau(outputs, seed, tau):
+    p = random_process(seed, tau=tau, robust=False, outputs=outputs)
     w = np.linspace(0.01, 3.1, 50)
-    aug = ct.frequency_response(ilc.add_input_delay(p.plant, tau), w).complex.ravel()
-    plain = ct.frequency_response(p.plant, w).complex.ravel()
+    aug = ct.frequency_response(ilc.add_input_delay(p.plant, tau), w).complex
+    plain = ct.frequency_response(p.plant, w).complex
     np.testing.assert_allclose(aug, plain * np.exp(-1j * w * tau), rtol=1e-8, atol=1e-10 * np.abs(plain).max())
 
 
 def _peak(sys):
-    """A dense frequency sweep of python-control: a lower bound of the H-infinity norm."""
-    return float(np.max(np.abs(ct.frequency_response(sys, np.linspace(1e-4, np.pi, 3000)).complex)))
+    """A dense frequency sweep of python-control: a lower bound of the H-infinity norm (the largest
+    singular value at each frequency)."""
+    resp = ct.frequency_response(sys, np.linspace(1e-4, np.pi, 3000), squeeze=False).complex   # (p, m, w)
+    return float(max(np.linalg.norm(resp[:, :, i], 2) for i in range(resp.shape[-1])))
 
 
+@OUTPUTS
 @SLOW
 @given(SEEDS)
-def test_inner_designs_hold_their_certificate_or_fail_typed(seed):
-    p = random_process(seed, tau=0)
+def test_inner_designs_hold_their_certificate_or_fail_typed(outputs, seed):
+    p = random_process(seed, tau=0, outputs=outputs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         try:
@@ -70,28 +98,30 @@ def test_inner_designs_hold_their_certificate_or_fail_typed(seed):
     assert cert.certified and cert.destabilising is None and cert.worst_rho < 1
 
 
+@OUTPUTS
 @SLOW
 @given(SEEDS)
-def test_causal_loop_equals_delay_free_model_nominally(seed):
+def test_causal_loop_equals_delay_free_model_nominally(outputs, seed):
     # the predictor compensates the delay exactly without uncertainty: the loop at plant time (set-point as
     # the plant feels it -> y) has the delay-free model's transfer function
-    p = random_process(seed)
+    p = random_process(seed, outputs=outputs)
     rng = np.random.default_rng(seed + 1)
-    n = p.n_states
-    law = ilc.InnerLaw(L=0.3 * rng.normal(size=(n, 1)), K1=0.5, K2=0.3 * rng.normal(size=(1, n)))
+    n, q = p.n_states, outputs
+    law = ilc.InnerLaw(L=0.3 * rng.normal(size=(n, q)), K1=0.5 * np.eye(q), K2=0.3 * rng.normal(size=(q, n)))
     w = np.linspace(0.01, 3.1, 40)
-    causal = law.uncertain_loop(p, "causal", "plant").statespace(0.0)[0, 0]
-    free = law.uncertain_loop(p, "delay_free").statespace(0.0)[0, 0]
-    a = ct.frequency_response(causal, w).complex.ravel()
-    b = ct.frequency_response(free, w).complex.ravel()
+    causal = law.uncertain_loop(p, "causal", "plant").statespace(0.0)[:q, :q]
+    free = law.uncertain_loop(p, "delay_free").statespace(0.0)[:q, :q]
+    a = ct.frequency_response(causal, w).complex
+    b = ct.frequency_response(free, w).complex
     assert np.all(np.isfinite(b))
     np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-8 * max(1.0, np.abs(b).max()))
 
 
+@OUTPUTS
 @SLOW
 @given(SEEDS)
-def test_theorem_2_designs_converge(seed):
-    p = random_process(seed, tau=0, robust=False)
+def test_theorem_2_designs_converge(outputs, seed):
+    p = random_process(seed, tau=0, robust=False, outputs=outputs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         try:
@@ -106,10 +136,12 @@ def test_theorem_2_designs_converge(seed):
     assert rms[-1] < rms[0] or rms[0] == 0
 
 
+@OUTPUTS
 @FAST
 @given(SEEDS)
-def test_bad_gains_for_random_plants_are_typed(seed):
-    p = random_process(seed, robust=False)
-    wrong = ilc.InnerLaw(L=np.ones((p.n_states + 1, 1)), K1=1.0, K2=np.ones((1, p.n_states + 1)))
+def test_bad_gains_for_random_plants_are_typed(outputs, seed):
+    p = random_process(seed, robust=False, outputs=outputs)
+    q = outputs
+    wrong = ilc.InnerLaw(L=np.ones((p.n_states + 1, q)), K1=np.eye(q), K2=np.ones((q, p.n_states + 1)))
     with pytest.raises(ilc.DimensionError, match="expected shape"):
         ilc.certify(p, wrong, radius=0)
