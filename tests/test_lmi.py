@@ -120,3 +120,27 @@ def test_missing_solver_is_an_import_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "picos", None)
     with pytest.raises(ImportError, match="PICOS is needed"):
         ilc.design_inner_loop(proc)
+
+
+def test_a_capped_minimisation_finds_the_full_minimisations_level(monkeypatch):
+    # A 4-state robust Theorem 1 whose optimum is only approached (its minimisation ends 'unknown'):
+    # 60 iterations give the level of 200 (the cap applies above MINIMISE_CAP_ABOVE unknowns only)
+    import warnings
+
+    import ilc_control.lmi.program as program
+
+    rng = np.random.default_rng(0)
+    den = np.poly(rng.uniform(-0.9, 0.9, 4))
+    num = np.concatenate([[0.0], rng.normal(size=4)])
+    num[1] = 1.0
+    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(4, 1)), Fa=0.1 * rng.normal(size=(1, 4)),
+                                     Fb=[[0.1]], radius=0.2)
+    p = ilc.BatchProcess(plant=ilc.plant_from_tf(num, den), Bd=rng.normal(size=(4, 1)), tau=0, alpha=60,
+                         reference=np.ones(61), uncertainty=unc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        capped = ilc.design_inner_loop(p, model="delay_free")
+        monkeypatch.setattr(program, "MINIMISE_ITERATIONS", program.MAX_ITERATIONS)
+        full = ilc.design_inner_loop(p, model="delay_free")
+    assert capped.solution.stages[0][1] == "unknown" and capped.valid and full.valid
+    assert capped.gamma == pytest.approx(full.gamma, rel=1e-9)

@@ -34,11 +34,15 @@ __all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "availabl
 
 # Iteration cap for one interior-point solve; these problems take 10-40.
 MAX_ITERATIONS = 200
-# Iteration cap of a minimisation. One whose optimum is only approached (errata A9) runs into the
-# cap: on a 10-state plant Theorem 1 reaches the same gamma to 6 digits at 50 iterations as at 200
-# (2.9 s against 11 s), but (70) on the case study moves in the 7th digit with the cap (3.3808047 at
-# 200, 3.3808051 at 60), and the reproduction's numbers are pinned; kept at the full cap for now.
-MINIMISE_ITERATIONS: int | None = None       # None: MAX_ITERATIONS (read at each solve)
+# Iteration cap of a minimisation with more than MINIMISE_CAP_ABOVE scalar unknowns. One whose
+# optimum is only approached (errata A9) runs into MAX_ITERATIONS, and its value only feeds the
+# back-off solve. Measured (cap 60 against 200): gamma of Theorem 1 the same to 1.3e-12 relative on
+# random plants of 4-12 states, the injection-molding loop at tau = 4 and 10 and the 2 x 2 reactor;
+# a 10-state robust inner loop 14.9 -> 5.3 s, the tau = 10 causal one 36 -> 14 s; at 40 gamma moves
+# by up to 5 %. The paper's programs (at most 16 unknowns) keep the full cap: (70) on the case study
+# moves in the 7th digit with it (3.3808047 at 200, 3.3808051 at 60) and the reproduction is pinned.
+MINIMISE_ITERATIONS = 60
+MINIMISE_CAP_ABOVE = 20
 # Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver (see _run).
 LDL_LIMIT = 150
 # A largest strict margin below this means the strict LMI has no solution: the
@@ -336,7 +340,8 @@ class LMIProgram:
         if minimise is not None:
             P, pv, _ = self._picos_problem(picos, margin=margin, objective=minimise)
             build += time.perf_counter() - t0
-            sol, el = self._run(picos, P, solver, "minimise", stages, fallback, MINIMISE_ITERATIONS)
+            cap = MINIMISE_ITERATIONS if self.n_scalars > MINIMISE_CAP_ABOVE else None
+            sol, el = self._run(picos, P, solver, "minimise", stages, fallback, cap)
             solve_time += el
             first = self._check_status(sol, "minimise")
             if not polish and first == "optimal" and P.value is not None:
