@@ -122,6 +122,17 @@ def test_missing_solver_is_an_import_error(monkeypatch):
         ilc.design_inner_loop(proc)
 
 
+def _four_state_process():
+    rng = np.random.default_rng(0)
+    den = np.poly(rng.uniform(-0.9, 0.9, 4))
+    num = np.concatenate([[0.0], rng.normal(size=4)])
+    num[1] = 1.0
+    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(4, 1)), Fa=0.1 * rng.normal(size=(1, 4)),
+                                     Fb=[[0.1]], radius=0.2)
+    return ilc.BatchProcess(plant=ilc.plant_from_tf(num, den), Bd=rng.normal(size=(4, 1)), tau=0, alpha=60,
+                            reference=np.ones(61), uncertainty=unc)
+
+
 def test_a_capped_minimisation_finds_the_full_minimisations_level(monkeypatch):
     # A 4-state robust Theorem 1 whose optimum is only approached (its minimisation ends 'unknown'):
     # 60 iterations give the level of 200 (the cap applies above MINIMISE_CAP_ABOVE unknowns only)
@@ -129,14 +140,7 @@ def test_a_capped_minimisation_finds_the_full_minimisations_level(monkeypatch):
 
     import ilc_control.lmi.program as program
 
-    rng = np.random.default_rng(0)
-    den = np.poly(rng.uniform(-0.9, 0.9, 4))
-    num = np.concatenate([[0.0], rng.normal(size=4)])
-    num[1] = 1.0
-    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(4, 1)), Fa=0.1 * rng.normal(size=(1, 4)),
-                                     Fb=[[0.1]], radius=0.2)
-    p = ilc.BatchProcess(plant=ilc.plant_from_tf(num, den), Bd=rng.normal(size=(4, 1)), tau=0, alpha=60,
-                         reference=np.ones(61), uncertainty=unc)
+    p = _four_state_process()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         capped = ilc.design_inner_loop(p, model="delay_free")
@@ -144,3 +148,22 @@ def test_a_capped_minimisation_finds_the_full_minimisations_level(monkeypatch):
         full = ilc.design_inner_loop(p, model="delay_free")
     assert capped.solution.stages[0][1] == "unknown" and capped.valid and full.valid
     assert capped.gamma == pytest.approx(full.gamma, rel=1e-9)
+
+
+def test_an_infeasible_minimisation_is_said_to_be_infeasible():
+    # (70) for the same plant has no strict solution at all: CVXOPT's minimisation ends 'unknown' and
+    # the back-off solve 'unbounded'; the margin problem is asked, and its verdict is the error
+    import warnings
+
+    from ilc_control.design.direct import direct_ilc_lmi
+
+    p = _four_state_process()
+    prog, _, _ = direct_ilc_lmi(p, disturbance="nonrepetitive", radius=0.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        with pytest.raises(ilc.InfeasibleDesignError, match="strict LMI has no solution found") as exc:
+            prog.solve(minimise=lambda v, o: v.rho)
+        assert exc.value.status == "infeasible (no strict margin)"
+        # the margin problem alone, to its end, agrees: a negative largest margin
+        with pytest.raises(ilc.InfeasibleDesignError, match="largest strict margin is -"):
+            prog.solve()

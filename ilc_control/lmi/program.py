@@ -17,7 +17,6 @@ from __future__ import annotations
 import threading
 import time
 import warnings
-from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any, Callable
 
@@ -26,6 +25,7 @@ import numpy as np
 from ..exceptions import (CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
                           SolverNotAvailableError)
 from .blocks import NumericOps, PicosOps
+from .solution import Certificate, LMISolution
 
 #: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
 Builder = Callable[[Any, Any], Any]
@@ -65,61 +65,6 @@ def import_picos() -> Any:
 def available_solvers() -> list[str]:
     """Names of the conic solvers PICOS finds installed."""
     return sorted(import_picos().available_solvers())
-
-
-@dataclass(frozen=True)
-class Certificate:
-    """An LMI solution re-evaluated in numpy, independently of the solver.
-
-    Attributes
-    ----------
-    max_eigenvalues : dict
-        Per constraint: largest eigenvalue of ``M`` for ``M < 0`` constraints, and of
-        ``-X`` for ``X > 0`` constraints (so negative is good for both).
-    margin : float
-        The strict margin the final solve imposed (``M <= -margin I``).
-    holds : bool
-        Every value is ``<= -margin / 2`` and every bound holds.
-    """
-
-    max_eigenvalues: dict
-    margin: float
-    bounds_ok: bool
-    holds: bool
-
-    @property
-    def worst(self) -> float:
-        """The largest (least negative) of ``max_eigenvalues``."""
-        return max(self.max_eigenvalues.values())
-
-    def to_dict(self) -> dict:
-        """Plain numbers, for JSON."""
-        return {"holds": self.holds, "margin": self.margin, "worst_max_eigenvalue": self.worst,
-                "max_eigenvalues": dict(self.max_eigenvalues), "bounds_ok": self.bounds_ok}
-
-    def __str__(self):
-        state = "holds" if self.holds else "FAILS"
-        return (f"certificate {state}: worst max eigenvalue {self.worst:.3e}"
-                f" (needs <= {-self.margin / 2:.3e}), bounds {'ok' if self.bounds_ok else 'violated'}")
-
-
-@dataclass(frozen=True)
-class LMISolution:
-    """Values of the variables at the certified solution, with how they were obtained."""
-
-    values: dict
-    objective: float | None
-    status: str
-    certificate: Certificate
-    build_time: float
-    solve_time: float
-    stages: tuple = field(default=())
-
-    def __getattr__(self, name):
-        try:
-            return self.__dict__["values"][name]
-        except KeyError:
-            raise AttributeError(name) from None
 
 
 class LMIProgram:
@@ -367,19 +312,34 @@ class LMIProgram:
         else:
             P, pv, t = self._picos_problem(picos)
         build += time.perf_counter() - t0
+        return self._maximise_margin(picos, P, pv, t, solver, stages, fallback, minimise,
+                                     None if minimise is None else first, build, solve_time)
+
+    def _maximise_margin(self, picos, P, pv, t, solver, stages, fallback, minimise, first, build, solve_time):
+        """The last solve (the margin, with the objective capped after a minimisation) and its checks."""
         sol, el = self._run(picos, P, solver, "maximise margin", stages, fallback)
         solve_time += el
-        status = self._check_status(sol, "maximise margin")
-        if status != "optimal":
-            raise InfeasibleDesignError(
-                f"{self.title}: the solver ended '{status}' (problem {sol.problemStatus});"
-                " a solution that is not optimal is not returned as a design", status=status)
+        try:
+            status = self._check_status(sol, "maximise margin")
+            if status != "optimal":
+                raise InfeasibleDesignError(
+                    f"{self.title}: the solver ended '{status}' (problem {sol.problemStatus});"
+                    " a solution that is not optimal is not returned as a design", status=status)
+        except InfeasibleDesignError as exc:
+            if first in (None, "optimal"):
+                raise
+            # A minimisation that ended short of optimal, then a back-off that fails: CVXOPT reports
+            # an infeasible LMI this way ('unknown', then 'unbounded'; (70) on random plants of 4-10
+            # states). The margin problem alone says which it is.
+            self._diagnose(picos, solver, stages, fallback, exc)
+            raise
         values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
         imposed = float(t.value)
         if imposed < MIN_MARGIN:
             raise InfeasibleDesignError(
                 f"{self.title}: the largest strict margin is {imposed:.2e} (<= {MIN_MARGIN:g}):"
                 " the strict LMI has no solution", status="infeasible (no strict margin)")
+        objective = None
         if minimise is not None:
             objective = float(np.asarray(minimise(self.numeric(values), NumericOps())).reshape(-1)[0])
         cert = self.certify(values, imposed)
@@ -389,6 +349,29 @@ class LMIProgram:
                 status="certificate failed")
         return LMISolution(values=values, objective=objective, status=status, certificate=cert,
                            build_time=build, solve_time=solve_time, stages=tuple(stages))
+
+    def _diagnose(self, picos, solver, stages, fallback, exc):
+        """After a failed minimisation: raise the feasibility problem's verdict if the LMI has no
+        strict solution at all; otherwise return (the caller re-raises the back-off failure)."""
+        P, _, t = self._picos_problem(picos)
+        try:
+            # capped like a minimisation: nothing is returned from here, only the reason for failing
+            cap = MINIMISE_ITERATIONS if self.n_scalars > MINIMISE_CAP_ABOVE else None
+            sol, _ = self._run(picos, P, solver, "feasibility (diagnosis)", stages, fallback, cap)
+            status = self._check_status(sol, "feasibility (diagnosis)")
+            margin = float(t.value) if t.value is not None else float("nan")
+        except InfeasibleDesignError as inner:
+            raise InfeasibleDesignError(
+                f"{self.title}: no solution: the minimisation ended short of optimal, the back-off solve"
+                f" failed ({exc}), and the LMI alone has none either ({inner})", status=inner.status) from exc
+        if not margin >= MIN_MARGIN:
+            found = ("the largest strict margin is" if status == "optimal"
+                     else f"the margin problem ended '{status}' at margin")
+            raise InfeasibleDesignError(
+                f"{self.title}: {found} {margin:.2e} (<= {MIN_MARGIN:g}): the strict LMI has no solution"
+                f" found (the minimisation ended short of optimal and its back-off solve reported"
+                f" '{exc.status}', which is how the solver ends on an infeasible LMI)",
+                status="infeasible (no strict margin)") from exc
 
     def _check_status(self, sol, label):
         primal = str(sol.primalStatus)
