@@ -9,7 +9,9 @@ and repeated on every trial, repetitive disturbance 10 sin(t)):
   through ``ct.input_output_response``, one call per trial, the PD set-point update in numpy;
 * plain numpy runs it sample by sample with every realisation in one vector (the fastest
   way to write this recursion without a compiler);
-* the kernel runs every trial of a block of realisations in one compiled call.
+* the kernel runs every trial of a block of realisations in one compiled call (one or two
+  realisations: the serial kernel; more: blocks of up to 256, on every core of the process
+  unless ``threads=1``).
 
 FLOP count per realisation and sample (predictor structure, n states, m inputs, p outputs, nd
 disturbance channels, nnz the non-zeros of the uncertainty's D Fa and D Fb): output 2pn;
@@ -145,8 +147,13 @@ def main():
     print("# 1 realisation x 30 trials")
     t_k1, res = best_of(lambda: loop.run(trials, **run), 20)
     t_ct, ys = best_of(lambda: python_control_run(proc, g, res.kappa[0, 0], d, trials), 1)
-    print(f"python-control {t_ct * 1e3:.0f} ms, kernel {t_k1 * 1e3:.2f} ms: {t_ct / t_k1:.0f}x"
+    print(f"python-control {t_ct * 1e3:.0f} ms, serial kernel {t_k1 * 1e3:.2f} ms: {t_ct / t_k1:.0f}x"
           f" (max |dy| {np.max(np.abs(ys - res.outputs)):.1e})")
+    from ilc_control.sim import engine
+    engine.SERIAL_BELOW, below = 0, engine.SERIAL_BELOW
+    t_b1, _ = best_of(lambda: loop.run(trials, **run), 20)
+    engine.SERIAL_BELOW = below
+    print(f"the same run on the block kernel: {t_b1 * 1e3:.2f} ms (serial {t_b1 / t_k1:.1f}x faster)")
 
     M = 1000
     print(f"\n# {M} realisations x {trials} trials")
@@ -154,6 +161,9 @@ def main():
     t_all, resA = best_of(lambda: loop.run(trials, realisations=M, **run), rep)
     t_fresh, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh", seed=1,
                                           disturbance="repetitive"), rep)
+    t_rms1, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", threads=1, **run), rep)
+    t_fresh1, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh", seed=1,
+                                           disturbance="repetitive", threads=1), rep)
     t_np, y_np = best_of(lambda: numpy_run(proc, g, resA.kappa[:, 0], d, trials), 1)
     t0 = time.perf_counter()
     for i in range(3):
@@ -161,14 +171,15 @@ def main():
     t_ctM = (time.perf_counter() - t0) / 3 * M
     flop = flops_per_sample(proc) * M * trials * (proc.samples + proc.tau)
     peak, cores = peak_flops()
-    print(f"kernel keep='rms' {t_rms * 1e3:.1f} ms, keep='all' {t_all * 1e3:.1f} ms, fresh kappa keep='rms'"
-          f" {t_fresh * 1e3:.1f} ms")
+    print(f"kernel on {engine.default_threads()} threads: keep='rms' {t_rms * 1e3:.1f} ms, keep='all'"
+          f" {t_all * 1e3:.1f} ms, fresh kappa keep='rms' {t_fresh * 1e3:.1f} ms")
+    print(f"kernel on 1 thread: keep='rms' {t_rms1 * 1e3:.1f} ms, fresh kappa keep='rms' {t_fresh1 * 1e3:.1f} ms")
     print(f"numpy vectorised over realisations {t_np * 1e3:.0f} ms: kernel {t_np / t_rms:.0f}x faster"
           f" (max |dy| {np.max(np.abs(y_np - resA.outputs)):.1e})")
     print(f"python-control {t_ctM:.0f} s (extrapolated from 3 realisations): kernel {t_ctM / t_rms:.0f}x faster")
-    print(f"{flops_per_sample(proc)} flop per realisation-sample: {flop / t_rms / 1e9:.2f} GFLOP/s,"
-          f" {flop / t_rms / peak:.1%} of one core's limit ({peak / 1e9:.0f} GFLOP/s),"
-          f" {flop / t_rms / peak / cores:.1%} of the machine's ({cores} cores)")
+    print(f"{flops_per_sample(proc)} flop per realisation-sample: one thread {flop / t_rms1 / 1e9:.2f} GFLOP/s,"
+          f" {flop / t_rms1 / peak:.1%} of one core's limit ({peak / 1e9:.0f} GFLOP/s); every thread"
+          f" {flop / t_rms / 1e9:.2f} GFLOP/s, {flop / t_rms / peak / cores:.1%} of the machine's ({cores} cores)")
 
     print("\n# scaling (keep='rms', repeated kappa): ns per realisation-sample")
     print("| M | trials | alpha | tau | ms | ns/sample |\n|---|---|---|---|---|---|")
@@ -187,11 +198,14 @@ def main():
     print("\n# fresh processes")
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        both = ("ilc.ILCLoop(proc, ilc.cases.paper_gains(2, 'indirect')).run(3)\n"
-                "ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, 'direct')).run(3)")
-        t_cold, _ = child(both, env)
-        t_warm, _ = child(both, env)
-    print(f"first call of both laws, empty numba cache: {t_cold:.1f} s; cache filled: {t_warm:.2f} s")
+        for label, extra in (("one realisation (serial kernels)", ""), ("100 realisations (block kernels)",
+                                                                         ", realisations=100")):
+            both = (f"ilc.ILCLoop(proc, ilc.cases.paper_gains(2, 'indirect')).run(3{extra})\n"
+                    f"ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, 'direct')).run(3{extra})")
+            t_cold, _ = child(both, env)
+            t_warm, _ = child(both, env)
+            print(f"first call of both laws, {label}, empty numba cache: {t_cold:.1f} s; cache filled:"
+                  f" {t_warm:.2f} s")
     if not args.quick:
         for keep in ("rms", "all"):
             body = (f"ilc.ILCLoop(proc, ilc.cases.paper_gains(2, 'indirect')).run(30, realisations=10000,"
