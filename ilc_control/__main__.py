@@ -89,7 +89,7 @@ def _reproduce(args):
     t0 = time.perf_counter()
     try:
         r = reproduce(args.out, trials=args.trials, seed=args.seed, quick=args.quick,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, workers=args.workers)
     except InfeasibleDesignError as exc:
         print(f"error: a design failed ({exc.status}): {exc}", file=sys.stderr)
         return 1
@@ -177,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=_seed, default=0, help="seed of the random draws (default 0)")
     rep.add_argument("--quick", action="store_true", help="few trials and realisations, low-resolution figures")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rep.add_argument("--workers", type=int, default=None,
+                     help="processes for the certificate bisections (default: every core; 1: none)")
     rep.set_defaults(func=_reproduce)
     sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
                                       " resumes from the records already in --out")

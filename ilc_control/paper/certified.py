@@ -13,7 +13,7 @@ from ..design.inner import _largest_radius
 from ..exceptions import InaccurateSolutionWarning
 from . import cases
 
-__all__ = ["certified_table", "radius_map", "TAUS", "MAP_TAUS"]
+__all__ = ["certified_table", "radius_map", "certified_tasks", "radius_map_tasks", "run_tasks", "TAUS", "MAP_TAUS"]
 
 TAUS = (4, 10)
 #: the delays of the radius map: (every curve, the augmented design's too) in quick and full mode;
@@ -26,16 +26,72 @@ def _laws(objects: dict, quick: bool) -> list[tuple[str, str, Any]]:
     rows = []
     for case, law in keys:
         rows.append((f"case{case}/{law}", "paper", cases.paper_gains(case, law)))
-        rows.append((f"case{case}/{law}", "designed", objects[(case, law)]))
+        rows.append((f"case{case}/{law}", "designed", objects[(case, law)].law))
     return rows
 
 
-def _judge(p: Any, law: Any, tol: float) -> tuple:
+def _judge(tau: int, law: Any, tol: float) -> tuple:
+    # tasks carry the delay and the plain law, not the process nor the design: a control.StateSpace
+    # does not pickle, and a pool runs these
+    p = cases.injection_molding(tau=tau)
     return (certified_radius(p, law, tol=tol), destabilising_radius(p, law, tol=tol),
             certify(p, law, radius=p.radius))
 
 
-def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any]) -> dict[str, Any]:
+def _free_radius(law: Any, tol: float) -> float:
+    return certified_radius(cases.injection_molding(tau=4), law, model="delay_free", tol=tol)
+
+
+def _bound(tau: int, tol: float) -> float:
+    return stabilisability_radius(cases.injection_molding(tau=tau), tol=tol)
+
+
+def _quiet(fn: Callable[[], Any]) -> Any:
+    # in this process or a pool's: the bisections' inaccurate minimisations are expected
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        return fn()
+
+
+Task = tuple  # (step name, a picklable zero-argument callable)
+
+
+def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable[[dict], dict]]:
+    """The steps of :func:`certified_table` (independent: a pool may run them) and the function that
+    assembles their values, by step name, into the table."""
+    tol = 5e-2 if quick else 1e-2
+    tasks: list[Task] = [(f"stabilisability radius, tau = {tau}", partial(_bound, tau, tol)) for tau in TAUS]
+    laws = _laws(objects, quick)
+    for name, gains, law in laws:
+        tasks.append((f"certified radius, {name} {gains}, delay-free", partial(_quiet, partial(_free_radius, law, tol))))
+        tasks += [(f"certified radius, {name} {gains}, tau = {tau}", partial(_quiet, partial(_judge, tau, law, tol)))
+                  for tau in TAUS]
+
+    def assemble(value: dict) -> dict:
+        rows = []
+        for name, gains, _ in laws:
+            free = value[f"certified radius, {name} {gains}, delay-free"]
+            for tau in TAUS:
+                causal, bad, cert = value[f"certified radius, {name} {gains}, tau = {tau}"]
+                rows.append({"law": name, "gains": gains, "tau": tau, "delay_free_radius": free,
+                             "causal_radius": causal, "destabilising_radius": bad,
+                             "stabilisability_radius": value[f"stabilisability radius, tau = {tau}"],
+                             "certified_at_0.5": cert.certified, "worst_rho_at_0.5": cert.worst_rho})
+        return {"tolerance": tol, "radius": cases.injection_molding(tau=4).radius, "rows": rows}
+
+    return tasks, assemble
+
+
+def run_tasks(tasks: list[Task], step: Callable[[str, Callable[[], Any]], Any],
+              submitted: dict | None = None) -> dict:
+    """Each task's value by name, through ``step``; ``submitted`` holds futures of tasks already
+    running in a pool (their step then waits for the result)."""
+    submitted = submitted or {}
+    return {name: step(name, submitted[name].result if name in submitted else fn) for name, fn in tasks}
+
+
+def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any],
+                    submitted: dict | None = None) -> dict[str, Any]:
     """Certified radii of every law (the paper's gains and the corrected designs) at tau = 4 and 10.
 
     ``objects`` are the reproduction's designs by ``(case, law)``. Each row: the certified radius
@@ -43,24 +99,8 @@ def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable
     search found, and the full-information bound; and whether the law is certified at the
     case study's radius 0.5. Quick mode covers Case 3 only, with a coarser tolerance.
     """
-    tol = 5e-2 if quick else 1e-2
-    procs = {tau: cases.injection_molding(tau=tau) for tau in TAUS}
-    bounds = {tau: step(f"stabilisability radius, tau = {tau}", partial(stabilisability_radius, procs[tau], tol=tol))
-              for tau in TAUS}
-    rows = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", InaccurateSolutionWarning)
-        for name, gains, law in _laws(objects, quick):
-            free = step(f"certified radius, {name} {gains}, delay-free",
-                        partial(certified_radius, procs[4], law, model="delay_free", tol=tol))
-            for tau in TAUS:
-                causal, bad, cert = step(f"certified radius, {name} {gains}, tau = {tau}",
-                                         partial(_judge, procs[tau], law, tol))
-                rows.append({"law": name, "gains": gains, "tau": tau, "delay_free_radius": free,
-                             "causal_radius": causal, "destabilising_radius": bad,
-                             "stabilisability_radius": bounds[tau], "certified_at_0.5": cert.certified,
-                             "worst_rho_at_0.5": cert.worst_rho})
-    return {"tolerance": tol, "radius": procs[4].radius, "rows": rows}
+    tasks, assemble = certified_tasks(objects, quick=quick)
+    return assemble(run_tasks(tasks, step, submitted))
 
 
 def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, Any]:
@@ -73,7 +113,18 @@ def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, A
     return row
 
 
-def radius_map(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any]) -> dict[str, Any]:
+def radius_map_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable[[dict], dict]]:
+    """The steps of :func:`radius_map` and the function that assembles their values."""
+    taus, aug_taus = MAP_TAUS[bool(quick)]
+    tol = 2e-2
+    inner = objects[(3, "indirect")].law.inner
+    tasks = [(f"radius map, tau = {tau}", partial(_quiet, partial(_map_point, tau, inner, tau in aug_taus, tol)))
+             for tau in taus]
+    return tasks, lambda value: {"tolerance": tol, "rows": [value[name] for name, _ in tasks]}
+
+
+def radius_map(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any],
+               submitted: dict | None = None) -> dict[str, Any]:
     """The radius certified for the loop that runs against the delay, beside the full-information bound.
 
     Per tau: ``stabilisability_radius``; ``predictor_radius``, the inner loop of the paper's structure
@@ -81,10 +132,5 @@ def radius_map(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], 
     certified on the loop that runs; ``augmented_radius``, the largest radius at which Theorem 1 on the
     delayed plant is feasible (None beyond the delays it is computed for).
     """
-    taus, aug_taus = MAP_TAUS[bool(quick)]
-    tol = 2e-2
-    inner = objects[(3, "indirect")].law.inner
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", InaccurateSolutionWarning)
-        rows = [step(f"radius map, tau = {tau}", partial(_map_point, tau, inner, tau in aug_taus, tol)) for tau in taus]
-    return {"tolerance": tol, "rows": rows}
+    tasks, assemble = radius_map_tasks(objects, quick=quick)
+    return assemble(run_tasks(tasks, step, submitted))

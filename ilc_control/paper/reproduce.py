@@ -24,7 +24,7 @@ from ..sim import DirectILCLoop, ILCLoop, TrialResult
 from ..sim.metrics import trials_to
 from . import cases, claims
 from ..exceptions import DivergenceWarning
-from .certified import MAP_TAUS, certified_table, radius_map
+from .certified import MAP_TAUS, certified_tasks, radius_map_tasks, run_tasks
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
 
@@ -108,14 +108,20 @@ def simulate_all(objects: dict, settings: Settings,
 
 def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
               quick: bool = False, realisations: int | None = None, progress: bool = True,
-              figures: bool = True) -> dict[str, Any]:
+              figures: bool = True, workers: int | None = None) -> dict[str, Any]:
     """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
+
+    ``workers``: processes that compute the certified-radius table and the radius map (the
+    bisections, most of the time) while this one simulates and draws; default every core this
+    process may use, 1 to run everything here. The numbers do not depend on it.
 
     Returns the results dictionary (the content of ``results.json``).
     """
     from tqdm.auto import tqdm
 
     settings = Settings.make(trials=trials, seed=seed, quick=quick, realisations=realisations)
+    from ..sim.engine import default_threads
+    workers = default_threads() if workers is None else as_int("workers", workers, minimum=1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -133,8 +139,18 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         bar.update(1)
         return value
 
+    pool = None
     try:
         designs, paper, objects = design_all(proc, step)
+        cert_tasks, cert_table = certified_tasks(objects, quick=settings.quick)
+        map_tasks, map_table = radius_map_tasks(objects, quick=settings.quick)
+        submitted: dict = {}
+        if workers > 1:
+            # the bisections are independent of the simulations and figures: start them now
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            submitted = {name: pool.submit(fn) for name, fn in cert_tasks + map_tasks}
         sims, summaries = step("simulations", lambda: simulate_all(objects, settings,
                                                                    lambda text: bar.set_postfix_str(text[:40])))
         results = {
@@ -146,8 +162,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             "designs": designs,
             "paper": {"gains": paper, "levels": {f"case{c}": v for c, v in cases.PAPER_LEVELS.items()}},
             "simulations": summaries,
-            "certified": certified_table(objects, quick=settings.quick, step=step),
-            "radius_map": radius_map(objects, quick=settings.quick, step=step),
+            "certified": cert_table(run_tasks(cert_tasks, step, submitted)),
+            "radius_map": map_table(run_tasks(map_tasks, step, submitted)),
         }
         clean = _finite(results)
         # verdicts from the very numbers written to results.json (non-finite -> null)
@@ -161,5 +177,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         from .report import write_report
         write_report(clean, out / "report.md")
     finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         bar.close()
     return clean
