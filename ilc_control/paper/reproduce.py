@@ -106,6 +106,16 @@ def simulate_all(objects: dict, settings: Settings,
     return results, summaries
 
 
+def _start(tasks: list, workers: int) -> tuple[Any, dict]:
+    """The bisections are independent of the simulations and figures: start them in a pool now."""
+    if workers <= 1:
+        return None, {}
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    return pool, {name: pool.submit(fn) for name, fn in tasks}
+
+
 def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
               quick: bool = False, realisations: int | None = None, progress: bool = True,
               figures: bool = True, workers: int | None = None) -> dict[str, Any]:
@@ -142,15 +152,9 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     pool = None
     try:
         designs, paper, objects = design_all(proc, step)
-        cert_tasks, cert_table = certified_tasks(objects, quick=settings.quick)
-        map_tasks, map_table = radius_map_tasks(objects, quick=settings.quick)
-        submitted: dict = {}
-        if workers > 1:
-            # the bisections are independent of the simulations and figures: start them now
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-            submitted = {name: pool.submit(fn) for name, fn in cert_tasks + map_tasks}
+        (cert_tasks, cert_table), (map_tasks, map_table) = (certified_tasks(objects, quick=settings.quick),
+                                                            radius_map_tasks(objects, quick=settings.quick))
+        pool, submitted = _start(cert_tasks + map_tasks, workers)
         sims, summaries = step("simulations", lambda: simulate_all(objects, settings,
                                                                    lambda text: bar.set_postfix_str(text[:40])))
         results = {
