@@ -99,13 +99,16 @@ def run():
     if which == "theorem3":
         return ilc.design_indirect_ilc(p, inner, disturbance="repetitive", model="delay_free")
     return ilc.design_direct_ilc(p, disturbance=which, model="delay_free")
-if which == "theorem3":
-    inner = ilc.design_inner_loop(p, model="delay_free")
 t0 = time.perf_counter()
 try:
+    if which == "theorem3":
+        inner = ilc.design_inner_loop(p, model="delay_free")
+        t0 = time.perf_counter()
     d = run(); out = "designed" if d.valid else "invalid"
 except ilc.InfeasibleDesignError as exc:
-    out = "infeasible: " + str(exc)[:70]
+    out = ("inner loop infeasible: " if which == "theorem3" and "inner" not in globals() else "infeasible: ") + str(exc)[:70]
+except Exception as exc:
+    out = f"error {type(exc).__name__}: {exc}"[:120]
 print(json.dumps({"seconds": time.perf_counter() - t0, "outcome": out}))
 """
 
@@ -123,7 +126,11 @@ def sizes(ns, limit):
             try:
                 out = subprocess.run([sys.executable, "-c", SIZE_CHILD, str(n), which], capture_output=True,
                                      text=True, timeout=limit, env=dict(os.environ, PYTHONWARNINGS="ignore"))
-                res = json.loads(out.stdout.strip().splitlines()[-1])
+                lines = out.stdout.strip().splitlines()
+                if not lines:
+                    cells.append("crashed: " + (out.stderr.strip().splitlines() or ["?"])[-1][:60])
+                    continue
+                res = json.loads(lines[-1])
                 cells.append(f"{res['seconds']:.2f} s" + ("" if res["outcome"] == "designed" else
                                                           f" ({res['outcome'].split(':')[0]})"))
             except subprocess.TimeoutExpired:
