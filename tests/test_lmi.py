@@ -167,3 +167,21 @@ def test_an_infeasible_minimisation_is_said_to_be_infeasible():
         # the margin problem alone, to its end, agrees: a negative largest margin
         with pytest.raises(ilc.InfeasibleDesignError, match="largest strict margin is -"):
             prog.solve()
+
+
+def test_a_minimisation_capped_too_soon_is_run_to_the_full_cap(monkeypatch):
+    # 5 iterations leave the minimisation's value below the optimum (its iterate is not feasible), so
+    # the back-off fails there; the full minimisation then decides: the design is the uncapped one
+    import warnings
+
+    import ilc_control.lmi.program as program
+
+    p = _four_state_process()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        full = ilc.design_inner_loop(p, model="delay_free")
+        monkeypatch.setattr(program, "MINIMISE_ITERATIONS", 5)
+        retried = ilc.design_inner_loop(p, model="delay_free")
+    labels = [s[0] for s in retried.solution.stages]
+    assert retried.valid and retried.gamma == pytest.approx(full.gamma, rel=1e-9)
+    assert labels == ["minimise", "maximise margin"]        # the stages of the run that decided

@@ -26,6 +26,7 @@ from ..exceptions import (CertificateError, InaccurateSolutionWarning, Infeasibl
                           SolverNotAvailableError)
 from .blocks import NumericOps, PicosOps
 from .solution import Certificate, LMISolution
+from .solvers import available_solvers, import_picos
 
 #: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
 Builder = Callable[[Any, Any], Any]
@@ -48,23 +49,14 @@ LDL_LIMIT = 150
 # A largest strict margin below this means the strict LMI has no solution: the
 # solver only found the boundary of the (closed) feasible set.
 MIN_MARGIN = 1e-9
+
+
+class _CappedTooSoon(Exception):
+    """A capped minimisation's back-off failed while the LMI itself may be feasible (see solve)."""
+
+
 #: serialises the solves (see _run); reentrant so that a solve may build another program
 _SOLVER_LOCK = threading.RLock()
-
-
-def import_picos() -> Any:
-    """Import PICOS (and check CVXOPT), raising :class:`SolverNotAvailableError` if missing."""
-    try:
-        import picos
-    except ImportError as exc:  # pragma: no cover - exercised by monkeypatching in tests
-        raise SolverNotAvailableError(
-            "PICOS is needed for LMI synthesis: python -m pip install picos cvxopt") from exc
-    return picos
-
-
-def available_solvers() -> list[str]:
-    """Names of the conic solvers PICOS finds installed."""
-    return sorted(import_picos().available_solvers())
 
 
 class LMIProgram:
@@ -277,6 +269,15 @@ class LMIProgram:
         if solver not in picos.available_solvers():
             raise SolverNotAvailableError(
                 f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
+        cap = MINIMISE_ITERATIONS if minimise is not None and self.n_scalars > MINIMISE_CAP_ABOVE else None
+        try:
+            return self._solve(picos, minimise, solver, margin, backoff, polish, fallback, cap)
+        except _CappedTooSoon:
+            # the capped minimisation's value may lie below the optimum (its iterate was not feasible):
+            # the back-off failed there, so the full minimisation decides, as without the cap
+            return self._solve(picos, minimise, solver, margin, backoff, polish, fallback, None)
+
+    def _solve(self, picos, minimise, solver, margin, backoff, polish, fallback, cap):
         stages: list[tuple] = []
         build = 0.0
         solve_time = 0.0
@@ -285,7 +286,6 @@ class LMIProgram:
         if minimise is not None:
             P, pv, _ = self._picos_problem(picos, margin=margin, objective=minimise)
             build += time.perf_counter() - t0
-            cap = MINIMISE_ITERATIONS if self.n_scalars > MINIMISE_CAP_ABOVE else None
             sol, el = self._run(picos, P, solver, "minimise", stages, fallback, cap)
             solve_time += el
             first = self._check_status(sol, "minimise")
@@ -301,7 +301,7 @@ class LMIProgram:
                 # optimum found is used for the back-off, whose own solve must be optimal.
                 warnings.warn(f"{self.title}: the minimisation ended '{first}' (an optimum approached,"
                               " not attained); its value is used for the back-off solve",
-                              InaccurateSolutionWarning, stacklevel=3)
+                              InaccurateSolutionWarning, stacklevel=4)
             if P.value is None:
                 raise InfeasibleDesignError(f"{self.title}: minimise: the solver returned no value"
                                             f" (status '{first}')", status=first)
@@ -312,8 +312,13 @@ class LMIProgram:
         else:
             P, pv, t = self._picos_problem(picos)
         build += time.perf_counter() - t0
-        return self._maximise_margin(picos, P, pv, t, solver, stages, fallback, minimise,
-                                     None if minimise is None else first, build, solve_time)
+        try:
+            return self._maximise_margin(picos, P, pv, t, solver, stages, fallback, minimise,
+                                         None if minimise is None else first, build, solve_time)
+        except InfeasibleDesignError as exc:
+            if cap is not None and not getattr(exc, "lmi_infeasible", False):
+                raise _CappedTooSoon() from exc
+            raise
 
     def _maximise_margin(self, picos, P, pv, t, solver, stages, fallback, minimise, first, build, solve_time):
         """The last solve (the margin, with the objective capped after a minimisation) and its checks."""
@@ -361,17 +366,21 @@ class LMIProgram:
             status = self._check_status(sol, "feasibility (diagnosis)")
             margin = float(t.value) if t.value is not None else float("nan")
         except InfeasibleDesignError as inner:
-            raise InfeasibleDesignError(
+            err = InfeasibleDesignError(
                 f"{self.title}: no solution: the minimisation ended short of optimal, the back-off solve"
-                f" failed ({exc}), and the LMI alone has none either ({inner})", status=inner.status) from exc
+                f" failed ({exc}), and the LMI alone has none either ({inner})", status=inner.status)
+            err.lmi_infeasible = True   # type: ignore[attr-defined]
+            raise err from exc
         if not margin >= MIN_MARGIN:
             found = ("the largest strict margin is" if status == "optimal"
                      else f"the margin problem ended '{status}' at margin")
-            raise InfeasibleDesignError(
+            err = InfeasibleDesignError(
                 f"{self.title}: {found} {margin:.2e} (<= {MIN_MARGIN:g}): the strict LMI has no solution"
                 f" found (the minimisation ended short of optimal and its back-off solve reported"
                 f" '{exc.status}', which is how the solver ends on an infeasible LMI)",
-                status="infeasible (no strict margin)") from exc
+                status="infeasible (no strict margin)")
+            err.lmi_infeasible = True   # type: ignore[attr-defined]
+            raise err from exc
 
     def _check_status(self, sol, label):
         primal = str(sol.primalStatus)
