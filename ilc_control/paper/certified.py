@@ -13,7 +13,7 @@ from ..design.inner import _largest_radius
 from ..exceptions import InaccurateSolutionWarning
 from . import cases
 
-__all__ = ["certified_table", "radius_map", "certified_tasks", "radius_map_tasks", "run_tasks", "TAUS", "MAP_TAUS"]
+__all__ = ["certified_tasks", "radius_map_tasks", "run_tasks", "TAUS", "MAP_TAUS"]
 
 TAUS = (4, 10)
 #: the delays of the radius map: (every curve, the augmented design's too) in quick and full mode;
@@ -57,8 +57,15 @@ Task = tuple  # (step name, a picklable zero-argument callable)
 
 
 def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable[[dict], dict]]:
-    """The steps of :func:`certified_table` (independent: a pool may run them) and the function that
-    assembles their values, by step name, into the table."""
+    """The certified-radius table's steps (independent: a pool may run them), and the function that
+    assembles their values, by step name, into the table.
+
+    Certified radii of every law (the paper's gains and the corrected designs) at tau = 4 and 10.
+    ``objects`` are the reproduction's designs by ``(case, law)``. Each row: the certified radius
+    on the delay-free model (11)/(61), on the causal loop, the smallest destabilising radius the
+    search found, and the full-information bound; and whether the law is certified at the
+    case study's radius 0.5. Quick mode covers Case 3 only, with a coarser tolerance.
+    """
     tol = 5e-2 if quick else 1e-2
     tasks: list[Task] = [(f"stabilisability radius, tau = {tau}", partial(_bound, tau, tol)) for tau in TAUS]
     laws = _laws(objects, quick)
@@ -82,25 +89,10 @@ def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable
     return tasks, assemble
 
 
-def run_tasks(tasks: list[Task], step: Callable[[str, Callable[[], Any]], Any],
-              submitted: dict | None = None) -> dict:
-    """Each task's value by name, through ``step``; ``submitted`` holds futures of tasks already
+def run_tasks(tasks: list[Task], step: Callable[[str, Callable[[], Any]], Any], submitted: dict) -> dict:
+    """Each task's value by name, through ``step``; ``submitted`` holds futures of the tasks already
     running in a pool (their step then waits for the result)."""
-    submitted = submitted or {}
     return {name: step(name, submitted[name].result if name in submitted else fn) for name, fn in tasks}
-
-
-def certified_table(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any],
-                    submitted: dict | None = None) -> dict[str, Any]:
-    """Certified radii of every law (the paper's gains and the corrected designs) at tau = 4 and 10.
-
-    ``objects`` are the reproduction's designs by ``(case, law)``. Each row: the certified radius
-    on the delay-free model (11)/(61), on the causal loop, the smallest destabilising radius the
-    search found, and the full-information bound; and whether the law is certified at the
-    case study's radius 0.5. Quick mode covers Case 3 only, with a coarser tolerance.
-    """
-    tasks, assemble = certified_tasks(objects, quick=quick)
-    return assemble(run_tasks(tasks, step, submitted))
 
 
 def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, Any]:
@@ -114,23 +106,17 @@ def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, A
 
 
 def radius_map_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable[[dict], dict]]:
-    """The steps of :func:`radius_map` and the function that assembles their values."""
+    """The radius map's steps and the function that assembles their values.
+
+    The radius certified for the loop that runs against the delay, beside the full-information bound.
+    Per tau: ``stabilisability_radius``; ``predictor_radius``, the inner loop of the paper's structure
+    (observer + predictor) fed by the corrected Theorem 1 design (radius 0.5, the delay-free model),
+    certified on the loop that runs; ``augmented_radius``, the largest radius at which Theorem 1 on the
+    delayed plant is feasible (None beyond the delays it is computed for).
+    """
     taus, aug_taus = MAP_TAUS[bool(quick)]
     tol = 2e-2
     inner = objects[(3, "indirect")].law.inner
     tasks = [(f"radius map, tau = {tau}", partial(_quiet, partial(_map_point, tau, inner, tau in aug_taus, tol)))
              for tau in taus]
     return tasks, lambda value: {"tolerance": tol, "rows": [value[name] for name, _ in tasks]}
-
-
-def radius_map(objects: dict, *, quick: bool, step: Callable[[str, Callable[[], Any]], Any],
-               submitted: dict | None = None) -> dict[str, Any]:
-    """The radius certified for the loop that runs against the delay, beside the full-information bound.
-
-    Per tau: ``stabilisability_radius``; ``predictor_radius``, the inner loop of the paper's structure
-    (observer + predictor) fed by the corrected Theorem 1 design (radius 0.5, the delay-free model),
-    certified on the loop that runs; ``augmented_radius``, the largest radius at which Theorem 1 on the
-    delayed plant is feasible (None beyond the delays it is computed for).
-    """
-    tasks, assemble = radius_map_tasks(objects, quick=quick)
-    return assemble(run_tasks(tasks, step, submitted))

@@ -124,24 +124,22 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
         y, u, s = _signals(M, trials, keep, (p, B.shape[1], p), T)
         G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
         measured, start = bool(delay_free or augmented), -lead if augmented else 0
-
         indirect = _indirect_serial if M < SERIAL_BELOW else _indirect_block
 
         def call(i0, kappa, dist):
             indirect(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                            r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
+                     r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
     else:
         Ld = _c(gains.Ld)
         AtL = Atau @ Ld
         y, u = _signals(M, trials, keep, (p, B.shape[1]), T)
         s = None
         Kd1, Kd2, Kd3 = _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3)
-
         direct = _direct_serial if M < SERIAL_BELOW else _direct_block
 
         def call(i0, kappa, dist):
             direct(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
-                          r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
+                   r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
