@@ -60,13 +60,15 @@ def _mv(Mat, V, j, O, o, add):
         O[o, a] = s
 
 
-@njit(cache=True)
+# inlined (at numba's level): it runs every sample with 17 arguments, and their passing was a quarter
+# of a single run (1.95 -> 1.5 ms; +0.2 s of cold compile). Inlining the small helpers as well gave
+# no clear gain for 1.6 s more compile.
+@njit(cache=True, inline="always")
 def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Yw):
     # kernel._step for one realisation, operation for operation: innov = y - C xh;
     # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
     # Before the trial (with_d False) d is 0, as the block kernel's zero disturbance. The products
-    # are written out rather than calls of _mv: this runs every sample, and each call passes a
-    # dozen array descriptors.
+    # are written out rather than calls of _mv, for the same reason as the inlining.
     n = S.shape[1]
     for c in range(Yw.shape[1]):
         s = 0.0
