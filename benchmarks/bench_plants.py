@@ -5,8 +5,10 @@ Run by hand from the repository: ``python benchmarks/bench_plants.py [--plants 1
 Part 1, rates. Random plants from the property tests' generator (``tests/test_properties.py``:
 order 1-6 SISO or 2-6 two-by-two, real poles in (-1.4, 1.4), some unstable, tau 0-12, a rank-one
 uncertainty of radius 0.2). Every design ends in one of: designed (and its independent checks
-passed), infeasible (:class:`ilc.InfeasibleDesignError`), refused (another of the package's errors,
-or ``ValueError`` / ``TypeError`` for a plant it cannot use), untyped (anything else: a bug).
+passed), infeasible (:class:`ilc.InfeasibleDesignError`), certificate failed (a solution that failed
+its independent re-check, the gain recovery included: :class:`ilc.CertificateError`), refused
+(another of the package's errors, or ``ValueError`` / ``TypeError`` for a plant it cannot use),
+untyped (anything else: a bug).
 
 Part 2, size. A stable SISO plant of n states (poles uniform in (-0.9, 0.9), ``C B = 1``, the same
 rank-one uncertainty), each design timed in a fresh process after its imports, with a time limit
@@ -39,6 +41,8 @@ def outcome(fn):
             warnings.simplefilter("ignore")
             d = fn()
         return "designed" if d.valid else "invalid"
+    except ilc.CertificateError:
+        return "certificate failed"         # the solver's answer failed the independent re-check
     except ilc.InfeasibleDesignError:
         return "infeasible"
     except TYPED:
@@ -71,7 +75,7 @@ def rates(plants):
                 counts[outcome(lambda: chain(p))] += 1
             total = sum(counts.values())
             print(f"  {name}: {total} plants, " + ", ".join(f"{counts[k]} {k}" for k in
-                  ("designed", "infeasible", "refused", "untyped", "invalid")) +
+                  ("designed", "infeasible", "certificate failed", "refused", "untyped", "invalid")) +
                   f"  ({time.perf_counter() - t0:.0f} s)")
 
 

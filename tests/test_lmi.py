@@ -122,25 +122,26 @@ def test_missing_solver_is_an_import_error(monkeypatch):
         ilc.design_inner_loop(proc)
 
 
-def _four_state_process():
+def _random_process(n):
+    # a stable SISO plant of n states (poles in (-0.9, 0.9), C B = 1) with a rank-one uncertainty
     rng = np.random.default_rng(0)
-    den = np.poly(rng.uniform(-0.9, 0.9, 4))
-    num = np.concatenate([[0.0], rng.normal(size=4)])
+    den = np.poly(rng.uniform(-0.9, 0.9, n))
+    num = np.concatenate([[0.0], rng.normal(size=n)])
     num[1] = 1.0
-    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(4, 1)), Fa=0.1 * rng.normal(size=(1, 4)),
+    unc = ilc.NormBoundedUncertainty(D=0.1 * rng.normal(size=(n, 1)), Fa=0.1 * rng.normal(size=(1, n)),
                                      Fb=[[0.1]], radius=0.2)
-    return ilc.BatchProcess(plant=ilc.plant_from_tf(num, den), Bd=rng.normal(size=(4, 1)), tau=0, alpha=60,
+    return ilc.BatchProcess(plant=ilc.plant_from_tf(num, den), Bd=rng.normal(size=(n, 1)), tau=0, alpha=60,
                             reference=np.ones(61), uncertainty=unc)
 
 
 def test_a_capped_minimisation_finds_the_full_minimisations_level(monkeypatch):
-    # A 4-state robust Theorem 1 whose optimum is only approached (its minimisation ends 'unknown'):
+    # A 6-state robust Theorem 1 whose optimum is only approached (its minimisation ends 'unknown'):
     # 60 iterations give the level of 200 (the cap applies above MINIMISE_CAP_ABOVE unknowns only)
     import warnings
 
     import ilc_control.lmi.program as program
 
-    p = _four_state_process()
+    p = _random_process(6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         capped = ilc.design_inner_loop(p, model="delay_free")
@@ -157,7 +158,7 @@ def test_an_infeasible_minimisation_is_said_to_be_infeasible():
 
     from ilc_control.design.direct import direct_ilc_lmi
 
-    p = _four_state_process()
+    p = _random_process(4)
     prog, _, _ = direct_ilc_lmi(p, disturbance="nonrepetitive", radius=0.2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
@@ -176,7 +177,7 @@ def test_a_minimisation_capped_too_soon_is_run_to_the_full_cap(monkeypatch):
 
     import ilc_control.lmi.program as program
 
-    p = _four_state_process()
+    p = _random_process(4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         full = ilc.design_inner_loop(p, model="delay_free")

@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ilc_control as ilc
+from ilc_control.analysis import hinf_norm
 
 SEEDS = st.integers(min_value=0, max_value=2 ** 32 - 1)
 FAST = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -91,7 +92,9 @@ def test_inner_designs_hold_their_certificate_or_fail_typed(outputs, seed):
         except ALLOWED:
             return
     assert d.certificate.holds and all(d.checks.values())
-    assert _peak(d.closed_loop) <= d.gamma * (1 + 1e-6)
+    # python-control's H-infinity norm (zero-padded to square for 2 x 2 plants, whose d -> e_r loop
+    # has one input and two outputs) and a dense frequency sweep below it
+    assert _peak(d.closed_loop) <= hinf_norm(d.closed_loop) * (1 + 1e-6) <= d.gamma * (1 + 2e-6)
     # an independent LMI (certify's S-procedure on the same model) agrees, and the search finds no
     # destabilising Delta inside the radius
     cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)

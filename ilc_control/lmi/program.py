@@ -37,15 +37,15 @@ __all__ = ["LMIProgram", "LMISolution", "Certificate", "import_picos", "availabl
 MAX_ITERATIONS = 200
 # Iteration cap of a minimisation with more than MINIMISE_CAP_ABOVE scalar unknowns. One whose
 # optimum is only approached (errata A9) runs into MAX_ITERATIONS, and its value only feeds the
-# back-off solve. Measured (cap 60 against 200): gamma of Theorem 1 the same to 1.3e-12 relative on
-# random plants of 4-12 states, the injection-molding loop at tau = 4 and 10 and the 2 x 2 reactor;
-# a 10-state robust inner loop 14.9 -> 5.3 s, the tau = 10 causal one 36 -> 14 s; at 40 gamma moves
-# by up to 5 %. The paper's programs (at most 16 unknowns) keep the full cap: (70) on the case study
+# back-off solve. Measured with the LDL KKT solver (cap 60 against 200): gamma of Theorem 1 the same
+# to 1.3e-12 relative on random plants of 4-12 states, the injection-molding loop at tau = 4 and 10 and
+# the 2 x 2 reactor; a 10-state robust inner loop 14.9 -> 5.3 s, the tau = 10 causal one 36 -> 14 s;
+# at 40 gamma moves by up to 5 %. A capped minimisation whose back-off fails is rerun uncapped. The paper's programs (at most 16 unknowns) keep the full cap: (70) on the case study
 # moves in the 7th digit with it (3.3808047 at 200, 3.3808051 at 60) and the reproduction is pinned.
 MINIMISE_ITERATIONS = 60
 MINIMISE_CAP_ABOVE = 20
-# Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver (see _run).
-LDL_LIMIT = 150
+# Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver, above with QR (see _run).
+QR_ABOVE = 20
 # A largest strict margin below this means the strict LMI has no solution: the
 # solver only found the boundary of the (closed) feasible set.
 MIN_MARGIN = 1e-9
@@ -204,11 +204,13 @@ class LMIProgram:
         saved = dict(cvxopt.solvers.options)
         try:
             t0 = time.perf_counter()
-            # CVXOPT's LDL KKT solver is the fast one for the small LMIs of the paper (its default
-            # Cholesky first tries a factorisation that fails there), and several times slower on
-            # the larger LMIs of the causal loop (6 s against 1 s at tau = 10): choose by size,
-            # and fall back to LDL if the default fails.
-            kkt = ["ldl"] if solver == "cvxopt" and self.n_scalars <= LDL_LIMIT else [None, "ldl"][:1 + fallback]
+            # CVXOPT's KKT solver, by size. LDL for the small LMIs of the paper (its default Cholesky
+            # first tries a factorisation that fails there); QR above QR_ABOVE unknowns (these programs
+            # have no equality constraints, which QR needs), 2-4x faster than LDL per solve on plants
+            # of 4-12 states, the causal loops at tau = 4 and 10 and the 2 x 2 reactor, with the same
+            # levels to 1e-7 (0.3 % on the reactor's minimisation, which stops short of its optimum);
+            # LDL again if QR fails.
+            kkt = ["ldl"] if self.n_scalars <= QR_ABOVE else ["qr", "ldl"][:1 + fallback]
             for i, k in enumerate(kkt if solver == "cvxopt" else [None]):
                 try:
                     sol = P.solve(solver=solver, primals=None, duals=False, verbosity=0,
@@ -219,7 +221,7 @@ class LMIProgram:
                         continue
                     raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
                                                 status="failure") from exc
-                except ArithmeticError as exc:     # a singular KKT system inside CVXOPT
+                except (ArithmeticError, ValueError) as exc:     # a singular KKT system inside CVXOPT
                     if i + 1 < len(kkt) and solver == "cvxopt":
                         continue
                     raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
@@ -254,7 +256,7 @@ class LMIProgram:
             re-check is returned without the back-off solve (half the time, for analyses that
             want the level more than a wide margin); otherwise the back-off runs as usual.
         fallback : bool
-            Retry a failed CVXOPT solve with its LDL KKT solver (slow on large LMIs). False, as in
+            Retry a failed CVXOPT solve with its LDL KKT solver (slower on large LMIs). False, as in
             the bisections of the certificates, makes a failure final: an
             :class:`InfeasibleDesignError` (conservative: nothing is certified by a failure).
 
