@@ -78,12 +78,14 @@ def test_batch_reactor_designs_certify_and_learn(reactor_designs):
     for design in (pd, direct):
         cert = ilc.certify(proc, design)
         assert design.valid and cert.certified and cert.radius == 0.3
-    # the nominal inner loop's H-infinity norm from d to e_r, by a dense frequency sweep, is below gamma
-    cl = inner.law.closed_loop(proc)
+    # the certified loop (d -> e_r, one input, two outputs): a dense frequency sweep below its
+    # H-infinity norm, below the certified level gamma
+    cl = inner.closed_loop
     w = np.linspace(0, np.pi, 8001)
-    resp = cl(np.exp(1j * w))[:2, 2:]                 # outputs y (= -e_r, r = 0), input d
+    resp = cl(np.exp(1j * w))                         # (2 outputs, 1 input, frequencies)
     sweep = np.sqrt((np.abs(resp) ** 2).sum(axis=(0, 1))).max()
-    assert sweep <= hinf_norm(cl[:2, 2:]) * (1 + 1e-6)
+    assert (cl.ninputs, cl.noutputs) == (1, 2)
+    assert sweep <= hinf_norm(cl) * (1 + 1e-6) <= inner.gamma
     # at both vertices of the uncertainty, held on every trial, both laws learn: the error RMS falls
     for loop in (ilc.ILCLoop(proc, pd), ilc.DirectILCLoop(proc, direct, feedback_trial0=True)):
         for kappa in (-0.3, 0.3):
