@@ -206,10 +206,10 @@ class LMIProgram:
             t0 = time.perf_counter()
             # CVXOPT's KKT solver, by size. LDL for the small LMIs of the paper (its default Cholesky
             # first tries a factorisation that fails there); QR above QR_ABOVE unknowns (these programs
-            # have no equality constraints, which QR needs), 2-4x faster than LDL per solve on plants
-            # of 4-12 states, the causal loops at tau = 4 and 10 and the 2 x 2 reactor, with the same
-            # levels to 1e-7 (0.3 % on the reactor's minimisation, which stops short of its optimum);
-            # LDL again if QR fails.
+            # have no equality constraints, which QR needs), 1.2-3.1x faster than LDL per design on
+            # plants of 4-12 states, the causal loops at tau = 4 and 10 and the 2 x 2 reactor, with the
+            # same levels to 2e-6 relative (0.3 % on the reactor's minimisation, which stops short of
+            # its optimum); LDL again if QR fails.
             kkt = ["ldl"] if self.n_scalars <= QR_ABOVE else ["qr", "ldl"][:1 + fallback]
             for i, k in enumerate(kkt if solver == "cvxopt" else [None]):
                 try:

@@ -35,7 +35,7 @@ def _names(n):
     # The rows of the state work array S (x, xh, x_p, two scratch rows; n wide), of the output
     # work array Yw (y, innovation; p wide), and False / True, as run-time values: numba compiles
     # a callee once for every distinct *literal* argument (measured: 5 copies of _mv, 3 of
-    # _plant_step, 1.4 s of the cold compile), once for run-time ones.
+    # _plant_step; the two serial kernels' cold compile 6.4 -> 4.5 s without them), once for run-time ones.
     # (made from the argument: constants returned would stay literal)
     z = n - n
     return z + X, z + XH, z + XP, z + TMP, z + XN, z + Y, z + INNOV, z > 0, z == 0
