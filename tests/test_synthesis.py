@@ -214,6 +214,21 @@ def test_hinf_norm_with_poles_at_zero():
     assert hinf_norm(sys) == pytest.approx(2.0, rel=1e-8)               # 1 / (1 - 0.5), at w = 0
 
 
+def test_hinf_norm_is_not_below_a_frequency_sweep():
+    # The property tests found a designed 4-state loop where python-control's bisection gives
+    # 9.56453 and a frequency sweep 9.56549 (a lower bound of the norm): hinf_norm takes the larger
+    import warnings
+
+    from ilc_control.analysis import hinf_norm
+    from test_properties import random_process
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        cl = ilc.design_inner_loop(random_process(4294967295, tau=0), model="delay_free").closed_loop
+    sweep = np.abs(ct.frequency_response(cl, np.linspace(1e-4, np.pi, 200001)).complex).max()
+    assert sweep * (1 - 1e-9) <= hinf_norm(cl) <= sweep * (1 + 1e-6)
+
+
 @pytest.mark.parametrize("p, m", [(2, 1), (1, 2), (3, 2)])
 def test_hinf_norm_of_non_square_systems(p, m):
     # python-control 0.10 without Slycot fails (numpy shape error) on non-square systems; the

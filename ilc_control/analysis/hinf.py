@@ -31,6 +31,30 @@ def _square(sys: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(sys.A, B, C, D, sys.dt)
 
 
+def _sigma_max(sys: ct.StateSpace, w: np.ndarray) -> np.ndarray:
+    """The largest singular value of ``G(e^jw)`` at every w (vectorised over w via the Schur form)."""
+    from .stability import _freq_responses, _norm2
+
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    return _norm2(_freq_responses(A, B, C, D, np.atleast_1d(np.asarray(w, dtype=float))))
+
+
+def _swept_peak(sys: ct.StateSpace, points: int = 1025) -> float:
+    """A lower bound of the norm: the largest singular value over a frequency grid, each of the three
+    highest grid peaks refined by a bounded scalar search between its neighbours."""
+    from scipy.optimize import minimize_scalar
+
+    w = np.linspace(0.0, np.pi, points)
+    s = _sigma_max(sys, w)
+    best = float(s.max())
+    for i in np.argsort(s)[-3:]:
+        lo, hi = w[max(i - 1, 0)], w[min(i + 1, points - 1)]
+        res = minimize_scalar(lambda x: -float(_sigma_max(sys, x)[0]), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-10})
+        best = max(best, -float(res.fun))
+    return best
+
+
 def hinf_norm(sys: ct.StateSpace) -> float:
     """True H-infinity norm of a discrete StateSpace by python-control (inf if unstable).
 
@@ -38,6 +62,11 @@ def hinf_norm(sys: ct.StateSpace) -> float:
     observer, a first-order plant, an input register): those are mapped to continuous time by
     the bilinear transform, which keeps the norm, and measured there. A system with more outputs
     than inputs (or the reverse) is padded with zero inputs (outputs) first, for the same reason.
+
+    python-control's bisection can also come out *below* the norm (found by the property tests: a
+    4-state loop, 9.56453 against a frequency-sweep peak of 9.56549, a lower bound): the result is
+    the larger of python-control's value and a refined frequency sweep, so it is never below what
+    the sweep sees.
 
     Examples
     --------
@@ -50,8 +79,10 @@ def hinf_norm(sys: ct.StateSpace) -> float:
         return np.inf
     if sys.nstates == 0:
         return float(np.linalg.norm(sys.D, 2))
+    peak = _swept_peak(sys)
     sys = _square(sys)
     try:
-        return float(ct.norm(sys, "inf", tol=1e-9))
+        value = float(ct.norm(sys, "inf", tol=1e-9))
     except ct.ControlArgument:
-        return float(ct.norm(_to_continuous(sys), "inf", tol=1e-9))
+        value = float(ct.norm(_to_continuous(sys), "inf", tol=1e-9))
+    return max(value, peak)
