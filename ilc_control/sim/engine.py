@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from .kernel import BLOCK, KEEP, _direct_block, _indirect_block
+from .kernel import BLOCK, KEEP, _direct_block, _indirect_block, block_work
 from .results import kept_count
-from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial
+from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks", "default_threads",
            "block_size"]
@@ -118,6 +118,15 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
     tau = 0 if delay_free or augmented else process.tau
     Atau, Phi = predictor_matrices(A, B, tau)
     rms = np.empty((M, trials))
+    n, m = B.shape
+    nd = Bd.shape[1]
+
+    def work(kappa, dist):
+        # a block's own work arrays (blocks run side by side on threads)
+        if M < SERIAL_BELOW:
+            return serial_work(law, n, m, p, T)
+        return block_work(law, n, m, p, nd, T, max(kappa.shape[0], dist.shape[0]))
+
     if law == "indirect":
         L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
         AtL = Atau @ L
@@ -128,7 +137,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
 
         def call(i0, kappa, dist):
             indirect(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                     r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms)
+                     r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms, work(kappa, dist))
     else:
         Ld = _c(gains.Ld)
         AtL = Atau @ Ld
@@ -139,7 +148,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
 
         def call(i0, kappa, dist):
             direct(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
-                   r, _c(kappa), _c(dist), trials, code, i0, y, u, rms)
+                   r, _c(kappa), _c(dist), trials, code, i0, y, u, rms, work(kappa, dist))
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None

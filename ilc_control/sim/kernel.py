@@ -26,6 +26,10 @@ definition and the observer), and recomputed from its definition every tau sampl
 rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
 RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
 The block kernels release the GIL: blocks of one run are independent and run on threads.
+Every kernel runs without numba's runtime (``_nrt=False``): no reference counting of the arrays
+its expressions and calls touch (atomic instructions; measured at half of a single run's time),
+so it cannot allocate, and its work arrays are made in Python (:func:`block_work`), which also
+spares the compile of numba's ``np.zeros``/``np.full``.
 No fast-math: the lines are loops over independent realisations, which vectorise without
 reordering any sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial`,
 which do the same operations in the same order, then give the same bits.
@@ -39,9 +43,9 @@ trial". Signals kept are written to ``(K kept, channels, T, M)`` arrays at reali
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import kernel_jit
 
-__all__ = ["KEEP", "BLOCK", "OVERFLOW"]
+__all__ = ["KEEP", "BLOCK", "OVERFLOW", "block_work"]
 
 #: what a run stores: the RMS only, the last trial's signals too, or every trial's signals
 KEEP = {"rms": 0, "last": 1, "all": 2}
@@ -52,9 +56,22 @@ OVERFLOW = 1e150
 
 
 
+def block_work(law: str, n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tuple:
+    """The work arrays of a block kernel for Mb realisations, initialised (zeros; no realisation
+    dead). Made here because the kernels run without numba's runtime (see the module's text)."""
+    S, Yw, hist, dd = np.zeros((6, n, Mb)), np.zeros((2, p, Mb)), np.zeros((T, m, Mb)), np.zeros((T, nd, Mb))
+    kap, sq, bad, dead = np.zeros((T, Mb)), np.zeros(Mb), np.zeros(Mb, dtype=np.bool_), np.full(Mb, -1)
+    e_prev = np.zeros((T, p, Mb))
+    if law == "indirect":
+        return (S, Yw, np.zeros((m, Mb)), np.zeros((nd, Mb)), hist, np.zeros((T, p, Mb)), e_prev, kap,
+                np.zeros(Mb), dd, sq, bad, dead)
+    return (S, Yw, hist, np.zeros((T, m, Mb)), np.zeros((T, n, Mb)), np.zeros((T, n, Mb)), e_prev,
+            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), sq, bad, dead)
+
+
 # --- one line of the recursion for a block of realisations: out[a, :] (+)= sum_b M[a, b] v[b, :] ---
 
-@njit(cache=True)
+@kernel_jit()
 def _matvec(Mat, v, out, add):
     for a in range(Mat.shape[0]):
         if not add:
@@ -66,7 +83,7 @@ def _matvec(Mat, v, out, add):
                     out[a, i] += c * v[b, i]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _copy(src, dst):
     # dst[...] = src for arrays of one shape: a slice assignment would compile numpy's broadcasting,
     # whose error message alone (string formatting) was measured at 3 s of the cold compile.
@@ -76,7 +93,7 @@ def _copy(src, dst):
         b[i] = a[i]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _predict(Atau, Phi, xh, hist, t, xp):
     # x_p(t) from its definition; the command u(s) sits at hist[s + tau], so u(t - tau + j)
     # is hist[t + j]; commands before -tau are 0.
@@ -86,7 +103,7 @@ def _predict(Atau, Phi, xh, hist, t, xp):
             _matvec(Phi[j], hist[t + j], xp, True)
 
 
-@njit(cache=True)
+@kernel_jit()
 def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
     # x_p(t+1) = A x_p(t) + B u(t) + A^tau L innov(t)
     _matvec(A, xp, xpn, False)
@@ -95,7 +112,7 @@ def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
     _copy(xpn, xp)
 
 
-@njit(cache=True)
+@kernel_jit()
 def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
     # One sample of the uncertain plant and of the observer for the block; x, xh in place.
     # innov = y - C xh is left for the predictor.
@@ -125,7 +142,7 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
     _copy(xhn, xh)
 
 
-@njit(cache=True)
+@kernel_jit()
 def _gather(kappa, dist, k, kap, dd):
     # The block's kappa(t) and d(t) of trial k, realisations innermost: kap (T, Mb), dd (T, nd, Mb).
     kk = min(k, kappa.shape[1] - 1)
@@ -139,7 +156,7 @@ def _gather(kappa, dist, k, kap, dd):
                 dd[t, c, i] = dist[di, dk, c, t]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _measure(C, x, r, t, y, e, sq, bad):
     # y = C x; e(t) = r(t) - y(t); the RMS sum over t >= 1; overflow flagged per realisation.
     _matvec(C, x, y, False)
@@ -153,7 +170,7 @@ def _measure(C, x, r, t, y, e, sq, bad):
                 bad[i] = True
 
 
-@njit(cache=True)
+@kernel_jit()
 def _store(keep, k, K, t, i0, a, out):
     # keep: 0 nothing, 1 the last trial, 2 every trial; out (K kept, channels, T, M)
     if keep == 2 or (keep == 1 and k == K - 1):
@@ -163,7 +180,7 @@ def _store(keep, k, K, t, i0, a, out):
                 out[kk, c, t, i0 + i] = a[c, i]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev):
     # RMS of trial k; a realisation that overflowed is dead from the next trial on (its later
     # trials are NaN: nothing after an overflow is a number), and stops feeding the learning law.
@@ -180,7 +197,7 @@ def _end_trial(k, sq, bad, dead, T, rms_out, i0, e_prev):
         bad[i] = False
 
 
-@njit(cache=True)
+@kernel_jit()
 def _kill(dead, keep, K, i0, out):
     # NaN for the signals kept of the trials after an overflow
     for i in range(dead.shape[0]):
@@ -192,29 +209,21 @@ def _kill(dead, keep, K, i0, out):
                         out[k, c, t, i0 + i] = np.nan
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit(nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                    r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
-    # The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
+                    r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+    # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
     # (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
     # the delay), -lead for an augmented plant whose state holds the input register.
     # G = K2 - K1 C: the inner law on the predicted state, u = K1 y_r + G x_p.
     Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
-    n, m = B.shape
-    nd = Bd.shape[1]
+    m = B.shape[1]
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    x, xh, xn, xhn = np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb))
-    xp, xpn = np.zeros((n, Mb)), np.zeros((n, Mb))
-    y, innov = np.zeros((p, Mb)), np.zeros((p, Mb))
-    v, vzero, dzero = np.zeros((m, Mb)), np.zeros((m, Mb)), np.zeros((nd, Mb))
-    hist = np.zeros((T, m, Mb))
-    yr, e_prev = np.zeros((T, p, Mb)), np.zeros((T, p, Mb))
-    kap, kzero, dd = np.zeros((T, Mb)), np.zeros(Mb), np.zeros((T, nd, Mb))
-    sq = np.zeros(Mb)
-    bad = np.zeros(Mb, dtype=np.bool_)
-    dead = np.full(Mb, -1)
+    S, Yw, vzero, dzero, hist, yr, e_prev, kap, kzero, dd, sq, bad, dead = work
+    x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
+    y, innov = Yw[0], Yw[1]
     for k in range(K):
         if k > 0:
             # PD set-point update (23); no derivative at the last sample, where
@@ -279,26 +288,18 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
         _kill(dead, keep, K, i0, out)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit(nogil=True)
 def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
-                  r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
+                  r, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
+    # work: block_work("direct", ...)
     Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
     n, m = B.shape
-    nd = Bd.shape[1]
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    x, xh, xn, xhn = np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb)), np.zeros((n, Mb))
-    xp, xpn = np.zeros((n, Mb)), np.zeros((n, Mb))
-    y, innov = np.zeros((p, Mb)), np.zeros((p, Mb))
-    hist, u_prev = np.zeros((T, m, Mb)), np.zeros((T, m, Mb))
-    xp_now, xp_prev = np.zeros((T, n, Mb)), np.zeros((T, n, Mb))
-    e_prev, e_now = np.zeros((T, p, Mb)), np.zeros((T, p, Mb))
-    kap, dd = np.zeros((T, Mb)), np.zeros((T, nd, Mb))
-    dxp = np.zeros((n, Mb))
-    sq = np.zeros(Mb)
-    bad = np.zeros(Mb, dtype=np.bool_)
-    dead = np.full(Mb, -1)
+    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, sq, bad, dead = work
+    x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
+    y, innov = Yw[0], Yw[1]
     for k in range(K):
         _gather(kappa, dist, k, kap, dd)
         x[:, :] = 0.0

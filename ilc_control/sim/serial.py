@@ -3,26 +3,42 @@
 For one or two realisations the block kernels' vector lines are a few elements long and each
 pays its set-up (measured: ~0.8 us per sample for one realisation). Here every vector of one
 realisation is a row of a small 2-D array, passed with its row index (no view is made inside the
-time loop), and every line is a scalar sum: ~0.3 us per sample. Same arguments, same outputs and the same overflow rule as the
-block kernels (the arithmetic is the same; the summation order of a line may differ, so results
-agree to rounding, not bitwise). A realisation that has overflowed is not integrated further:
-its later trials are NaN, as in the block kernels.
+time loop), and every line is a scalar sum. Same arguments, same outputs and the same overflow
+rule as the block kernels, and the same operations in the same order: the two give the same bits
+(a test). A realisation that has overflowed is not integrated further: its later trials are NaN.
+
+Why no reference counting (``_nrt=False``) and the work arrays passed in: numba counts the
+references of every array an expression or a call touches, with an atomic instruction; in a
+single run that was measured at half of the kernel's time (perf: ``NRT_incref``/``NRT_decref``).
+Without numba's runtime a kernel cannot allocate, so :func:`serial_work` makes its work arrays.
+The helpers that run every sample are inlined (without the reference counts that made inlining
+slower before): a single 30-trial run 1.2 -> 0.5 ms of kernel time.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import kernel_jit
 
 from .kernel import OVERFLOW, _copy
 
-__all__ = ["SERIAL_BELOW"]
+__all__ = ["SERIAL_BELOW", "serial_work"]
 
 #: runs of fewer realisations than this use the serial kernels (measured, 30 trials of the paper's
 #: loop: serial 1.9 / 3.7 / 5.5 ms for 1 / 2 / 3 realisations, a block of any of them 5.1 ms)
 SERIAL_BELOW = 3
 
-@njit(cache=True)
+def serial_work(law: str, n: int, m: int, p: int, T: int) -> tuple:
+    """The work arrays of a serial kernel, zero: the state rows S (5, n), the output rows (2, p),
+    and the law's per-sample histories."""
+    S, Yw, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros(1)
+    if law == "indirect":
+        return S, Yw, np.zeros((1, m)), sq, np.zeros((T, m)), np.zeros((T, p)), np.zeros((T, p))
+    return (S, Yw, sq, np.zeros((T, m)), np.zeros((T, m)), np.zeros((T, n)), np.zeros((T, n)),
+            np.zeros((T, p)), np.zeros((T, p)))
+
+
+@kernel_jit()
 def _zero(a):
     # a[...] = 0 without a slice assignment (whose broadcasting error message is 3 s of compile)
     b = a.reshape(a.size)
@@ -30,7 +46,7 @@ def _zero(a):
         b[i] = 0.0
 
 
-@njit(cache=True)
+@kernel_jit(inline="always")
 def _names(n):
     # The rows of the state work array S (x, xh, x_p, two scratch rows; n wide), of the output
     # work array Yw (y, innovation; p wide), and False / True, as run-time values: numba compiles
@@ -46,7 +62,7 @@ X, XH, XP, TMP, XN = 0, 1, 2, 3, 4
 Y, INNOV = 0, 1
 
 
-@njit(cache=True)
+@kernel_jit(inline="always")
 def _mv(Mat, V, j, O, o, add):
     # O[o] (+)= Mat V[j], the zero coefficients skipped, in kernel._matvec's order of operations.
     # Every vector is a row of a 2-D array passed with its index: a view per call, with its
@@ -60,10 +76,9 @@ def _mv(Mat, V, j, O, o, add):
         O[o, a] = s
 
 
-# inlined (at numba's level): it runs every sample with 17 arguments, and their passing was a quarter
-# of a single run (1.95 -> 1.5 ms; +0.2 s of cold compile). Inlining the small helpers as well gave
-# no clear gain for 1.6 s more compile.
-@njit(cache=True, inline="always")
+# inlined (at numba's level), as every helper that runs every sample: it has 17 arguments, and
+# their passing was a quarter of a single run (1.95 -> 1.5 ms, with reference counting).
+@kernel_jit(inline="always")
 def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Yw):
     # kernel._step for one realisation, operation for operation: innov = y - C xh;
     # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
@@ -120,7 +135,7 @@ def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j
         S[XH, a] = S[TMP, a]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _predict(Atau, Phi, S, hist, t):
     # x_p from its definition; u(t - tau + j) is hist[t + j], commands before -tau are 0
     _, xh_, xp_, _, _, _, _, no, _ = _names(S.shape[0])
@@ -136,7 +151,7 @@ def _predict(Atau, Phi, S, hist, t):
                 S[XP, a] = s
 
 
-@njit(cache=True)
+@kernel_jit(inline="always")
 def _advance(A, B, AtL, S, hist, j, Yw):
     # x_p <- A x_p + B u + A^tau L innov, u = hist[j]
     _, _, xp_, tmp_, _, _, in_, no, yes = _names(S.shape[0])
@@ -147,7 +162,7 @@ def _advance(A, B, AtL, S, hist, j, Yw):
         S[XP, a] = S[TMP, a]
 
 
-@njit(cache=True)
+@kernel_jit(inline="always")
 def _measure(C, S, r, t, Yw, E, sq):
     # y = C x, E[t] = r(t) - y, sq[0] += e^2 for t >= 1 (channel by channel, as the block kernel);
     # returns whether an output overflowed
@@ -168,7 +183,7 @@ def _measure(C, S, r, t, Yw, E, sq):
     return bad
 
 
-@njit(cache=True)
+@kernel_jit(inline="always")
 def _keep(keep, k, K, t, col, V, j, out):
     # out[trial kept, :, t, col] = V[j]
     if keep == 2 or (keep == 1 and k == K - 1):
@@ -177,7 +192,7 @@ def _keep(keep, k, K, t, col, V, j, out):
             out[kk, c, t, col] = V[j, c]
 
 
-@njit(cache=True)
+@kernel_jit()
 def _after_overflow(keep, K, k_dead, col, out):
     # NaN for the signals kept of the trials after the overflow of trial k_dead
     if keep == 0:
@@ -189,17 +204,17 @@ def _after_overflow(keep, K, k_dead, col, out):
                 out[k, c, t, col] = np.nan
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit(nogil=True)
 def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out):
+                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # The same loop as kernel._indirect_block (see its comments), one realisation after another.
+    # work: serial_work("indirect", ...) (zeros)
     Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, Z, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros((1, m)), np.zeros(1)
-    hist, yr, e = np.zeros((T, m)), np.zeros((T, p)), np.zeros((T, p))
+    S, Yw, Z, sq, hist, yr, e = work
     x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
     for i in range(Mb):
         ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
@@ -269,19 +284,17 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL
                 _after_overflow(keep, K, dead, col, out)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit(nogil=True)
 def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
-                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out):
+                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
     # The same loop as kernel._direct_block (see its comments), one realisation after another.
+    # work: serial_work("direct", ...) (zeros)
     Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros(1)
-    hist, u_prev = np.zeros((T, m)), np.zeros((T, m))
-    xp_now, xp_prev = np.zeros((T, n)), np.zeros((T, n))
-    e_now, e_prev = np.zeros((T, p)), np.zeros((T, p))
+    S, Yw, sq, hist, u_prev, xp_now, xp_prev, e_now, e_prev = work
     x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
     for i in range(Mb):
         ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
