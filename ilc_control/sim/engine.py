@@ -11,12 +11,14 @@ import numpy as np
 
 from .kernel import BLOCK, KEEP, _direct_block, _indirect_block, block_work
 from .results import kept_count
+from .pcg import no_draws
 from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks", "default_threads",
            "block_size"]
 
 
+_NOTHING_KEPT = np.empty((0, 1, 1))
 #: fewest realisations a thread of a run is given
 PER_THREAD = 32
 
@@ -44,7 +46,7 @@ def _draw_and_call(call: Callable[..., None], i0: int, draw: Callable[[], tuple]
 
 
 def _each(call: Callable[..., None], blocks: Iterable[Any], threads: int) -> None:
-    # `blocks` yields (i0, draw): draw() gives the block's (kappa, dist), on the thread that runs it.
+    # `blocks` yields (i0, draw): draw() gives the block's arrays, on the thread that runs it.
     # The blocks write disjoint realisation ranges of the outputs, so they may run in any order;
     # at most `threads` are submitted at once, so only as many blocks of draws are alive.
     if threads <= 1:
@@ -101,7 +103,7 @@ def _signals(M, trials, keep, channels, T):
 def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: int, *, keep: str = "all",
                delay_free: bool = False, feedback_trial0: bool = False, threads: int = 1) -> tuple:
     """Run M realisations, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
-    (``draw()`` returns the block's ``(kappa, dist)``),
+    (``draw()`` returns the block's ``(kappa, dist, gen, genf)``, see :mod:`ilc_control.sim.draws`),
     on up to ``threads`` threads (the kernels release the GIL; the numbers do not depend on it).
 
     Returns ``(rms (M, K), outputs, inputs, setpoints or None)``, the signals ``(M, K kept, ch, T)``
@@ -121,11 +123,16 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
     n, m = B.shape
     nd = Bd.shape[1]
 
-    def work(kappa, dist):
-        # a block's own work arrays (blocks run side by side on threads)
-        if M < SERIAL_BELOW:
-            return serial_work(law, n, m, p, T)
-        return block_work(law, n, m, p, nd, T, max(kappa.shape[0], dist.shape[0]))
+    serial = M < SERIAL_BELOW
+    kappa_out = getattr(blocks, "kappa_out", _NOTHING_KEPT)
+    block = getattr(blocks, "block", BLOCK)
+
+    def rows(i0, kappa, dist, gen):
+        # a block's realisations: those of its arrays, or when the kernel draws, a whole block
+        # (the last one: what is left)
+        if gen[0] or gen[1]:
+            return min(block, M - i0)
+        return max(kappa.shape[0], dist.shape[0])
 
     if law == "indirect":
         L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
@@ -133,22 +140,30 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
         y, u, s = _signals(M, trials, keep, (p, B.shape[1], p), T)
         G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
         measured, start = bool(delay_free or augmented), -lead if augmented else 0
-        indirect = _indirect_serial if M < SERIAL_BELOW else _indirect_block
 
-        def call(i0, kappa, dist):
-            indirect(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                     r, _c(kappa), _c(dist), trials, code, i0, y, u, s, rms, work(kappa, dist))
+        def call(i0, kappa, dist, gen, genf):
+            head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start, r,
+                    _c(kappa), _c(dist))
+            if serial:
+                _indirect_serial(*head, trials, code, i0, y, u, s, rms, serial_work(law, n, m, p, T))
+            else:
+                _indirect_block(*head, gen, genf, kappa_out, trials, code, i0, y, u, s, rms,
+                                block_work(law, n, m, p, nd, T, rows(i0, kappa, dist, gen)))
     else:
         Ld = _c(gains.Ld)
         AtL = Atau @ Ld
         y, u = _signals(M, trials, keep, (p, B.shape[1]), T)
         s = None
         Kd1, Kd2, Kd3 = _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3)
-        direct = _direct_serial if M < SERIAL_BELOW else _direct_block
 
-        def call(i0, kappa, dist):
-            direct(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0),
-                   r, _c(kappa), _c(dist), trials, code, i0, y, u, rms, work(kappa, dist))
+        def call(i0, kappa, dist, gen, genf):
+            head = (A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0), r,
+                    _c(kappa), _c(dist))
+            if serial:
+                _direct_serial(*head, trials, code, i0, y, u, rms, serial_work(law, n, m, p, T))
+            else:
+                _direct_block(*head, gen, genf, kappa_out, trials, code, i0, y, u, rms,
+                              block_work(law, n, m, p, nd, T, rows(i0, kappa, dist, gen)))
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
@@ -157,7 +172,7 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
 
 
 def _one_block(kappa, dist):
-    return [(0, lambda: (kappa, dist))], max(kappa.shape[0], dist.shape[0])
+    return [(0, lambda: (kappa, dist, *no_draws()))], max(kappa.shape[0], dist.shape[0])
 
 
 def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarray, trials: int, *,

@@ -34,16 +34,20 @@ No fast-math: the lines are loops over independent realisations, which vectorise
 reordering any sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial`,
 which do the same operations in the same order, then give the same bits.
 
-The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for
-the block of Mb realisations; an axis of length 1 means "the same for every realisation /
-trial". Signals kept are written to ``(K kept, channels, T, M)`` arrays at realisation offset
-``i0``; inputs are stored as they reach the plant, ``u(t - tau)``.
+The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed
+in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for the block of Mb
+realisations; an axis of length 1 means "the same for every realisation / trial". The block
+kernels may instead draw kappa and the disturbance's random part themselves, as numpy would
+(:mod:`ilc_control.sim.pcg`; the draw spec ``gen, genf``), keeping kappa in ``kappa_out``
+``(M, K or 1, T)`` when it has rows. Signals kept are written to ``(K kept, channels, T, M)``
+arrays at realisation offset ``i0``; inputs are stored as they reach the plant, ``u(t - tau)``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from ._jit import kernel_jit
+from .pcg import KAPPA_DRAWN_ONCE, KAPPA_DRAWN_PER_TRIAL, _draw_disturbance, _draw_kappa, _start_states
 
 __all__ = ["KEEP", "BLOCK", "OVERFLOW", "block_work"]
 
@@ -61,12 +65,12 @@ def block_work(law: str, n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tu
     dead). Made here because the kernels run without numba's runtime (see the module's text)."""
     S, Yw, hist, dd = np.zeros((6, n, Mb)), np.zeros((2, p, Mb)), np.zeros((T, m, Mb)), np.zeros((T, nd, Mb))
     kap, sq, bad, dead = np.zeros((T, Mb)), np.zeros(Mb), np.zeros(Mb, dtype=np.bool_), np.full(Mb, -1)
-    e_prev = np.zeros((T, p, Mb))
+    e_prev, state = np.zeros((T, p, Mb)), np.zeros((4, Mb), dtype=np.uint64)
     if law == "indirect":
         return (S, Yw, np.zeros((m, Mb)), np.zeros((nd, Mb)), hist, np.zeros((T, p, Mb)), e_prev, kap,
-                np.zeros(Mb), dd, sq, bad, dead)
+                np.zeros(Mb), dd, sq, bad, dead, state)
     return (S, Yw, hist, np.zeros((T, m, Mb)), np.zeros((T, n, Mb)), np.zeros((T, n, Mb)), e_prev,
-            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), sq, bad, dead)
+            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), sq, bad, dead, state)
 
 
 # --- one line of the recursion for a block of realisations: out[a, :] (+)= sum_b M[a, b] v[b, :] ---
@@ -143,17 +147,30 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
 
 
 @kernel_jit()
-def _gather(kappa, dist, k, kap, dd):
-    # The block's kappa(t) and d(t) of trial k, realisations innermost: kap (T, Mb), dd (T, nd, Mb).
+def _gather(kappa, dist, k, kap, dd, gen, genf, state, kappa_out, i0):
+    # The block's kappa(t) and d(t) of trial k, realisations innermost: kap (T, Mb), dd (T, nd, Mb);
+    # drawn here when the draw spec gen says so (see pcg), else read from the arrays.
+    kmode, drawn_d = int(gen[0]), int(gen[1]) > 0
+    if k == 0 and (kmode > 0 or drawn_d):
+        _start_states(gen, state)
+    if kmode == KAPPA_DRAWN_PER_TRIAL or (kmode == KAPPA_DRAWN_ONCE and k == 0):
+        _draw_kappa(gen, genf, state, k, kap, kappa_out, i0)
+    if drawn_d:
+        _draw_disturbance(gen, genf, state, dist, dd)
+    # what is read is read again only when it changes from trial to trial
+    read_k = kmode == 0 and (k == 0 or kappa.shape[1] > 1)
+    read_d = not drawn_d and (k == 0 or dist.shape[1] > 1)
     kk = min(k, kappa.shape[1] - 1)
     dk = min(k, dist.shape[1] - 1)
     for i in range(kap.shape[1]):
         ki = min(i, kappa.shape[0] - 1)
         di = min(i, dist.shape[0] - 1)
         for t in range(kap.shape[0]):
-            kap[t, i] = kappa[ki, kk, t]
-            for c in range(dd.shape[1]):
-                dd[t, c, i] = dist[di, dk, c, t]
+            if read_k:
+                kap[t, i] = kappa[ki, kk, t]
+            if read_d:
+                for c in range(dd.shape[1]):
+                    dd[t, c, i] = dist[di, dk, c, t]
 
 
 @kernel_jit()
@@ -211,17 +228,17 @@ def _kill(dead, keep, K, i0, out):
 
 @kernel_jit(nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                    r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+                    r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
     # (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
     # the delay), -lead for an augmented plant whose state holds the input register.
     # G = K2 - K1 C: the inner law on the predicted state, u = K1 y_r + G x_p.
-    Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
     m = B.shape[1]
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, vzero, dzero, hist, yr, e_prev, kap, kzero, dd, sq, bad, dead = work
+    S, Yw, vzero, dzero, hist, yr, e_prev, kap, kzero, dd, sq, bad, dead, state = work
+    Mb = sq.shape[0]
     x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
     y, innov = Yw[0], Yw[1]
     for k in range(K):
@@ -236,7 +253,7 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
                         c4 = K4[a, b]
                         for i in range(Mb):
                             yr[t, a, i] += c3 * e_prev[t, b, i] + c4 * (e_prev[tn, b, i] - e_prev[t, b, i])
-        _gather(kappa, dist, k, kap, dd)
+        _gather(kappa, dist, k, kap, dd, gen, genf, state, kappa_out, i0)
         x[:, :] = 0.0
         xh[:, :] = 0.0
         xp[:, :] = 0.0
@@ -290,18 +307,18 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
 
 @kernel_jit(nogil=True)
 def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
-                  r, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
+                  r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, rms_out, work):
     # work: block_work("direct", ...)
-    Mb = max(kappa.shape[0], dist.shape[0])
     p, T = r.shape
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, sq, bad, dead = work
+    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, sq, bad, dead, state = work
+    Mb = sq.shape[0]
     x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
     y, innov = Yw[0], Yw[1]
     for k in range(K):
-        _gather(kappa, dist, k, kap, dd)
+        _gather(kappa, dist, k, kap, dd, gen, genf, state, kappa_out, i0)
         x[:, :] = 0.0
         xh[:, :] = 0.0
         xp[:, :] = 0.0

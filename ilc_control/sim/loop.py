@@ -20,6 +20,7 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
 from .engine import block_size, default_threads, run_blocks
+from .serial import SERIAL_BELOW
 from .kernel import KEEP
 from .results import TrialResult, kept_count
 
@@ -133,9 +134,9 @@ class _Loop(ABC):
         rng = np.random.default_rng(seed)
         fresh = uncertainty == "fresh"
         draws = Draws(proc, dist, mode=uncertainty, kappa=kappa, M=M, trials=trials, rng=rng, block=block,
-                      keep_kappa=keep == "all" or not fresh)
+                      keep_kappa=keep == "all" or not fresh, in_kernel=M >= SERIAL_BELOW)
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
-                     _memory(proc, M, trials, keep, fresh, draws.streamed, block * threads),
+                     _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
         rms, y, u, s = self._simulate(draws, M, trials, model == "delay_free", keep, threads)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
@@ -148,14 +149,19 @@ class _Loop(ABC):
             seed=seed if isinstance(seed, numbers.Integral) else None)
 
 
-def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, streamed: bool,
-            in_flight: int) -> float:
+def _drawn(draws: Draws, M: int, in_flight: int) -> int:
+    """Realisations whose draws are held at once: none when the kernel draws, the ``in_flight``
+    realisations of the blocks drawn and running when streamed, else all."""
+    if draws.in_kernel:
+        return 0
+    return min(M, in_flight) if draws.streamed else M
+
+
+def _memory(proc: BatchProcess, M: int, trials: int, keep: str, fresh: bool, drawn: int) -> float:
     """Bytes a run holds at its peak: the signals kept (and the errors made from them on access),
-    the draws (the ``in_flight`` realisations of the blocks drawn and running when streamed),
-    the kappa kept."""
+    the draws of ``drawn`` realisations, the kappa kept."""
     p, m, nd, T = proc.n_outputs, proc.n_inputs, proc.n_disturbances, proc.samples
     kept = kept_count(keep, trials)
-    drawn = min(M, in_flight) if streamed else M
     kappa_kept = M * T * (trials if fresh else 1) if keep == "all" or not fresh else 0
     return 8.0 * (M * kept * T * (3 * p + m) + drawn * trials * T * (nd + (1 if fresh else 0))
                   + kappa_kept + 2 * M * trials)
