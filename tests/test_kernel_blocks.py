@@ -204,9 +204,10 @@ SERIAL_CASES = [
 @pytest.mark.parametrize("law, tau, how, run", SERIAL_CASES)
 @pytest.mark.parametrize("M", [1, 2])
 @pytest.mark.filterwarnings("ignore::ilc_control.DivergenceWarning")   # the K3 = 5 and hand-made laws grow
-def test_the_serial_kernels_are_the_block_kernels_bitwise(monkeypatch, law, tau, how, run, M):
+def test_the_serial_kernels_give_the_block_kernels_numbers(monkeypatch, law, tau, how, run, M):
     # One or two realisations run on the serial kernels: the same operations in the same order
-    # (no fast-math reordering in either), so the block kernels give the same bits
+    # (no fast-math reordering in either; zero coefficients multiplied there, skipped here, which
+    # changes no finite sum), so the block kernels give equal numbers, to the last bit
     from ilc_control.sim import engine
 
     proc = ilc.cases.injection_molding(tau=tau)

@@ -256,3 +256,19 @@ def test_direct_law_trial_0_with_its_feedback_term(proc):
     np.testing.assert_allclose(nominal.rms, ilc.DirectILCLoop(proc, g).run(trials=8).rms, rtol=1e-9)
     with pytest.raises(TypeError, match="feedback_trial0"):
         ilc.DirectILCLoop(proc, g, feedback_trial0="yes")
+
+
+def test_a_loop_whose_law_or_process_is_replaced_runs_the_new_one():
+    # the kernel form of a loop's law is made once and kept; replacing the law or the process
+    # must not run the old one (against loops built with the new ones)
+    proc4, proc2 = ilc.cases.injection_molding(tau=4), ilc.cases.injection_molding(tau=2)
+    loop = ilc.ILCLoop(proc4, ilc.cases.paper_gains(1, "indirect"))
+    first = loop.run(4, uncertainty="repeated", seed=2)
+    loop.law = ilc.cases.paper_gains(2, "indirect")
+    again = loop.run(4, uncertainty="repeated", seed=2)
+    fresh = ilc.ILCLoop(proc4, ilc.cases.paper_gains(2, "indirect")).run(4, uncertainty="repeated", seed=2)
+    np.testing.assert_array_equal(again.outputs, fresh.outputs)
+    assert not np.array_equal(again.outputs, first.outputs)
+    loop.process = proc2
+    other = ilc.ILCLoop(proc2, ilc.cases.paper_gains(2, "indirect")).run(4, uncertainty="repeated", seed=2)
+    np.testing.assert_array_equal(loop.run(4, uncertainty="repeated", seed=2).outputs, other.outputs)

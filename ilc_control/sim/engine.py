@@ -14,7 +14,7 @@ from .results import kept_count
 from .pcg import no_draws
 from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
-__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "run_blocks", "default_threads",
+__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "default_threads",
            "block_size"]
 
 
@@ -100,9 +100,43 @@ def _signals(M, trials, keep, channels, T):
     return [np.empty((kept, ch, T, M)) for ch in channels]
 
 
-def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: int, *, keep: str = "all",
-               delay_free: bool = False, feedback_trial0: bool = False, threads: int = 1) -> tuple:
-    """Run M realisations, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
+class Prepared:
+    """One law on one process in the kernel's form: every array that does not change from run to
+    run (the model's arrays are read-only, so the kernels get writable C-ordered copies), made
+    once per loop (:class:`ilc_control.ILCLoop` keeps it)."""
+
+    def __init__(self, law: str, process: Any, gains: Any, *, delay_free: bool = False,
+                 feedback_trial0: bool = False) -> None:
+        augmented = law == "indirect" and getattr(gains, "augmented", False)
+        lead = process.tau if not delay_free else 0
+        if augmented:
+            process = process.augmented()
+        A, B, C, Bd, dA1, dB1 = _plant(process)
+        r = _c(process.reference_2d)
+        self.p, self.T = r.shape
+        self.n, self.m = B.shape
+        self.nd = Bd.shape[1]
+        self.law = law
+        self.head: tuple
+        self.channels: tuple[int, ...]
+        tau = 0 if delay_free or augmented else process.tau
+        Atau, Phi = predictor_matrices(A, B, tau)
+        if law == "indirect":
+            L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
+            G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
+            measured, start = bool(delay_free or augmented), -lead if augmented else 0
+            self.head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, Atau @ L, measured, lead,
+                         start, r)
+            self.channels = (self.p, self.m, self.p)
+        else:
+            Ld = _c(gains.Ld)
+            self.head = (A, B, C, Bd, dA1, dB1, Ld, _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3), Atau, Phi,
+                         Atau @ Ld, bool(feedback_trial0), r)
+            self.channels = (self.p, self.m)
+
+
+def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = "all", threads: int = 1) -> tuple:
+    """Run M realisations of ``prep``, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
     (``draw()`` returns the block's ``(kappa, dist, gen, genf)``, see :mod:`ilc_control.sim.draws`),
     on up to ``threads`` threads (the kernels release the GIL; the numbers do not depend on it).
 
@@ -110,65 +144,33 @@ def run_blocks(law: str, process: Any, gains: Any, blocks: Any, M: int, trials: 
     (views of realisation-innermost arrays) or None when ``keep="rms"``.
     """
     code = KEEP[keep]
-    augmented = law == "indirect" and getattr(gains, "augmented", False)
-    lead = process.tau if not delay_free else 0
-    if augmented:
-        process = process.augmented()
-    A, B, C, Bd, dA1, dB1 = _plant(process)
-    r = _c(process.reference_2d)
-    p, T = r.shape
-    tau = 0 if delay_free or augmented else process.tau
-    Atau, Phi = predictor_matrices(A, B, tau)
+    law, head, T = prep.law, prep.head, prep.T
+    dims = (prep.n, prep.m, prep.p)
     rms = np.empty((M, trials))
-    n, m = B.shape
-    nd = Bd.shape[1]
-
+    signals = _signals(M, trials, keep, prep.channels, T)
     serial = M < SERIAL_BELOW
     kappa_out = getattr(blocks, "kappa_out", _NOTHING_KEPT)
     block = getattr(blocks, "block", BLOCK)
+    if serial:
+        kernel = _indirect_serial if law == "indirect" else _direct_serial
+    else:
+        kernel = _indirect_block if law == "indirect" else _direct_block
 
-    def rows(i0, kappa, dist, gen):
+    def call(i0, kappa, dist, gen, genf):
+        if serial:
+            kernel(*head, _c(kappa), _c(dist), trials, code, i0, *signals, rms, serial_work(law, *dims, T))
+            return
         # a block's realisations: those of its arrays, or when the kernel draws, a whole block
         # (the last one: what is left)
-        if gen[0] or gen[1]:
-            return min(block, M - i0)
-        return max(kappa.shape[0], dist.shape[0])
+        rows = min(block, M - i0) if gen[0] or gen[1] else max(kappa.shape[0], dist.shape[0])
+        kernel(*head, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
+               block_work(law, *dims, prep.nd, T, rows))
 
-    if law == "indirect":
-        L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
-        AtL = Atau @ L
-        y, u, s = _signals(M, trials, keep, (p, B.shape[1], p), T)
-        G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
-        measured, start = bool(delay_free or augmented), -lead if augmented else 0
-
-        def call(i0, kappa, dist, gen, genf):
-            head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start, r,
-                    _c(kappa), _c(dist))
-            if serial:
-                _indirect_serial(*head, trials, code, i0, y, u, s, rms, serial_work(law, n, m, p, T))
-            else:
-                _indirect_block(*head, gen, genf, kappa_out, trials, code, i0, y, u, s, rms,
-                                block_work(law, n, m, p, nd, T, rows(i0, kappa, dist, gen)))
-    else:
-        Ld = _c(gains.Ld)
-        AtL = Atau @ Ld
-        y, u = _signals(M, trials, keep, (p, B.shape[1]), T)
-        s = None
-        Kd1, Kd2, Kd3 = _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3)
-
-        def call(i0, kappa, dist, gen, genf):
-            head = (A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, bool(feedback_trial0), r,
-                    _c(kappa), _c(dist))
-            if serial:
-                _direct_serial(*head, trials, code, i0, y, u, rms, serial_work(law, n, m, p, T))
-            else:
-                _direct_block(*head, gen, genf, kappa_out, trials, code, i0, y, u, rms,
-                              block_work(law, n, m, p, nd, T, rows(i0, kappa, dist, gen)))
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
-    view = [None if a is None else np.moveaxis(a, 3, 0) for a in (y, u, s)]
-    return (rms, *view)
+    view = [np.moveaxis(a, 3, 0) for a in signals]
+    return (rms, *view, None) if law == "direct" else (rms, *view)
 
 
 def _one_block(kappa, dist):
@@ -185,7 +187,7 @@ def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndar
     ``t = -tau`` and reading ``y_r(t + tau)``.
     """
     blocks, M = _one_block(kappa, dist)
-    _, y, u, s = run_blocks("indirect", process, gains, blocks, M, trials, delay_free=delay_free)
+    _, y, u, s = run_blocks(Prepared("indirect", process, gains, delay_free=delay_free), blocks, M, trials)
     return y, u, s
 
 
@@ -196,6 +198,6 @@ def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarra
     ``feedback_trial0``: trial 0 runs ``u_0 = Kd1 x_p`` instead of the open loop ``u_0 = 0``.
     """
     blocks, M = _one_block(kappa, dist)
-    _, y, u, _ = run_blocks("direct", process, gains, blocks, M, trials, delay_free=delay_free,
-                            feedback_trial0=feedback_trial0)
+    prep = Prepared("direct", process, gains, delay_free=delay_free, feedback_trial0=feedback_trial0)
+    _, y, u, _ = run_blocks(prep, blocks, M, trials)
     return y, u

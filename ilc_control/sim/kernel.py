@@ -32,7 +32,7 @@ so it cannot allocate, and its work arrays are made in Python (:func:`block_work
 spares the compile of numba's ``np.zeros``/``np.full``.
 No fast-math: the lines are loops over independent realisations, which vectorise without
 reordering any sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial`,
-which do the same operations in the same order, then give the same bits.
+which do the same operations in the same order, then give the same numbers.
 
 The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed
 in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for the block of Mb
@@ -229,8 +229,8 @@ def _kill(dead, keep, K, i0, out):
 @kernel_jit(nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                     r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
-    # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored at hist[t + lead]; the plant
-    # (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
+    # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored
+    # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
     # the delay), -lead for an augmented plant whose state holds the input register.
     # G = K2 - K1 C: the inner law on the predicted state, u = K1 y_r + G x_p.
     p, T = r.shape

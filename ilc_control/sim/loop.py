@@ -19,7 +19,7 @@ from ..exceptions import DimensionError
 from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
-from .engine import block_size, default_threads, run_blocks
+from .engine import Prepared, block_size, default_threads, run_blocks
 from .serial import SERIAL_BELOW
 from .kernel import KEEP
 from .results import TrialResult, kept_count
@@ -67,8 +67,17 @@ class _Loop(ABC):
         return self.law.closed_loop(self.process, model=model)
 
     @abstractmethod
-    def _simulate(self, draws: Draws, M: int, trials: int, delay_free: bool, keep: str, threads: int) -> tuple:
-        """The kernel calls of the loop's law: ``(rms, outputs, inputs, setpoints or None)``."""
+    def _prepare(self, delay_free: bool) -> Prepared:
+        """The loop's law and process in the kernel's form."""
+
+    def _prepared(self, delay_free: bool) -> Prepared:
+        # made once per model; made again if the loop's process, law or options were replaced
+        key = (delay_free, id(self.process), id(self.law), getattr(self, "feedback_trial0", None))
+        cache = self.__dict__.setdefault("_kernel_form", {})
+        if key not in cache:
+            cache.clear()
+            cache[key] = (self._prepare(delay_free), self.process, self.law)
+        return cache[key][0]
 
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
@@ -138,7 +147,7 @@ class _Loop(ABC):
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
                      _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
-        rms, y, u, s = self._simulate(draws, M, trials, model == "delay_free", keep, threads)
+        rms, y, u, s = run_blocks(self._prepared(model == "delay_free"), draws, M, trials, keep=keep, threads=threads)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap = draws.kappa_kept
         if kap is not None:
@@ -191,9 +200,8 @@ class ILCLoop(_Loop):
     law_name = "indirect"
     _law_type = IndirectLaw
 
-    def _simulate(self, draws, M, trials, delay_free, keep, threads):
-        return run_blocks("indirect", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free,
-                          threads=threads)
+    def _prepare(self, delay_free):
+        return Prepared("indirect", self.process, self.law, delay_free=delay_free)
 
 
 class DirectILCLoop(_Loop):
@@ -221,6 +229,6 @@ class DirectILCLoop(_Loop):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
 
-    def _simulate(self, draws, M, trials, delay_free, keep, threads):
-        return run_blocks("direct", self.process, self.law, draws, M, trials, keep=keep, delay_free=delay_free,
-                          feedback_trial0=self.feedback_trial0, threads=threads)
+    def _prepare(self, delay_free):
+        return Prepared("direct", self.process, self.law, delay_free=delay_free,
+                        feedback_trial0=self.feedback_trial0)

@@ -4,15 +4,19 @@ For one or two realisations the block kernels' vector lines are a few elements l
 pays its set-up (measured: ~0.8 us per sample for one realisation). Here every vector of one
 realisation is a row of a small 2-D array, passed with its row index (no view is made inside the
 time loop), and every line is a scalar sum. Same arguments, same outputs and the same overflow
-rule as the block kernels, and the same operations in the same order: the two give the same bits
-(a test). A realisation that has overflowed is not integrated further: its later trials are NaN.
+rule as the block kernels, and the same operations in the same order, but for one thing: a zero
+coefficient is multiplied here, where the block kernels skip its whole line (a branch per
+coefficient was a quarter of a single run: 0.50 -> 0.38 ms). Adding ``0 * v`` to a sum leaves
+it unchanged while ``v`` is finite, so the two kernels give equal numbers (a test compares them
+with ``==``); they could differ only after a value has overflowed to infinity, where ``0 * inf``
+is NaN, in a trial the overflow rule already marks (its later trials are NaN in both).
 
-Why no reference counting (``_nrt=False``) and the work arrays passed in: numba counts the
-references of every array an expression or a call touches, with an atomic instruction; in a
-single run that was measured at half of the kernel's time (perf: ``NRT_incref``/``NRT_decref``).
-Without numba's runtime a kernel cannot allocate, so :func:`serial_work` makes its work arrays.
-The helpers that run every sample are inlined (without the reference counts that made inlining
-slower before): a single 30-trial run 1.2 -> 0.5 ms of kernel time.
+Why no reference counting (``_nrt=False``, see :mod:`ilc_control.sim._jit`) and the work arrays
+passed in: numba counts the references of every array an expression or a call touches, with an
+atomic instruction; in a single run that was measured at half of the kernel's time (perf:
+``NRT_incref``/``NRT_decref``). The helpers that run every sample are inlined (without the
+reference counts, which had made inlining slower): a single 30-trial run of the paper's loop
+1.2 -> 0.4 ms of kernel time.
 """
 
 from __future__ import annotations
@@ -70,9 +74,7 @@ def _mv(Mat, V, j, O, o, add):
     for a in range(Mat.shape[0]):
         s = O[o, a] if add else 0.0
         for b in range(Mat.shape[1]):
-            c = Mat[a, b]
-            if c != 0.0:
-                s += c * V[j, b]
+            s += Mat[a, b] * V[j, b]
         O[o, a] = s
 
 
@@ -88,47 +90,29 @@ def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j
     for c in range(Yw.shape[1]):
         s = 0.0
         for b in range(n):
-            cc = C[c, b]
-            if cc != 0.0:
-                s += cc * S[XH, b]
+            s += C[c, b] * S[XH, b]
         Yw[INNOV, c] = Yw[Y, c] - s
     for a in range(n):
         s = 0.0
         for b in range(n):
-            c = A[a, b]
-            if c != 0.0:
-                s += c * S[X, b]
+            s += A[a, b] * S[X, b]
         for b in range(V.shape[1]):
-            c = B[a, b]
-            if c != 0.0:
-                s += c * V[j, b]
+            s += B[a, b] * V[j, b]
         for b in range(Bd.shape[1]):
-            c = Bd[a, b]
-            if c != 0.0:
-                s += c * (dist[di, dk, b, ts] if with_d else 0.0)
+            s += Bd[a, b] * (dist[di, dk, b, ts] if with_d else 0.0)
         for b in range(n):
-            c = dA1[a, b]
-            if c != 0.0:
-                s += kap * c * S[X, b]
+            s += kap * dA1[a, b] * S[X, b]
         for b in range(V.shape[1]):
-            c = dB1[a, b]
-            if c != 0.0:
-                s += kap * c * V[j, b]
+            s += kap * dB1[a, b] * V[j, b]
         S[XN, a] = s
     for a in range(n):
         h = 0.0
         for b in range(n):
-            c = A[a, b]
-            if c != 0.0:
-                h += c * S[XH, b]
+            h += A[a, b] * S[XH, b]
         for b in range(V.shape[1]):
-            c = B[a, b]
-            if c != 0.0:
-                h += c * V[j, b]
+            h += B[a, b] * V[j, b]
         for b in range(Yw.shape[1]):
-            c = L[a, b]
-            if c != 0.0:
-                h += c * Yw[INNOV, b]
+            h += L[a, b] * Yw[INNOV, b]
         S[TMP, a] = h
     for a in range(n):
         S[X, a] = S[XN, a]
@@ -145,9 +129,7 @@ def _predict(Atau, Phi, S, hist, t):
             for a in range(Phi.shape[1]):
                 s = S[XP, a]
                 for b in range(Phi.shape[2]):
-                    c = Phi[j, a, b]
-                    if c != 0.0:
-                        s += c * hist[t + j, b]
+                    s += Phi[j, a, b] * hist[t + j, b]
                 S[XP, a] = s
 
 
@@ -170,9 +152,7 @@ def _measure(C, S, r, t, Yw, E, sq):
     for c in range(C.shape[0]):
         s = 0.0
         for b in range(C.shape[1]):
-            cc = C[c, b]
-            if cc != 0.0:
-                s += cc * S[X, b]
+            s += C[c, b] * S[X, b]
         Yw[Y, c] = s
         err = r[c, t] - s
         E[t, c] = err
@@ -328,9 +308,7 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
                         for a in range(m):
                             s = u_prev[j, a]
                             for b in range(n):
-                                c = Kd1[a, b]
-                                if c != 0.0:
-                                    s += c * (S[XP, b] - xp_prev[j, b])
+                                s += Kd1[a, b] * (S[XP, b] - xp_prev[j, b])
                             for b in range(p):
                                 s += Kd2[a, b] * e_prev[j, b] + Kd3[a, b] * (e_prev[jn, b] - e_prev[j, b])
                             hist[j, a] = s
