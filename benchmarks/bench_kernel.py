@@ -146,6 +146,11 @@ def main():
 
     print("# 1 realisation x 30 trials")
     t_k1, res = best_of(lambda: loop.run(trials, **run), 20)
+    dloop = ilc.DirectILCLoop(proc, ilc.cases.paper_gains(2, "direct"))
+    dloop.run(2, **run)
+    t_d1, _ = best_of(lambda: dloop.run(trials, **run), 20)
+    t_r1, _ = best_of(lambda: loop.run(trials, keep="rms", **run), 20)
+    print(f"serial kernel, indirect: {t_k1 * 1e3:.2f} ms (keep='rms' {t_r1 * 1e3:.2f} ms); direct: {t_d1 * 1e3:.2f} ms")
     t_ct, ys = best_of(lambda: python_control_run(proc, g, res.kappa[0, 0], d, trials), 1)
     print(f"python-control {t_ct * 1e3:.0f} ms, serial kernel {t_k1 * 1e3:.2f} ms: {t_ct / t_k1:.0f}x"
           f" (max |dy| {np.max(np.abs(ys - res.outputs)):.1e})")
@@ -161,6 +166,12 @@ def main():
     t_all, resA = best_of(lambda: loop.run(trials, realisations=M, **run), rep)
     t_fresh, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh", seed=1,
                                           disturbance="repetitive"), rep)
+    t_nonrep, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh", seed=1,
+                                           disturbance="nonrepetitive"), rep)
+    # another generator (PCG64DXSM): numpy draws every number, block by block on the kernel threads
+    t_numpy_draws, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh",
+                                                seed=np.random.Generator(np.random.PCG64DXSM(1)),
+                                                disturbance="nonrepetitive"), rep)
     t_rms1, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", threads=1, **run), rep)
     t_fresh1, _ = best_of(lambda: loop.run(trials, realisations=M, keep="rms", uncertainty="fresh", seed=1,
                                            disturbance="repetitive", threads=1), rep)
@@ -173,6 +184,8 @@ def main():
     peak, cores = peak_flops()
     print(f"kernel on {engine.default_threads()} threads: keep='rms' {t_rms * 1e3:.1f} ms, keep='all'"
           f" {t_all * 1e3:.1f} ms, fresh kappa keep='rms' {t_fresh * 1e3:.1f} ms")
+    print(f"fresh kappa and non-repetitive disturbance, keep='rms': drawn in the kernel {t_nonrep * 1e3:.1f} ms,"
+          f" drawn by numpy (PCG64DXSM) {t_numpy_draws * 1e3:.1f} ms ({t_numpy_draws / t_nonrep:.2f}x)")
     print(f"kernel on 1 thread: keep='rms' {t_rms1 * 1e3:.1f} ms, fresh kappa keep='rms' {t_fresh1 * 1e3:.1f} ms")
     print(f"numpy vectorised over realisations {t_np * 1e3:.0f} ms: kernel {t_np / t_rms:.0f}x faster"
           f" (max |dy| {np.max(np.abs(y_np - resA.outputs)):.1e})")
