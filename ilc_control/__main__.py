@@ -1,5 +1,5 @@
-"""Command line: ``python -m ilc_control reproduce`` (the whole of Section 5), ``simulate`` (one case) and
-``sweep`` (a robustness map over delays and radii)."""
+"""Command line: ``python -m ilc_control reproduce`` (the whole of Section 5), ``simulate`` (one case),
+``sweep`` (a robustness map over delays and radii) and ``compile`` (the simulation kernels, once)."""
 
 from __future__ import annotations
 
@@ -156,6 +156,28 @@ def _sweep(args):
     return 0
 
 
+def _compile(args):
+    # The four kernels a process can need: serial (one or two realisations) and block (more), for
+    # each law. Every other run (delays, the augmented structure, keep, draws) reuses their
+    # compiled signatures, so after this a fresh process starts at once; numba keeps them in the
+    # package's __pycache__, or in the user's cache where that is read-only.
+    import time
+
+    from . import DirectILCLoop, ILCLoop, cases
+
+    proc = cases.injection_molding(tau=2)
+    loops = {"indirect": ILCLoop(proc, cases.paper_gains(2, "indirect")),
+             "direct": DirectILCLoop(proc, cases.paper_gains(2, "direct"))}
+    total = time.perf_counter()
+    for law, loop in loops.items():
+        for M, kernel in ((None, "one realisation"), (3, "Monte Carlo")):
+            t0 = time.perf_counter()
+            loop.run(2, realisations=M, uncertainty="fresh", disturbance="nonrepetitive", seed=0)
+            print(f"{law} law, {kernel} kernel: {time.perf_counter() - t0:.1f} s")
+    print(f"compiled (or loaded from numba's cache) in {time.perf_counter() - total:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ilc_control",
                                      description="ilc-control: ILC for batch processes with input delay")
@@ -196,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default="ilc-sweep", help="folder for sweep.jsonl and sweep.png (default ilc-sweep)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
+    comp = sub.add_parser("compile", help="compile the simulation kernels into numba's cache (once per install:"
+                                         " later processes start at once)")
+    comp.set_defaults(func=_compile)
     return parser
 
 

@@ -42,3 +42,38 @@ def test_cli_checks_its_arguments_before_any_work(tmp_path, capsys):
     parser_help = subprocess.run([sys.executable, "-m", "ilc_control", "simulate", "--help"],
                                  capture_output=True, text=True).stdout
     assert "seed of the random draws" in parser_help and "non-repetitive" in parser_help
+
+
+# a fresh process after `compile`: every kind of run, then numba's own count of the kernels'
+# signatures it had to compile rather than load from the cache
+_AFTER_COMPILE = """
+import numpy as np, ilc_control as ilc
+from ilc_control.sim import kernel, pcg, serial
+from numba.core.registry import CPUDispatcher
+p4, p0 = ilc.cases.injection_molding(tau=4), ilc.cases.injection_molding(tau=0)
+aug = ilc.IndirectLaw(L=np.r_[0.8, -0.4, np.zeros(4)], K1=0.9, K2=np.r_[-0.01, -0.4, np.zeros(4)], K3=0.6,
+                      K4=0.4, structure="augmented")
+for loop in (ilc.ILCLoop(p4, ilc.cases.paper_gains(3, "indirect")), ilc.DirectILCLoop(p4, ilc.cases.paper_gains(3, "direct")),
+             ilc.ILCLoop(p0, ilc.cases.paper_gains(1, "indirect")), ilc.ILCLoop(p4, aug),
+             ilc.DirectILCLoop(p4, ilc.cases.paper_gains(2, "direct"), feedback_trial0=True)):
+    for M in (None, 2, 3, 300):
+        for unc, dist, keep in (("none", None, "all"), ("repeated", "repetitive", "rms"),
+                                ("fresh", "nonrepetitive", "last"), ("fixed", "repetitive", "all")):
+            loop.run(3, realisations=M, uncertainty=unc, disturbance=dist, keep=keep, seed=1,
+                     kappa=0.3 if unc == "fixed" else None)
+    if not getattr(loop.law, "augmented", False) and loop.law_name == "indirect":
+        loop.run(3, model="delay_free", realisations=5, uncertainty="fresh")
+kernels = [f for mod in (kernel, serial, pcg) for f in vars(mod).values() if isinstance(f, CPUDispatcher)]
+print(sum(sum(f.stats.cache_misses.values()) for f in kernels), sum(sum(f.stats.cache_hits.values()) for f in kernels))
+"""
+
+
+def test_compile_fills_numbas_cache_for_every_later_run(tmp_path):
+    env = dict(__import__("os").environ, NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-m", "ilc_control", "compile"], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count(" kernel: ") == 4
+    later = subprocess.run([sys.executable, "-c", _AFTER_COMPILE], capture_output=True, text=True, env=env)
+    assert later.returncode == 0, later.stderr
+    misses, hits = map(int, later.stdout.split())
+    assert misses == 0 and hits >= 4
