@@ -157,7 +157,7 @@ def test_long_functions_say_why():
     # the numba kernels are exempt: their length is measured speed (see sim/kernel.py).
     long = []
     for path, node in _all_functions():
-        if any("njit" in ast.unparse(d) for d in node.decorator_list):
+        if any("njit" in ast.unparse(d) or "kernel_jit" in ast.unparse(d) for d in node.decorator_list):
             continue
         body = node.body
         doc = ast.get_docstring(node) is not None

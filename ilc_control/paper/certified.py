@@ -13,7 +13,7 @@ from ..design.inner import _largest_radius
 from ..exceptions import InaccurateSolutionWarning
 from . import cases
 
-__all__ = ["certified_tasks", "radius_map_tasks", "run_tasks", "TAUS", "MAP_TAUS"]
+__all__ = ["bound_tasks", "certified_tasks", "radius_map_tasks", "run_tasks", "longest_first", "TAUS", "MAP_TAUS"]
 
 TAUS = (4, 10)
 #: the delays of the radius map: (every curve, the augmented design's too) in quick and full mode;
@@ -55,6 +55,29 @@ def _quiet(fn: Callable[[], Any]) -> Any:
 
 Task = tuple  # (step name, a picklable zero-argument callable)
 
+# Measured seconds of the longest tasks (one process, 2026-12-14): the radius map's point at tau = 10
+# (the augmented design's largest radius) 13.5, a law's certificates at tau = 10 2-5, at tau = 4
+# about 1, the rest below. A pool that starts the longest first ends soonest.
+
+
+def _weight(name: str) -> float:
+    tau = int(name.rsplit("tau = ", 1)[1]) if "tau = " in name else 4
+    return tau ** 2 * (3 if name.startswith("radius map") else 1)
+
+
+def longest_first(tasks: list[Task]) -> list[Task]:
+    """The tasks in the order a pool should start them: the slowest expected first (by delay)."""
+    return sorted(tasks, key=lambda task: -_weight(task[0]))
+
+
+def _tolerance(quick: bool) -> float:
+    return 5e-2 if quick else 1e-2
+
+
+def bound_tasks(*, quick: bool) -> list[Task]:
+    """The table's steps that need no design: the full-information bound at each delay."""
+    return [(f"stabilisability radius, tau = {tau}", partial(_bound, tau, _tolerance(quick))) for tau in TAUS]
+
 
 def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable[[dict], dict]]:
     """The certified-radius table's steps (independent: a pool may run them), and the function that
@@ -66,8 +89,8 @@ def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable
     search found, and the full-information bound; and whether the law is certified at the
     case study's radius 0.5. Quick mode covers Case 3 only, with a coarser tolerance.
     """
-    tol = 5e-2 if quick else 1e-2
-    tasks: list[Task] = [(f"stabilisability radius, tau = {tau}", partial(_bound, tau, tol)) for tau in TAUS]
+    tol = _tolerance(quick)
+    tasks: list[Task] = bound_tasks(quick=quick)
     laws = _laws(objects, quick)
     for name, gains, law in laws:
         tasks.append((f"certified radius, {name} {gains}, delay-free", partial(_quiet, partial(_free_radius, law, tol))))

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from ..plot import plot_rms, plot_trials
 from .specs import FIGURE_MODE, SimSpec
 
-__all__ = ["write_figures"]
+__all__ = ["write_figures", "start_figures", "finish_figures"]
 
 
 def _key(case, law, gains, tau, mode_id, model="causal"):
@@ -155,14 +155,24 @@ def _radius_map(w, rmap):
            f" the augmented design to tau = {aug[-1][0]}), below the full-information bound.")
 
 
-def write_figures(sims: dict, out: Path, settings: Any, step: Callable,
-                  radius_map: dict | None = None) -> list[dict]:
-    """Write every figure into ``out``; returns ``[{"file", "caption"}]``."""
+def start_figures(sims: dict, out: Path, settings: Any, step: Callable) -> _Writer:
+    """Write the figures of the simulations; :func:`finish_figures` adds the radius map's."""
     w = _Writer(sims, out, settings, step)
     _case1(w)
     _case2(w, FIGURE_MODE)
     _case3(w, FIGURE_MODE)
     _modes_and_delay(w)
+    return w
+
+
+def finish_figures(w: _Writer, radius_map: dict | None) -> list[dict]:
+    """The radius map's figure, then ``[{"file", "caption"}]`` of every figure written."""
     if radius_map:
         _radius_map(w, radius_map)
     return sorted(w.written, key=lambda f: f["file"])       # the report lists them in number order
+
+
+def write_figures(sims: dict, out: Path, settings: Any, step: Callable,
+                  radius_map: dict | None = None) -> list[dict]:
+    """Write every figure into ``out``; returns ``[{"file", "caption"}]``."""
+    return finish_figures(start_figures(sims, out, settings, step), radius_map)

@@ -24,7 +24,7 @@ from ..sim import DirectILCLoop, ILCLoop, TrialResult
 from ..sim.metrics import trials_to
 from . import cases, claims
 from ..exceptions import DivergenceWarning
-from .certified import MAP_TAUS, certified_tasks, radius_map_tasks, run_tasks
+from .certified import MAP_TAUS, bound_tasks, certified_tasks, longest_first, radius_map_tasks, run_tasks
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
 
@@ -107,13 +107,28 @@ def simulate_all(objects: dict, settings: Settings,
 
 
 def _start(tasks: list, workers: int) -> tuple[Any, dict]:
-    """The bisections are independent of the simulations and figures: start them in a pool now."""
+    """A pool for the bisections (independent of the simulations and figures), started before the
+    designs with the ``tasks`` that need none: its processes start (imports, kernels from numba's
+    cache) while this one designs."""
     if workers <= 1:
         return None, {}
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-    return pool, {name: pool.submit(fn) for name, fn in tasks}
+    return pool, _submit(pool, tasks, {})
+
+
+def _submit(pool: Any, tasks: list, submitted: dict) -> dict:
+    if pool is not None:
+        submitted.update({name: pool.submit(fn) for name, fn in longest_first(tasks) if name not in submitted})
+    return submitted
+
+
+def _settings_record(settings: Settings, proc: Any) -> dict[str, Any]:
+    return {"trials": settings.trials, "seed": settings.seed, "realisations": settings.realisations,
+            "quick": settings.quick, "reference_level": proc.reference_level,
+            "thresholds": {"1%": 0.01 * proc.reference_level, "0.1%": 0.001 * proc.reference_level},
+            "figure_uncertainty_mode": FIGURE_MODE, "python": platform.python_version()}
 
 
 def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
@@ -127,6 +142,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
 
     Returns the results dictionary (the content of ``results.json``).
     """
+    # One sequence on purpose: what overlaps what is the order of its lines (the pool starts before
+    # the designs, the simulations' figures are drawn while it computes the certificates).
     from tqdm.auto import tqdm
 
     settings = Settings.make(trials=trials, seed=seed, quick=quick, realisations=realisations)
@@ -151,18 +168,21 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
 
     pool = None
     try:
+        pool, submitted = _start(bound_tasks(quick=settings.quick), workers)
         designs, paper, objects = design_all(proc, step)
         (cert_tasks, cert_table), (map_tasks, map_table) = (certified_tasks(objects, quick=settings.quick),
                                                             radius_map_tasks(objects, quick=settings.quick))
-        pool, submitted = _start(cert_tasks + map_tasks, workers)
+        _submit(pool, cert_tasks + map_tasks, submitted)
         sims, summaries = step("simulations", lambda: simulate_all(objects, settings,
                                                                    lambda text: bar.set_postfix_str(text[:40])))
+        # the simulations' figures while the pool computes the certificates (the radius map's last)
+        drawing = None
+        if figures:
+            from .figures import start_figures
+            drawing = start_figures(sims, out, settings, step)
         results = {
             "schema": SCHEMA,
-            "settings": {"trials": settings.trials, "seed": settings.seed, "realisations": settings.realisations,
-                         "quick": settings.quick, "reference_level": proc.reference_level,
-                         "thresholds": {"1%": 0.01 * proc.reference_level, "0.1%": 0.001 * proc.reference_level},
-                         "figure_uncertainty_mode": FIGURE_MODE, "python": platform.python_version()},
+            "settings": _settings_record(settings, proc),
             "designs": designs,
             "paper": {"gains": paper, "levels": {f"case{c}": v for c, v in cases.PAPER_LEVELS.items()}},
             "simulations": summaries,
@@ -172,9 +192,9 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         clean = _finite(results)
         # verdicts from the very numbers written to results.json (non-finite -> null)
         clean["claims"] = claims.evaluate(clean)
-        if figures:
-            from .figures import write_figures
-            clean["figures"] = write_figures(sims, out, settings, step, radius_map=clean["radius_map"])
+        if drawing is not None:
+            from .figures import finish_figures
+            clean["figures"] = finish_figures(drawing, clean["radius_map"])
         clean["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
         clean["elapsed_s"] = round(time.perf_counter() - t0, 3)
         (out / "results.json").write_text(json.dumps(clean, indent=1, allow_nan=False))
