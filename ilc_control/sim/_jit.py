@@ -19,5 +19,5 @@ _OPTIONS: dict[str, Any] = {"cache": True, "_nrt": False}
 
 
 def kernel_jit(**options: Any) -> Any:
-    """``numba.njit`` with the kernels' options and ``options`` (``nogil``, ``inline``)."""
+    """``numba.njit`` with the kernels' options and ``options`` (``nogil``, ``forceinline``)."""
     return njit(**_OPTIONS, **options)

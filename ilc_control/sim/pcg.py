@@ -91,7 +91,7 @@ def spec(state: int, inc: int, *, kappa_mode: int, kappa_offset: int, kappa_stri
     return np.array(words, dtype=np.uint64), np.array([*kappa_scale, *dist_scale], dtype=np.float64)
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _mulhi(a, b):
     # the high 64 bits of the 128-bit product of two uint64
     a0, a1 = a & _LOW32, a >> _S32
@@ -101,7 +101,7 @@ def _mulhi(a, b):
     return p11 + (p01 >> _S32) + (p10 >> _S32) + (mid >> _S32)
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _affine(hi, lo, a_hi, a_lo, c_hi, c_lo):
     # (hi, lo) * (a_hi, a_lo) + (c_hi, c_lo) mod 2**128
     p_lo = lo * a_lo
@@ -111,7 +111,7 @@ def _affine(hi, lo, a_hi, a_lo, c_hi, c_lo):
     return p_hi + c_hi + carry, s_lo
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _next_double(state, row, i, inc_hi, inc_lo):
     # numpy's PCG64 next_double for the generator at state[row : row + 2, i], advanced in place
     hi, lo = _affine(state[row, i], state[row + 1, i], _MULT_HI, _MULT_LO, inc_hi, inc_lo)

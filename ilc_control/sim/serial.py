@@ -14,9 +14,10 @@ is NaN, in a trial the overflow rule already marks (its later trials are NaN in 
 Why no reference counting (``_nrt=False``, see :mod:`ilc_control.sim._jit`) and the work arrays
 passed in: numba counts the references of every array an expression or a call touches, with an
 atomic instruction; in a single run that was measured at half of the kernel's time (perf:
-``NRT_incref``/``NRT_decref``). The helpers that run every sample are inlined (without the
-reference counts, which had made inlining slower): a single 30-trial run of the paper's loop
-1.2 -> 0.4 ms of kernel time.
+``NRT_incref``/``NRT_decref``). The helpers that run every sample are inlined by LLVM
+(``forceinline``; inlining had been slower while the reference counts were there): a single 30-trial
+run of the paper's loop 1.2 -> 0.37 ms of kernel time. Numba's own inlining (``inline="always"``)
+gave the same speed for 2-3 s more of cold compile: it types the helper again at every call site.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def _zero(a):
         b[i] = 0.0
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _names(n):
     # The rows of the state work array S (x, xh, x_p, two scratch rows; n wide), of the output
     # work array Yw (y, innovation; p wide), and False / True, as run-time values: numba compiles
@@ -66,7 +67,7 @@ X, XH, XP, TMP, XN = 0, 1, 2, 3, 4
 Y, INNOV = 0, 1
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _mv(Mat, V, j, O, o, add):
     # O[o] (+)= Mat V[j], the zero coefficients skipped, in kernel._matvec's order of operations.
     # Every vector is a row of a 2-D array passed with its index: a view per call, with its
@@ -78,9 +79,9 @@ def _mv(Mat, V, j, O, o, add):
         O[o, a] = s
 
 
-# inlined (at numba's level), as every helper that runs every sample: it has 17 arguments, and
-# their passing was a quarter of a single run (1.95 -> 1.5 ms, with reference counting).
-@kernel_jit(inline="always")
+# inlined, as every helper that runs every sample: it has 17 arguments, and their passing was a
+# quarter of a single run (1.95 -> 1.5 ms, with reference counting).
+@kernel_jit(forceinline=True)
 def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Yw):
     # kernel._step for one realisation, operation for operation: innov = y - C xh;
     # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
@@ -133,7 +134,7 @@ def _predict(Atau, Phi, S, hist, t):
                 S[XP, a] = s
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _advance(A, B, AtL, S, hist, j, Yw):
     # x_p <- A x_p + B u + A^tau L innov, u = hist[j]
     _, _, xp_, tmp_, _, _, in_, no, yes = _names(S.shape[0])
@@ -144,7 +145,7 @@ def _advance(A, B, AtL, S, hist, j, Yw):
         S[XP, a] = S[TMP, a]
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _measure(C, S, r, t, Yw, E, sq):
     # y = C x, E[t] = r(t) - y, sq[0] += e^2 for t >= 1 (channel by channel, as the block kernel);
     # returns whether an output overflowed
@@ -163,7 +164,7 @@ def _measure(C, S, r, t, Yw, E, sq):
     return bad
 
 
-@kernel_jit(inline="always")
+@kernel_jit(forceinline=True)
 def _keep(keep, k, K, t, col, V, j, out):
     # out[trial kept, :, t, col] = V[j]
     if keep == 2 or (keep == 1 and k == K - 1):
