@@ -169,7 +169,7 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
-    view = [np.moveaxis(a, 3, 0) for a in signals]
+    view = [a.transpose(3, 0, 1, 2) for a in signals]     # (M, K kept, ch, T) views
     return (rms, *view, None) if law == "direct" else (rms, *view)
 
 

@@ -8,6 +8,7 @@ their law for everything specific to it (gains, closed loops).
 from __future__ import annotations
 
 import numbers
+from functools import lru_cache
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -27,13 +28,22 @@ from .results import TrialResult, kept_count
 __all__ = ["ILCLoop", "DirectILCLoop"]
 
 
+@lru_cache(maxsize=32)
+def _named_disturbance(kind: str, T: int, nd: int) -> Disturbance:
+    # the named disturbances are the same every run (only read: the kernels and draws never write
+    # them); making one was a tenth of a single run's Python time
+    d = make_disturbance(kind, samples=T, channels=nd)
+    d.signal.setflags(write=False)
+    return d
+
+
 def _disturbance(process: BatchProcess, disturbance: Any) -> Disturbance:
     T, nd = process.samples, process.n_disturbances
     if disturbance is None:
-        return make_disturbance("none", samples=T, channels=nd)
+        return _named_disturbance("none", T, nd)
     if isinstance(disturbance, str):
         choice("disturbance", disturbance, DISTURBANCE_KINDS)
-        return make_disturbance(disturbance, samples=T, channels=nd)
+        return _named_disturbance(disturbance, T, nd)
     if isinstance(disturbance, Disturbance):
         d = disturbance
     else:
