@@ -105,3 +105,20 @@ def test_only_numpy_default_generator_is_drawn_in_the_kernel():
                     trials=3, rng=np.random.Generator(np.random.PCG64DXSM(4)), block=256, keep_kappa=True,
                     in_kernel=True)
     assert not d.in_kernel
+
+
+@pytest.mark.parametrize("M", [300, 5])
+def test_a_buffered_32_bit_half_survives_as_a_whole_draw_leaves_it(M):
+    # a 32-bit integer draw leaves half of a 64-bit output buffered; doubles do not touch it, so
+    # after a run the next 32-bit draws are those after one whole-array draw (numpy's advance
+    # alone would drop it)
+    loop = ilc.ILCLoop(PROC, ilc.cases.paper_gains(3, "indirect"))
+    g = np.random.default_rng(12)
+    g.integers(0, 2**31, dtype=np.uint32)
+    ref = np.random.default_rng(12)
+    ref.integers(0, 2**31, dtype=np.uint32)
+    loop.run(4, realisations=M, seed=g, uncertainty="fresh", disturbance="nonrepetitive", keep="rms")
+    ref.random(M * 4 * PROC.samples * 2)
+    assert g.bit_generator.state == ref.bit_generator.state
+    assert g.integers(0, 2**31, size=3, dtype=np.uint32).tolist() == ref.integers(0, 2**31, size=3,
+                                                                                     dtype=np.uint32).tolist()

@@ -92,8 +92,7 @@ class Draws:
             i1 = min(i0 + self.block, self.M)
             yield i0, partial(self._draw_block, i0, i1, per_kappa, per_dist)
         # leave the caller's generator where drawing everything at once would have left it
-        bg: Any = self.rng.bit_generator
-        bg.advance(self.kappa_draws + self.M * per_dist)
+        _advance(self.rng, self.kappa_draws + self.M * per_dist)
 
     def _specs(self) -> Iterator[tuple[int, Callable[[], tuple]]]:
         st = self.rng.bit_generator.state["state"]
@@ -115,8 +114,7 @@ class Draws:
                              dist_offset=self.kappa_draws + i0 * per_dist, dist_stride=per_dist,
                              kappa_scale=(r - (-r), -r), dist_scale=(b - (-b), -b))
             yield i0, _ready(kap, d, gen, genf)
-        bg: Any = self.rng.bit_generator
-        bg.advance(self.kappa_draws + self.M * per_dist)
+        _advance(self.rng, self.kappa_draws + self.M * per_dist)
 
     def _jumped(self, draws: int) -> np.random.Generator:
         copy: Any = type(self.rng.bit_generator)()
@@ -131,6 +129,18 @@ class Draws:
         d = self.dist.realise(trials=self.trials, realisations=i1 - i0,
                               rng=self._jumped(self.kappa_draws + i0 * per_dist))
         return (kap, d, *no_draws())
+
+
+def _advance(rng: np.random.Generator, draws: int) -> None:
+    """Move ``rng`` on by ``draws`` 64-bit draws, as drawing that many doubles would: numpy's
+    ``advance`` also drops a buffered 32-bit half (left by a 32-bit integer draw), which doubles
+    leave alone, so it is put back."""
+    bg: Any = rng.bit_generator
+    before = bg.state
+    bg.advance(draws)
+    after = bg.state
+    after["has_uint32"], after["uinteger"] = before["has_uint32"], before["uinteger"]
+    bg.state = after
 
 
 def _ready(*arrays: np.ndarray) -> Callable[[], tuple]:
