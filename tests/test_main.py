@@ -64,7 +64,8 @@ for loop in (ilc.ILCLoop(p4, ilc.cases.paper_gains(3, "indirect")), ilc.DirectIL
     if not getattr(loop.law, "augmented", False) and loop.law_name == "indirect":
         loop.run(3, model="delay_free", realisations=5, uncertainty="fresh")
 kernels = [f for mod in (kernel, serial, pcg) for f in vars(mod).values() if isinstance(f, CPUDispatcher)]
-print(sum(sum(f.stats.cache_misses.values()) for f in kernels), sum(sum(f.stats.cache_hits.values()) for f in kernels))
+print(sum(sum(f.stats.cache_misses.values()) for f in kernels),
+      sum(sum(f.stats.cache_hits.values()) for f in kernels))
 """
 
 

@@ -46,6 +46,7 @@ arrays at realisation offset ``i0``; inputs are stored as they reach the plant, 
 from __future__ import annotations
 
 import numpy as np
+
 from ._jit import kernel_jit
 from .pcg import KAPPA_DRAWN_ONCE, KAPPA_DRAWN_PER_TRIAL, _draw_disturbance, _draw_kappa, _start_states
 
@@ -57,7 +58,6 @@ KEEP = {"rms": 0, "last": 1, "all": 2}
 BLOCK = 256
 #: Beyond this magnitude the squares of the RMS (57) overflow: the realisation has overflowed.
 OVERFLOW = 1e150
-
 
 
 def block_work(law: str, n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tuple:
@@ -230,8 +230,9 @@ def _kill(dead, keep, K, i0, out):
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
                     r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored
-    # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure (the kernel's plant has
-    # the delay), -lead for an augmented plant whose state holds the input register.
+    # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure
+    # (the kernel's plant has the delay), -lead for an augmented plant whose state holds the input
+    # register.
     # G = K2 - K1 C: the inner law on the predicted state, u = K1 y_r + G x_p.
     p, T = r.shape
     m = B.shape[1]

@@ -23,8 +23,8 @@ gave the same speed for 2-3 s more of cold compile: it types the helper again at
 from __future__ import annotations
 
 import numpy as np
-from ._jit import kernel_jit
 
+from ._jit import kernel_jit
 from .kernel import OVERFLOW, _copy
 
 __all__ = ["SERIAL_BELOW", "serial_work"]
