@@ -8,8 +8,8 @@ their law for everything specific to it (gains, closed loops).
 from __future__ import annotations
 
 import numbers
-from functools import lru_cache
 from abc import ABC, abstractmethod
+from functools import lru_cache
 from typing import Any
 
 import control as ct
@@ -21,9 +21,9 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
 from .engine import Prepared, block_size, default_threads, run_blocks
-from .serial import SERIAL_BELOW
 from .kernel import KEEP
 from .results import TrialResult, kept_count
+from .serial import SERIAL_BELOW
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
 
@@ -63,6 +63,9 @@ class _Loop(ABC):
             raise TypeError(f"process: expected a BatchProcess, got {type(process).__name__}")
         self.process = process
         self.law = as_law(gains, self._law_type).check(process)
+        # the law in the kernel's form, by model (see _prepared); it holds the process and law it
+        # was made from, so their ids cannot be reused while it is kept
+        self._kernel_form: dict[tuple, tuple] = {}
 
     @property
     def gains(self) -> Any:
@@ -83,7 +86,7 @@ class _Loop(ABC):
     def _prepared(self, delay_free: bool) -> Prepared:
         # made once per model; made again if the loop's process, law or options were replaced
         key = (delay_free, id(self.process), id(self.law), getattr(self, "feedback_trial0", None))
-        cache = self.__dict__.setdefault("_kernel_form", {})
+        cache = self._kernel_form
         if key not in cache:
             cache.clear()
             cache[key] = (self._prepare(delay_free), self.process, self.law)
@@ -157,7 +160,8 @@ class _Loop(ABC):
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
                      _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
-        rms, y, u, s = run_blocks(self._prepared(model == "delay_free"), draws, M, trials, keep=keep, threads=threads)
+        rms, y, u, s = run_blocks(self._prepared(model == "delay_free"), draws, M, trials, keep=keep,
+                                  threads=threads)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap = draws.kappa_kept
         if kap is not None:
