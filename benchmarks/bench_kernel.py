@@ -9,7 +9,7 @@ and repeated on every trial, repetitive disturbance 10 sin(t)):
   through ``ct.input_output_response``, one call per trial, the PD set-point update in numpy;
 * plain numpy runs it sample by sample with every realisation in one vector (the fastest
   way to write this recursion without a compiler);
-* the kernel runs every trial of a block of realisations in one compiled call (one or two
+* the kernel runs every trial of a block of realisations in one compiled call (up to six
   realisations: the serial kernel; more: blocks of up to 256, on every core of the process
   unless ``threads=1``).
 

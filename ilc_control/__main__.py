@@ -157,7 +157,7 @@ def _sweep(args):
 
 
 def _compile(args):
-    # The four kernels a process can need: serial (one or two realisations) and block (more), for
+    # The four kernels a process can need: serial (a few realisations) and block (more), for
     # each law. Every other run (delays, the augmented structure, keep, draws) reuses their
     # compiled signatures, so after this a fresh process starts at once; numba keeps them in the
     # package's __pycache__, or in the user's cache where that is read-only.
@@ -170,7 +170,7 @@ def _compile(args):
              "direct": DirectILCLoop(proc, cases.paper_gains(2, "direct"))}
     total = time.perf_counter()
     for law, loop in loops.items():
-        for M, kernel in ((None, "one realisation"), (3, "Monte Carlo")):
+        for M, kernel in ((None, "one realisation"), (50, "Monte Carlo")):
             t0 = time.perf_counter()
             loop.run(2, realisations=M, uncertainty="fresh", disturbance="nonrepetitive", seed=0)
             print(f"{law} law, {kernel} kernel: {time.perf_counter() - t0:.1f} s")

@@ -202,10 +202,10 @@ SERIAL_CASES = [
 
 
 @pytest.mark.parametrize("law, tau, how, run", SERIAL_CASES)
-@pytest.mark.parametrize("M", [1, 2])
+@pytest.mark.parametrize("M", [1, 6])
 @pytest.mark.filterwarnings("ignore::ilc_control.DivergenceWarning")   # the K3 = 5 and hand-made laws grow
 def test_the_serial_kernels_give_the_block_kernels_numbers(monkeypatch, law, tau, how, run, M):
-    # One or two realisations run on the serial kernels: the same operations in the same order
+    # A few realisations run on the serial kernels: the same operations in the same order
     # (no fast-math reordering in either; zero coefficients multiplied there, skipped here, which
     # changes no finite sum), so the block kernels give equal numbers, to the last bit
     from ilc_control.sim import engine

@@ -75,7 +75,7 @@ def _numpy_draws(monkeypatch):
 @pytest.mark.parametrize("law", ["indirect", "direct"])
 @pytest.mark.parametrize("uncertainty", ["repeated", "fresh", "none", "fixed"])
 @pytest.mark.parametrize("disturbance", ["repetitive", "nonrepetitive"])
-@pytest.mark.parametrize("M, keep", [(5, "all"), (300, "rms"), (260, "last")])
+@pytest.mark.parametrize("M, keep", [(8, "all"), (300, "rms"), (260, "last")])
 def test_kernel_draws_are_numpy_draws_bitwise(monkeypatch, law, uncertainty, disturbance, M, keep):
     loop = (ilc.ILCLoop if law == "indirect" else ilc.DirectILCLoop)(PROC, ilc.cases.paper_gains(3, law))
     kw = dict(uncertainty=uncertainty, disturbance=disturbance, realisations=M, keep=keep,
@@ -107,7 +107,7 @@ def test_only_numpy_default_generator_is_drawn_in_the_kernel():
     assert not d.in_kernel
 
 
-@pytest.mark.parametrize("M", [300, 5])
+@pytest.mark.parametrize("M", [300, 8])
 def test_a_buffered_32_bit_half_survives_as_a_whole_draw_leaves_it(M):
     # a 32-bit integer draw leaves half of a 64-bit output buffered; doubles do not touch it, so
     # after a run the next 32-bit draws are those after one whole-array draw (numpy's advance

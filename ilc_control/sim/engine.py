@@ -14,13 +14,20 @@ from .results import kept_count
 from .pcg import no_draws
 from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
-__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "default_threads",
+__all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "serial_kernels",
+           "default_threads",
            "block_size"]
 
 
 _NOTHING_KEPT = np.empty((0, 1, 1))
 #: fewest realisations a thread of a run is given
 PER_THREAD = 32
+
+
+def serial_kernels(M: int) -> bool:
+    """Whether a run of M realisations runs on the serial kernels (which read their draws from
+    arrays) rather than the block kernels (which may draw themselves): the one place that decides."""
+    return M < SERIAL_BELOW
 
 
 def default_threads() -> int:
@@ -148,7 +155,7 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     dims = (prep.n, prep.m, prep.p)
     rms = np.empty((M, trials))
     signals = _signals(M, trials, keep, prep.channels, T)
-    serial = M < SERIAL_BELOW
+    serial = serial_kernels(M)
     kappa_out = getattr(blocks, "kappa_out", _NOTHING_KEPT)
     block = getattr(blocks, "block", BLOCK)
     if serial:

@@ -20,10 +20,9 @@ from ..exceptions import DimensionError
 from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
-from .engine import Prepared, block_size, default_threads, run_blocks
+from .engine import Prepared, block_size, default_threads, run_blocks, serial_kernels
 from .kernel import KEEP
 from .results import TrialResult, kept_count
-from .serial import SERIAL_BELOW
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
 
@@ -156,7 +155,7 @@ class _Loop(ABC):
         rng = np.random.default_rng(seed)
         fresh = uncertainty == "fresh"
         draws = Draws(proc, dist, mode=uncertainty, kappa=kappa, M=M, trials=trials, rng=rng, block=block,
-                      keep_kappa=keep == "all" or not fresh, in_kernel=M >= SERIAL_BELOW)
+                      keep_kappa=keep == "all" or not fresh, in_kernel=not serial_kernels(M))
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
                      _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")

@@ -1,6 +1,6 @@
 """The serial kernels: the same loops as :mod:`ilc_control.sim.kernel`, one realisation at a time.
 
-For one or two realisations the block kernels' vector lines are a few elements long and each
+For a few realisations the block kernels' vector lines are a few elements long and each
 pays its set-up (measured: ~0.8 us per sample for one realisation). Here every vector of one
 realisation is a row of a small 2-D array, passed with its row index (no view is made inside the
 time loop), and every line is a scalar sum. Same arguments, same outputs and the same overflow
@@ -29,9 +29,11 @@ from .kernel import OVERFLOW, _copy
 
 __all__ = ["SERIAL_BELOW", "serial_work"]
 
-#: runs of fewer realisations than this use the serial kernels (measured, 30 trials of the paper's
-#: loop: serial 1.9 / 3.7 / 5.5 ms for 1 / 2 / 3 realisations, a block of any of them 5.1 ms)
-SERIAL_BELOW = 3
+#: runs of fewer realisations than this use the serial kernels (measured 2026-12-14, 30 trials of
+#: the paper's loop, fresh kappa, twice: serial 4.6-4.8 / 6.1-6.3 ms for 6 / 8 realisations, a
+#: block of either 5.2-5.7 / 4.8-5.2 ms, both laws; 2026-12-13, before the serial kernels lost
+#: numba's reference counts: 3)
+SERIAL_BELOW = 7
 
 def serial_work(law: str, n: int, m: int, p: int, T: int) -> tuple:
     """The work arrays of a serial kernel, zero: the state rows S (5, n), the output rows (2, p),
