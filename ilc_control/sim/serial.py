@@ -71,7 +71,8 @@ Y, INNOV = 0, 1
 
 @kernel_jit(forceinline=True)
 def _mv(Mat, V, j, O, o, add):
-    # O[o] (+)= Mat V[j], the zero coefficients skipped, in kernel._matvec's order of operations.
+    # O[o] (+)= Mat V[j] in kernel._matvec's order of operations (zero coefficients multiplied,
+    # not skipped: see the module's text).
     # Every vector is a row of a 2-D array passed with its index: a view per call, with its
     # reference counting, was measured at a third of the time per sample.
     for a in range(Mat.shape[0]):
@@ -88,7 +89,8 @@ def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j
     # kernel._step for one realisation, operation for operation: innov = y - C xh;
     # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
     # Before the trial (with_d False) d is 0, as the block kernel's zero disturbance. The products
-    # are written out rather than calls of _mv, for the same reason as the inlining.
+    # are written out rather than calls of _mv, so that each row's sum stays in a register: with
+    # the calls (inlined, the same bits) a single run measured 6-7 % slower (0.46 -> 0.49 ms).
     n = S.shape[1]
     for c in range(Yw.shape[1]):
         s = 0.0
