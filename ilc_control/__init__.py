@@ -22,9 +22,9 @@ command line and a user who only wants, say, the case data pay for what they use
 
 import importlib
 
-from .exceptions import (CertificateError, DimensionError, DivergenceWarning, InaccurateSolutionWarning,
-                         InfeasibleDesignError, ModelWarning, NotDiscreteTimeError, SolverNotAvailableError,
-                         TooLargeError)
+from .exceptions import (CertificateError, DesignError, DimensionError, DivergenceWarning,
+                         InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
+                         NumericalFailureError, SolverNotAvailableError, TooLargeError)
 
 __version__ = "0.1.0"
 
@@ -53,9 +53,9 @@ _LAZY = {
     "trial_convergence": "analysis.stability",
     "lyapunov_test": "analysis.lyapunov",
     "certify": "analysis.robust",
-    "certified_radius": "analysis.robust",
-    "destabilising_radius": "analysis.robust",
-    "stabilisability_radius": "analysis.robust",
+    "certified_radius": "analysis.radii",
+    "destabilising_radius": "analysis.radii",
+    "stabilisability_radius": "analysis.radii",
     "RobustCertificate": "analysis.robust",
     "Design": "design.result",
     "design_inner_loop": "design.inner",
@@ -81,8 +81,9 @@ _SUBMODULES = {
     "sweep": "sweep",
     "paper": "paper",
 }
-_EXCEPTIONS = ["CertificateError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
-               "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "SolverNotAvailableError", "TooLargeError"]
+_EXCEPTIONS = ["CertificateError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
+               "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "NumericalFailureError",
+               "SolverNotAvailableError", "TooLargeError"]
 
 __all__ = sorted(list(_LAZY) + list(_SUBMODULES) + _EXCEPTIONS)
 

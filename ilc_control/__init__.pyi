@@ -16,10 +16,10 @@ from . import sweep as sweep
 
 from .analysis.lyapunov import lyapunov_test as lyapunov_test
 from .analysis.robust import RobustCertificate as RobustCertificate
-from .analysis.robust import certified_radius as certified_radius
+from .analysis.radii import certified_radius as certified_radius
 from .analysis.robust import certify as certify
-from .analysis.robust import destabilising_radius as destabilising_radius
-from .analysis.robust import stabilisability_radius as stabilisability_radius
+from .analysis.radii import destabilising_radius as destabilising_radius
+from .analysis.radii import stabilisability_radius as stabilisability_radius
 from .analysis.stability import finite_trial_convergence as finite_trial_convergence
 from .analysis.stability import stability_along_trial as stability_along_trial
 from .analysis.stability import trial_convergence as trial_convergence
@@ -49,7 +49,8 @@ from .sim.loop import ILCLoop as ILCLoop
 from .sim.results import TrialResult as TrialResult
 from .sweep.grid import Sweep as Sweep
 from .sweep.result import SweepResult as SweepResult
-from .exceptions import (CertificateError as CertificateError, DimensionError as DimensionError,
+from .exceptions import (CertificateError as CertificateError, DesignError as DesignError,
+                         DimensionError as DimensionError, NumericalFailureError as NumericalFailureError,
                          DivergenceWarning as DivergenceWarning, ModelWarning as ModelWarning,
                          InaccurateSolutionWarning as InaccurateSolutionWarning,
                          InfeasibleDesignError as InfeasibleDesignError,

@@ -82,7 +82,7 @@ def _simulate(args):
 def _reproduce(args):
     import time
 
-    from .exceptions import InfeasibleDesignError
+    from .exceptions import DesignError
     from .paper.reproduce import reproduce
 
     _writable(args.out)
@@ -90,7 +90,7 @@ def _reproduce(args):
     try:
         r = reproduce(args.out, trials=args.trials, seed=args.seed, quick=args.quick,
                       progress=not args.no_progress, workers=args.workers)
-    except InfeasibleDesignError as exc:
+    except DesignError as exc:
         print(f"error: a design failed ({exc.status}): {exc}", file=sys.stderr)
         return 1
     width = max(len(c["id"]) for c in r["claims"])

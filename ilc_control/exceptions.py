@@ -12,7 +12,9 @@ from __future__ import annotations
 __all__ = [
     "DimensionError",
     "NotDiscreteTimeError",
+    "DesignError",
     "InfeasibleDesignError",
+    "NumericalFailureError",
     "CertificateError",
     "SolverNotAvailableError",
     "InaccurateSolutionWarning",
@@ -30,20 +32,39 @@ class NotDiscreteTimeError(ValueError):
     """A continuous-time system was given where a discrete-time one is needed."""
 
 
-class InfeasibleDesignError(RuntimeError):
-    """An LMI design has no (certified) solution.
+class DesignError(RuntimeError):
+    """An LMI design or certificate returned nothing: the base of the two reasons why.
+
+    Catch :class:`InfeasibleDesignError` for "the LMI has no solution" and
+    :class:`NumericalFailureError` for "the solver broke down, nothing is known"; this
+    class catches both.
 
     Attributes
     ----------
     status : str
         The solver's own status string (for example ``"infeasible"`` or
-        ``"unknown"``), or ``"certificate failed"`` when the solver reported a
-        solution that does not satisfy the LMI when re-evaluated.
+        ``"unknown"``), ``"certificate failed"`` when the solver reported a
+        solution that does not satisfy the LMI when re-evaluated, or
+        ``"numerical failure"``.
     """
 
     def __init__(self, message: str, status: str | None = None) -> None:
         super().__init__(message)
         self.status = status
+
+
+class InfeasibleDesignError(DesignError):
+    """An LMI design has no (certified) solution: the solver's certificate of infeasibility,
+    or a largest strict margin that is not positive."""
+
+
+class NumericalFailureError(DesignError):
+    """The solver broke down (a singular KKT system, a division by zero inside CVXOPT, a stop
+    without a feasible point) on every KKT solver and scaling tried: this says nothing about
+    feasibility. It depends on the floating-point details (the BLAS kernel) of the machine."""
+
+    def __init__(self, message: str, status: str | None = "numerical failure") -> None:
+        super().__init__(message, status)
 
 
 class CertificateError(InfeasibleDesignError):

@@ -14,7 +14,6 @@ margins of some of the paper's LMIs are thin relative to their entries).
 
 from __future__ import annotations
 
-import threading
 import time
 import warnings
 from types import SimpleNamespace
@@ -23,10 +22,11 @@ from typing import Any, Callable
 import numpy as np
 
 from ..exceptions import (CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
-                          SolverNotAvailableError)
+                          NumericalFailureError, SolverNotAvailableError)
 from .blocks import NumericOps, PicosOps
 from .solution import Certificate, LMISolution
 from .solvers import available_solvers, import_picos
+from .run import check_status, run_solve
 
 #: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
 Builder = Callable[[Any, Any], Any]
@@ -44,8 +44,6 @@ MAX_ITERATIONS = 200
 # moves in the 7th digit with it (3.3808047 at 200, 3.3808051 at 60) and the reproduction is pinned.
 MINIMISE_ITERATIONS = 60
 MINIMISE_CAP_ABOVE = 20
-# Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver, above with QR (see _run).
-QR_ABOVE = 20
 # A largest strict margin below this means the strict LMI has no solution: the
 # solver only found the boundary of the (closed) feasible set.
 MIN_MARGIN = 1e-9
@@ -53,10 +51,6 @@ MIN_MARGIN = 1e-9
 
 class _CappedTooSoon(Exception):
     """A capped minimisation's back-off failed while the LMI itself may be feasible (see solve)."""
-
-
-#: serialises the solves (see _run); reentrant so that a solve may build another program
-_SOLVER_LOCK = threading.RLock()
 
 
 class LMIProgram:
@@ -158,7 +152,7 @@ class LMIProgram:
         return Certificate(max_eigenvalues=eig, margin=float(margin), bounds_ok=bounds_ok, holds=holds)
 
     # -- solving -----------------------------------------------------------
-    def _picos_problem(self, picos, *, margin=None, objective=None, cap=None):
+    def _picos_problem(self, picos, *, margin=None, objective=None, cap=None, sense="min"):
         """Build a PICOS problem. ``margin=None`` makes the margin a variable ``t`` to maximise."""
         ops = PicosOps(picos)
         pv = {}
@@ -188,52 +182,46 @@ class LMIProgram:
             P.add_constraint(t <= 1.0)
             P.set_objective("max", t)
         else:
-            P.set_objective("min", objective(v, ops))
+            P.set_objective(sense, objective(v, ops))
         return P, pv, t
 
     def _run(self, picos, P, solver, label, stages, fallback=True, iterations=None):
-        import cvxopt
+        return run_solve(picos, P, solver, label, stages, fallback=fallback,
+                         iterations=MAX_ITERATIONS if iterations is None else iterations,
+                         n_scalars=self.n_scalars, title=self.title)
 
-        # cvxopt.solvers.options is one global dict that PICOS writes on every solve: save, solve
-        # and restore under one lock, or designs in threads leave each other's options behind
-        with _SOLVER_LOCK:
-            return self._run_locked(picos, P, solver, label, stages, fallback, cvxopt,
-                                    MAX_ITERATIONS if iterations is None else iterations)
+    def optimum(self, objective: Builder, *, sense: str = "max", solver: str = "cvxopt",
+                margin: float = 0.0) -> tuple[float, str]:
+        """The optimal value of ``objective`` over the (closed, ``margin=0``) LMIs, in one solve.
 
-    def _run_locked(self, picos, P, solver, label, stages, fallback, cvxopt, iterations):
-        saved = dict(cvxopt.solvers.options)
-        try:
-            t0 = time.perf_counter()
-            # CVXOPT's KKT solver, by size. LDL for the small LMIs of the paper (its default Cholesky
-            # first tries a factorisation that fails there); QR above QR_ABOVE unknowns (these programs
-            # have no equality constraints, which QR needs), 1.2-3.1x faster than LDL per design on
-            # plants of 4-12 states, the causal loops at tau = 4 and 10 and the 2 x 2 reactor, with the
-            # same levels to 2e-6 relative (0.3 % on the reactor's minimisation, which stops short of
-            # its optimum); LDL again if QR fails.
-            kkt = ["ldl"] if self.n_scalars <= QR_ABOVE else ["qr", "ldl"][:1 + fallback]
-            for i, k in enumerate(kkt if solver == "cvxopt" else [None]):
-                try:
-                    sol = P.solve(solver=solver, primals=None, duals=False, verbosity=0,
-                                  max_iterations=iterations, **({"cvxopt_kktsolver": k} if k else {}))
-                    break
-                except picos.SolutionFailure as exc:
-                    if i + 1 < len(kkt) and solver == "cvxopt":
-                        continue
-                    raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
-                                                status="failure") from exc
-                except (ArithmeticError, ValueError) as exc:     # a singular KKT system inside CVXOPT
-                    if i + 1 < len(kkt) and solver == "cvxopt":
-                        continue
-                    raise InfeasibleDesignError(f"{self.title}: {label}: the solver failed ({exc})",
-                                                status="failure") from exc
-            elapsed = time.perf_counter() - t0
-        finally:
-            # PICOS writes cvxopt.solvers.options on every CVXOPT solve and never restores them.
-            cvxopt.solvers.options.clear()
-            cvxopt.solvers.options.update(saved)
-        stages.append((label, str(sol.primalStatus), str(sol.problemStatus), elapsed,
-                       float(getattr(sol, "searchTime", float("nan")) or float("nan"))))
-        return sol, elapsed
+        A value, not a certificate: the optimum of a radius lies on the boundary of the feasible
+        set, where the strict LMI fails. Callers certify a point strictly inside (see
+        :mod:`ilc_control.analysis.radii`). Returns the value and the solver's status:
+        ``"optimal"``, or ``"unknown"`` for an optimum approached but not attained within
+        ``MAX_ITERATIONS`` (ERRATA A9; the value is then the last iterate's, to be checked).
+
+        Raises
+        ------
+        InfeasibleDesignError
+            The solver's certificate of infeasibility.
+        NumericalFailureError
+            The solver broke down, or ended other than optimal.
+        """
+        picos = import_picos()
+        if solver not in picos.available_solvers():
+            raise SolverNotAvailableError(
+                f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
+        if sense not in ("min", "max"):
+            raise ValueError(f"sense: expected 'min' or 'max', got {sense!r}")
+        P, _, _ = self._picos_problem(picos, margin=margin, objective=objective, sense=sense)
+        # not capped as a minimisation is: at 60 iterations the full-information bound at tau = 0 ended
+        # 'unknown' at 7.7633, at 200 'optimal' at 7.8300 (0.9 % more)
+        sol, _ = self._run(picos, P, solver, f"{sense}imise", [], True)
+        status = self._check_status(sol, f"{sense}imise")
+        if status not in ("optimal", "unknown") or P.value is None or not np.isfinite(float(P.value)):
+            raise NumericalFailureError(f"{self.title}: {sense}imise: the solver ended '{status}' (problem"
+                                        f" {sol.problemStatus}); no optimal value", status=status)
+        return float(P.value), status
 
     def solve(self, *, minimise: Builder | None = None, solver: str = "cvxopt", margin: float = 1e-7,
               backoff: float = 1e-3, polish: bool = True, fallback: bool = True) -> LMISolution:
@@ -256,14 +244,16 @@ class LMIProgram:
             re-check is returned without the back-off solve (half the time, for analyses that
             want the level more than a wide margin); otherwise the back-off runs as usual.
         fallback : bool
-            Retry a failed CVXOPT solve with its LDL KKT solver (slower on large LMIs). False, as in
-            the bisections of the certificates, makes a failure final: an
-            :class:`InfeasibleDesignError` (conservative: nothing is certified by a failure).
+            Retry a failed CVXOPT solve with its other KKT solvers (slower on large LMIs). False, as in
+            the bisections of the certificates, makes a failure final: a
+            :class:`NumericalFailureError` (conservative: nothing is certified by a failure).
 
         Raises
         ------
         InfeasibleDesignError
             The solver finds no solution (its status is carried).
+        NumericalFailureError
+            The solver broke down with every KKT solver tried: nothing is known.
         CertificateError
             The solver reported a solution that fails the numpy re-check.
         """
@@ -305,8 +295,12 @@ class LMIProgram:
                               " not attained); its value is used for the back-off solve",
                               InaccurateSolutionWarning, stacklevel=4)
             if P.value is None:
-                raise InfeasibleDesignError(f"{self.title}: minimise: the solver returned no value"
-                                            f" (status '{first}')", status=first)
+                # no value at all: the margin problem says whether the LMI has no solution, else the
+                # solver failed and nothing is known
+                failed = NumericalFailureError(f"{self.title}: minimise: the solver returned no value"
+                                               f" (status '{first}')", status=first)
+                self._diagnose(picos, solver, stages, fallback, failed)
+                raise failed
             best = float(P.value)
             t0 = time.perf_counter()
             limit = best * (1 + backoff) + 1e-9 * max(1.0, abs(best))
@@ -329,7 +323,10 @@ class LMIProgram:
         try:
             status = self._check_status(sol, "maximise margin")
             if status != "optimal":
-                raise InfeasibleDesignError(
+                # the margin problem of a feasibility LMI always has a solution (the margin is free
+                # below): ending short of optimal there is the solver's failure, not the LMI's
+                kind = NumericalFailureError if first is None else InfeasibleDesignError
+                raise kind(
                     f"{self.title}: the solver ended '{status}' (problem {sol.problemStatus});"
                     " a solution that is not optimal is not returned as a design", status=status)
         except InfeasibleDesignError as exc:
@@ -385,11 +382,4 @@ class LMIProgram:
             raise err from exc
 
     def _check_status(self, sol, label):
-        primal = str(sol.primalStatus)
-        problem = str(sol.problemStatus)
-        if problem in ("infeasible", "unbounded", "infeasible or unbounded") or primal in (
-                "infeasible", "empty", "failure"):
-            raise InfeasibleDesignError(
-                f"{self.title}: {label}: no solution (solver: primal {primal}, problem {problem})",
-                status=problem if problem != "unknown" else primal)
-        return primal
+        return check_status(sol, label, self.title)

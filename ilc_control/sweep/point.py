@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis import robust
+from ..analysis import radii, robust
 from ..design import design_direct_ilc, design_indirect_ilc, design_inner_loop
 from ..exceptions import (DimensionError, DivergenceWarning, InaccurateSolutionWarning, InfeasibleDesignError,
-                          ModelWarning)
+                          ModelWarning, NumericalFailureError)
 from ..sim import DirectILCLoop, ILCLoop, metrics
 from .grid import Point, Settings
 
@@ -35,7 +35,7 @@ def _finite(x: Any) -> float | None:
 def _bound(factory: Any, process_key: tuple, tol: float) -> float:
     # the full-information bound depends on the process only, not on the radius or the law: computed
     # once per process in each worker (the same number wherever it is computed)
-    return robust.stabilisability_radius(factory(**dict(process_key)), tol=tol)
+    return radii.stabilisability_radius(factory(**dict(process_key)), tol=tol)
 
 
 def _process(factory: Any, point: Point) -> Any:
@@ -87,6 +87,9 @@ def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
             except InfeasibleDesignError as exc:
                 rec.update(status="infeasible", message=str(exc))
                 return rec
+            except NumericalFailureError as exc:     # not infeasible: nothing is known
+                rec.update(status="numerical failure", message=str(exc))
+                return rec
             except (ValueError, TypeError, DimensionError) as exc:
                 rec.update(status="refused", message=f"{type(exc).__name__}: {exc}")
                 return rec
@@ -96,7 +99,7 @@ def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
                        worst_rho=None if cert.worst_rho is None else _finite(cert.worst_rho),
                        destabilised=cert.destabilising is not None)
             if settings.certified_radius:
-                rec["certified_radius"] = _finite(robust.certified_radius(proc, design, tol=settings.tolerance))
+                rec["certified_radius"] = _finite(radii.certified_radius(proc, design, tol=settings.tolerance))
             rec.update(_simulate(proc, design, point, settings))
     except Exception as exc:        # a point that raises is recorded, never drops the sweep
         rec.update(status="error", message=f"{type(exc).__name__}: {exc}")
