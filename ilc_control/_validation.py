@@ -115,11 +115,15 @@ def as_seed(name: str, value: Any) -> Any:
     return as_int(name, value, minimum=0)
 
 
+#: the smallest relative tolerance accepted (double precision carries about 16 digits)
+MIN_TOLERANCE = 1e-12
+
+
 def as_tolerance(name: str, value: Any) -> float:
-    """A relative tolerance in (0, 1)."""
+    """A relative tolerance in [1e-12, 1): below, a bisection would outrun float spacing and never end."""
     tol = as_positive_float(name, value)
-    if tol >= 1:
-        raise ValueError(f"{name}: expected a relative tolerance in (0, 1), got {tol}")
+    if not MIN_TOLERANCE <= tol < 1:
+        raise ValueError(f"{name}: expected a relative tolerance in [{MIN_TOLERANCE:g}, 1), got {tol!r}")
     return tol
 
 

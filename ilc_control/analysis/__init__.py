@@ -4,8 +4,8 @@ the trial of the paper's delay-free model (spectral, frequency, Lyapunov (30)), 
 
 from .hinf import hinf_norm
 from .lyapunov import lyapunov_test
-from .robust import (RobustCertificate, certified_radius, certify, destabilising_radius,
-                     stabilisability_radius)
+from .robust import RobustCertificate, certify
+from .radii import certified_radius, destabilising_radius, stabilisability_radius
 from .stability import (PointAnalysis, StabilityReport, TrialConvergence, analyse_xi, finite_trial_convergence,
                         stability_along_trial, trial_convergence)
 

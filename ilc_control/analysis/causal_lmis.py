@@ -6,15 +6,22 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import InfeasibleDesignError
+from ..exceptions import DesignError
 from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "trial_lmi", "P_BOUND"]
+__all__ = ["robust_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+           "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
 P_BOUND = 1e4
+#: bound on the Lyapunov variable of the radius programs. Their multiplier is fixed (eps = 1), so the
+#: scale of P is no longer free, and at the largest radius P grows: 1e4 was active and moved the value
+#: outside 1e-3 at tau = 10 and 20; 1e8 is not active on the case study or the random plants tested.
+RADIUS_BOUND = 1e8
+#: the largest radius a radius program looks for (s = r^2 <= S_CAP): a value there means "at least"
+S_CAP = 1e6
 
 
 # -- the systems ------------------------------------------------------------------------------
@@ -111,10 +118,96 @@ def trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radiu
     return prog
 
 
+# -- the radius programs: one SDP for the largest radius -----------------------------------------
+#
+# The S-procedure LMIs above are homogeneous in (Lyapunov variable, multiplier). Divide by eps and
+# apply the congruence diag(I, I / r, I): with P -> P r^2 / eps the radius enters only as s = r^2, and
+# linearly. The Schur complement of the -P block then gives the compact form of size N + q (instead of
+# 2N + q), whose value is the same and whose solves are 1.2-3.6x faster. Its optimum lies on the
+# boundary of the feasible set: a value, not a certificate (see ilc_control.analysis.radii).
+
+def stability_radius_lmi(loop: UncertainLoop) -> LMIProgram:
+    """``maximise s``: ``[[A'PA - P + s F'F, A'P D0], [D0'PA, D0'P D0 - I]] <= 0``, ``P >= 0``, ``s >= 0``.
+
+    ``sqrt(s*)`` is the largest radius for which :func:`robust_stability_lmi` is feasible.
+    """
+    A, D0, F = loop.A, loop.D0, loop.F
+    N, q = A.shape[0], D0.shape[1]
+    prog = LMIProgram("largest radius of robust stability of the causal loop")
+    prog.symmetric("P", N)
+    prog.scalar("s")
+
+    def lmi(v, o):
+        PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
+        return o.sym([[o.mm(o.c(A.T), PA) - v.P + v.s * o.c(F.T @ F), o.mm(o.c(A.T), PD)],
+                      [o.mm(o.c(D0.T), PD) - o.eye(q)]], name="robust stability (s = r^2)")
+
+    prog.lmi("robust stability (s = r^2)", lmi)
+    _radius_constraints(prog, lambda v, o: v.P)
+    return prog
+
+
+def trial_radius_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int) -> LMIProgram:
+    """``maximise s``: (30) over the ball in the compact form, ``S = diag(S_state, S_pass)``:
+    ``[[Xi0'S Xi0 - S + s H'H, Xi0'S E], [E'S Xi0, E'S E - I]] <= 0``."""
+    Nx, q = Xi0.shape[0], E.shape[1]
+    prog = LMIProgram("largest radius of stability along the trial of the causal loop (30)")
+    prog.symmetric("S1", n_state)
+    prog.symmetric("S2", Nx - n_state)
+    prog.scalar("s")
+
+    def S(v, o):
+        return o.block([[v.S1, o.zeros(n_state, Nx - n_state)], [o.zeros(Nx - n_state, n_state), v.S2]])
+
+    def lmi(v, o):
+        SX, SE = o.mm(S(v, o), o.c(Xi0)), o.mm(S(v, o), o.c(E))
+        return o.sym([[o.mm(o.c(Xi0.T), SX) - S(v, o) + v.s * o.c(H.T @ H), o.mm(o.c(Xi0.T), SE)],
+                      [o.mm(o.c(E.T), SE) - o.eye(q)]], name="(30) (s = r^2)")
+
+    prog.lmi("(30) over the ball (s = r^2)", lmi)
+    _radius_constraints(prog, S)
+    return prog
+
+
+def stabilisability_radius_lmi(Aa: np.ndarray, Ba: np.ndarray, Fx: np.ndarray, Fu: np.ndarray,
+                               Da: np.ndarray) -> LMIProgram:
+    """``minimise w = 1 / r^2``: quadratic stabilisability of ``Aa + Da Delta Fx``, ``Ba + Da Delta Fu`` by
+    ``u = Y Q^-1 x``: ``[[-Q, (Aa Q + Ba Y)', (Fx Q + Fu Y)'], [., -Q + Da Da', 0], [., ., -w I]] <= 0``.
+
+    The bisection's LMI with the congruence diag(I, I, I / r) and its multiplier set to 1 (it is
+    homogeneous in (Q, Y, eps)).
+    """
+    N, m, q = Aa.shape[0], Ba.shape[1], Da.shape[1]
+    prog = LMIProgram("largest radius of quadratic stabilisability (full information)")
+    prog.symmetric("Q", N)
+    prog.matrix("Y", m, N)
+    prog.scalar("w")
+
+    def lmi(v, o):
+        AQ = o.mm(o.c(Aa), v.Q) + o.mm(o.c(Ba), v.Y)
+        FQ = o.mm(o.c(Fx), v.Q) + o.mm(o.c(Fu), v.Y)
+        return o.sym([[-v.Q, AQ.T, FQ.T], [-v.Q + o.c(Da @ Da.T), None], [-v.w * o.eye(q)]],
+                     name="stabilisability (w = 1/r^2)")
+
+    prog.lmi("stabilisability (w = 1/r^2)", lmi)
+    prog.positive("Q >= 0", lambda v, o: v.Q)
+    prog.positive("w >= 1 / S_CAP", lambda v, o: (v.w - 1.0 / S_CAP) * o.eye(1))
+    prog.bound(f"Q <= {RADIUS_BOUND:g} I", lambda v, o: v.Q, RADIUS_BOUND)
+    return prog
+
+
+def _radius_constraints(prog: LMIProgram, lyapunov: Any) -> None:
+    prog.positive("Lyapunov variable >= 0", lyapunov)
+    prog.positive("s >= 0", lambda v, o: v.s * o.eye(1))
+    prog.bound(f"s <= {S_CAP:g}", lambda v, o: v.s * o.eye(1), S_CAP)
+    prog.bound(f"Lyapunov variable <= {RADIUS_BOUND:g} I", lyapunov, RADIUS_BOUND)
+
+
 def _solve(prog: LMIProgram, **kwargs: Any) -> Any:
+    """The certified solution, or None: nothing is certified by an infeasible LMI or a solver failure."""
     try:
         return prog.solve(**kwargs)
-    except InfeasibleDesignError:
+    except DesignError:
         return None
 
 

@@ -28,17 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_positive_float, as_seed, as_tolerance, choice
+from .._validation import as_positive_float, as_seed, choice
 from ..exceptions import CertificateError, InaccurateSolutionWarning
 from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
-from ..laws.causal import learning_loop, uncertainty_of
-from ..lmi import LMIProgram
+from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
 from ..laws.repetitive import trial_process
 from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi
 
-__all__ = ["RobustCertificate", "certify", "certified_radius", "stabilisability_radius", "destabilising_radius",
-           "destabilising_search"]
+__all__ = ["RobustCertificate", "certify", "destabilising_search"]
 
 PARTS = ("all", "inner")
 
@@ -251,137 +249,3 @@ def _measure(process: Any, law: Any, model: str, learning: bool, frequencies: in
         return inner if inner >= 1 else max(inner, _trial_measure(Xi0 + E @ Delta @ H, ns, frequencies))
 
     return measure
-
-
-# In the bisections a solver failure counts as "not certified" (conservative: the radius returned
-# was certified); without CVXOPT's LDL retry, which near the edge takes 5-6 s per solve at tau = 10.
-
-def _inner_holds(process: Any, law: Any, r: float, model: str) -> bool:
-    return _solve(robust_stability_lmi(law.uncertain_loop(process, model, "natural"), r), fallback=False) is not None
-
-
-def _trial_holds(process: Any, law: Any, r: float, model: str) -> bool:
-    Xi0, E, H, ns = _trial(process, law, model)
-    return _solve(trial_lmi(Xi0, E, H, ns, r), fallback=False) is not None
-
-
-def _bisect(holds: Any, tol: float, hi: float = 1.0, cap: float = 1e3) -> float:
-    """The largest r with ``holds(r)``, to ``tol`` relative, assuming monotonicity in r.
-
-    ``hi`` is a first guess of an upper end; if it holds, the bracket grows by doubling.
-    """
-    if not holds(0.0):
-        return 0.0
-    lo = 0.0
-    while holds(hi):
-        lo, hi = hi, 2 * hi
-        if hi > cap:
-            return float(lo)
-    while hi - lo > tol * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
-    return float(lo)
-
-
-def destabilising_radius(process: Any, gains: Any, *, model: str = "causal", part: str = "all",
-                         radius: float | None = None, tol: float = 1e-3, seed: int = 0) -> float | None:
-    """The smallest radius at which a destabilising constant Delta was found (an upper bound), or None.
-
-    The search of :func:`certify` runs at ``radius`` (default twice the full-information bound of
-    the process, at least 1), then the radius is bisected to the smallest at which the search
-    still finds a destabilising Delta.
-    """
-    law, _ = _prepare(process, gains, None, model, part)
-    tol, seed = as_tolerance("tol", tol), as_seed("seed", seed)
-    measure = _measure(process, law, model, _learning(law, part))
-    hi = (max(1.0, 2 * stabilisability_radius(process, tol=1e-2)) if radius is None
-          else as_positive_float("radius", radius))
-    q = law.uncertain_loop(process, model, "natural").D0.shape[1]
-
-    def broken(r: float) -> bool:
-        return destabilising_search(measure, q, r, seed=seed, starts=16, climbs=2, steps=25)[0] >= 1
-
-    if not broken(hi):
-        return None
-    lo = 0.0
-    while hi - lo > tol * hi:       # hi always has a destabilising Delta found
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if broken(mid) else (mid, hi)
-    return float(hi)
-
-
-def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: str = "all",
-                     tol: float = 1e-3) -> float:
-    """The largest radius for which :func:`certify`'s LMIs hold, by bisection (``tol`` relative).
-
-    The inner loop's radius is found first (its LMI is the smaller); stability along the trial
-    is then bisected below it.
-
-    Examples
-    --------
-    >>> import ilc_control as ilc
-    >>> r = ilc.certified_radius(ilc.cases.injection_molding(tau=4), ilc.cases.paper_gains(2, "indirect"),
-    ...                          part="inner", tol=1e-2)
-    >>> 0.3 < r < 0.5
-    True
-    """
-    law, _ = _prepare(process, gains, None, model, part)
-    tol = as_tolerance("tol", tol)
-    r_inner = _bisect(lambda r: _inner_holds(process, law, r, model), tol)
-    if not _learning(law, part) or r_inner == 0 or _trial_holds(process, law, r_inner, model):
-        return r_inner
-    return _bisect(lambda r: r <= r_inner and _trial_holds(process, law, r, model), tol, hi=r_inner)
-
-
-def stabilisability_radius(process: Any, *, tol: float = 1e-3) -> float:
-    """The largest radius for which the delayed plant is quadratically stabilisable by full information.
-
-    The state is ``[x; u(t-tau); ..; u(t-1)]`` and the feedback ``u = K [x; r]`` static (dynamic
-    feedback does no better for quadratic stabilisation with norm-bounded uncertainty); no
-    causal controller, observer-based or not, can be certified beyond it.
-
-    Examples
-    --------
-    >>> import ilc_control as ilc
-    >>> r4 = ilc.stabilisability_radius(ilc.cases.injection_molding(tau=4), tol=1e-2)
-    >>> r10 = ilc.stabilisability_radius(ilc.cases.injection_molding(tau=10), tol=1e-2)
-    >>> r10 < r4
-    True
-    """
-    tol = as_tolerance("tol", tol)
-    A, B = process.A, process.B
-    D, Fa, Fb = uncertainty_of(process)
-    n, m = B.shape
-    tau = process.tau
-    N = n + tau * m
-    Aa = np.zeros((N, N))
-    Aa[:n, :n] = A
-    if tau:
-        Aa[:n, n:n + m] = B
-        Aa[n:N - m, n + m:] = np.eye((tau - 1) * m)
-        Ba = np.vstack([np.zeros((N - m, m)), np.eye(m)])
-        Fx, Fu = np.hstack([Fa, Fb, np.zeros((Fa.shape[0], (tau - 1) * m))]), np.zeros_like(Fb)
-    else:
-        Ba, Fx, Fu = B, Fa, Fb
-    Da = np.vstack([D, np.zeros((N - n, D.shape[1]))])
-    q = Da.shape[1]
-
-    def holds(r):
-        prog = LMIProgram("quadratic stabilisability (full information)")
-        prog.symmetric("Q", N)
-        prog.matrix("Y", m, N)
-        prog.scalar("eps")
-
-        def lmi(v, o):
-            AQ = o.mm(o.c(Aa), v.Q) + o.mm(o.c(Ba), v.Y)
-            FQ = r * (o.mm(o.c(Fx), v.Q) + o.mm(o.c(Fu), v.Y))
-            return o.sym([[-v.Q, AQ.T, FQ.T], [-v.Q + v.eps * o.c(Da @ Da.T), None], [-v.eps * o.eye(q)]],
-                         name="stabilisability")
-
-        prog.lmi("stabilisability", lmi)
-        prog.positive("Q > 0", lambda v, o: v.Q)
-        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
-        prog.bound("Q <= I", lambda v, o: v.Q, 1.0)
-        return _solve(prog, fallback=False) is not None
-
-    return _bisect(holds, tol)

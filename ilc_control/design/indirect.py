@@ -21,7 +21,7 @@ from typing import Any
 
 from .._validation import as_positive_float, choice
 from ..laws import MODELS, IndirectLaw, InnerLaw, as_law
-from ..exceptions import InfeasibleDesignError
+from ..exceptions import DesignError
 from ..laws.causal import learning_loop
 from ..model import DISTURBANCE_KINDS, BatchProcess
 from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
@@ -82,13 +82,13 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
     try:
         K, K4, sol = learning_gains(learning_loop(inner_law, process, model), disturbance=disturbance,
                                     radius=r, w_bound=w_bound, solver=solver)
-    except InfeasibleDesignError as exc:
+    except DesignError as exc:
         if model != "causal" or process.tau == 0:
             raise
         hint = (" The inner loop has the augmented structure, whose set-point response resonates; the"
                 " predictor structure (design_inner_loop(..., structure='predictor')) suits the learning laws"
                 if inner_law.augmented else "")
-        raise InfeasibleDesignError(
+        raise type(exc)(
             f"{THEOREM[disturbance]} on the loop that runs (tau = {process.tau}) has no solution at radius"
             f" {r:g} for this inner loop ({exc}).{hint} A smaller radius may solve; certified_radius(process,"
             " inner, part='inner') says how far the inner loop itself is certified.", status=exc.status) from exc

@@ -20,73 +20,20 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_int, as_positive_float, choice
-from ..exceptions import InaccurateSolutionWarning, InfeasibleDesignError
+from ..exceptions import DesignError, InfeasibleDesignError
 from ..analysis import hinf_norm
 from ..laws import MODELS, InnerLaw
-from ..laws.composite import Composite
-from ..lmi import LMIProgram, NumericOps
+from ..lmi import NumericOps
 from ..model import BatchProcess, kappa_grid
 from .common import W_BOUND, check_process, radius_of, recorded, require_checks
 from .result import Design
 from .basis import canonical_basis, law_from_basis
-from .structure import OutputStructure
+from .inner_radius import largest_radius
+from .theorem1 import FORMULATIONS, inner_loop_lmi
 
 __all__ = ["design_inner_loop", "inner_loop_lmi"]
 
-FORMULATIONS = ("corrected", "as_printed")
 STRUCTURE_CHOICES = ("auto", "predictor", "augmented")
-
-
-def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "corrected",
-                   w_bound: float = W_BOUND) -> tuple[LMIProgram, OutputStructure, tuple]:
-    """The LMI program of Theorem 1 (robust if ``radius > 0``), with its structure."""
-    c = Composite.of(process, radius)
-    st = OutputStructure(process.C)
-    n, m, p, nd, q = c.n, c.m, c.p, c.nd, c.q
-    C = process.C
-    robust = radius > 0
-    prog = LMIProgram(f"Theorem 1 ({formulation}{', robust' if robust else ', nominal'})")
-    prog.symmetric("W11", n)
-    st.declare(prog, "W22_")
-    prog.matrix("P1", m, n)
-    prog.matrix("M", m, p)
-    prog.matrix("Z", n, p)
-    prog.scalar("rho")
-    if robust:
-        prog.scalar("eps")
-
-    def W(v, o):
-        return st.W(v, o, "W22_")
-
-    def P(v, o):
-        return o.block([[v.P1, -o.mm(v.M, o.c(C))]])
-
-    def R(v, o):
-        return st.observer_term(v.Z, o)
-
-    def big(v, o):
-        Wv = W(v, o)
-        AW = o.mm(o.c(c.A1), Wv) + o.mm(o.c(c.B1), P(v, o)) + R(v, o)
-        WCt = o.c(c.Ct.T) if formulation == "as_printed" else o.mm(Wv, o.c(c.Ct.T))
-        if not robust:
-            return o.sym([[-Wv, AW, o.c(c.Bdh), None],
-                          [-Wv, None, WCt],
-                          [-v.rho * o.eye(nd), None],
-                          [-o.eye(p)]], name="(14)")
-        FW = o.mm(o.c(c.F1), Wv) + o.mm(o.c(c.Fb), P(v, o))
-        return o.sym([[-Wv, AW, o.c(c.Bdh), None, None, v.eps * o.c(c.D0)],
-                      [-Wv, None, WCt, FW.T, None],
-                      [-v.rho * o.eye(nd), None, None, None],
-                      [-o.eye(p), None, None],
-                      [-v.eps * o.eye(q), None],
-                      [-v.eps * o.eye(q)]], name="(14)")
-
-    prog.lmi("(14)" if robust else "(14) with Delta = 0", big)
-    prog.positive("W > 0", W)
-    if robust:
-        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
-    prog.bound(f"W <= {w_bound:g} I", W, w_bound)
-    return prog, st, (W, P, R)
 
 
 @recorded
@@ -184,13 +131,14 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
             r = d.radius
         else:
             d = _theorem1(aug, r, formulation, w_bound, solver, points)
-    except InfeasibleDesignError as exc:
+    except DesignError as exc:
         from ..analysis import stabilisability_radius
         bound = stabilisability_radius(process, tol=1e-2)
-        raise InfeasibleDesignError(
+        # the hint costs two SDP solves (the bound is cached): never more than the design that failed
+        raise type(exc)(
             f"Theorem 1 on the delayed plant (tau = {process.tau}): no certified design at radius {r:g} ({exc});"
             f" no causal controller can certify more than stabilisability_radius = {bound:.4g}, and this"
-            f" structure reaches {_largest_radius(aug, w_bound, solver, bound):.4g} (objective='radius')",
+            f" structure reaches {largest_radius(aug, w_bound, solver, bound):.4g} (objective='radius')",
             status=exc.status) from exc
     g: Any = d.law
     law = InnerLaw(g.L, g.K1, g.K2, structure="augmented",
@@ -206,7 +154,7 @@ def _predictor_design(process: BatchProcess, r: float, formulation: str, w_bound
 
     try:
         d = _theorem1(process, r, formulation, w_bound, solver, points)
-    except InfeasibleDesignError:
+    except DesignError:
         if required:
             raise
         return None
@@ -237,51 +185,16 @@ def _predictor_design(process: BatchProcess, r: float, formulation: str, w_bound
                                " and H-infinity level d -> y")
 
 
-def _largest_radius(process: BatchProcess, w_bound: float, solver: str, bound: float | None = None) -> float:
-    """The largest radius (to 1 %) at which Theorem 1 is feasible for ``process``: bisection, one
-    margin-maximising solve per step (``bound``, the full-information bound, starts the bracket)."""
-    def solves(r: float) -> bool:
-        if r > 0 and process.uncertainty is None:
-            return False
-        try:
-            prog, _, _ = inner_loop_lmi(process, radius=r, w_bound=w_bound)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", InaccurateSolutionWarning)
-                # a solver failure in the bisection counts as infeasible (conservative), without the
-                # LDL retry that costs seconds per solve near the edge
-                prog.solve(solver=solver, fallback=False)
-            return True
-        except InfeasibleDesignError:
-            return False
-
-    if not solves(0.0):
-        return 0.0
-    lo, hi = 0.0, max(process.radius, 0.1)
-    if bound is not None and process.uncertainty is not None:
-        # no causal controller is certified beyond the full-information bound: start the bracket there
-        lo, hi = 0.0, 1.02 * bound
-        if solves(hi):
-            lo, hi = hi, 2 * hi
-    while solves(hi):
-        lo, hi = hi, 2 * hi
-        if hi > 1e3:
-            break
-    while hi - lo > 1e-2 * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if solves(mid) else (lo, mid)
-    return lo
-
-
 def _at_largest_radius(process: BatchProcess, formulation: str, w_bound: float, solver: str, points: int,
                        bound: float | None = None) -> Design:
     """Theorem 1 at the largest feasible radius, stepping back 1 %, 2 %, 4 %, 8 % until the design's own
     solve (minimise, then back off) also succeeds: near the edge the minimisation's imposed margin may
     no longer fit, and each failed minimisation costs seconds."""
-    r = _largest_radius(process, w_bound, solver, bound)
+    r = largest_radius(process, w_bound, solver, bound)
     for attempt in range(5):
         try:
             return _theorem1(process, r, formulation, w_bound, solver, points)
-        except InfeasibleDesignError:
+        except DesignError:
             if attempt == 4 or r == 0:
                 raise
             r *= 1 - 0.01 * 2 ** attempt
@@ -294,14 +207,14 @@ def _theorem1(process: BatchProcess, r: float, formulation: str, w_bound: float,
     process's own (the recovery structure is basis-dependent: :mod:`ilc_control.design.basis`)."""
     try:
         return _solve_theorem1(process, r, formulation, w_bound, solver, points)
-    except InfeasibleDesignError as exc:
+    except DesignError as exc:
         alt = canonical_basis(process) if formulation == "corrected" else None
         if alt is None:
             raise
         canon, T = alt
         try:
             d = _solve_theorem1(canon, r, formulation, w_bound, solver, points)
-        except InfeasibleDesignError:
+        except DesignError:
             raise exc from None
     law = law_from_basis(d.law, T)
     cl = law.disturbance_loop(process)          # the same loop in the process's coordinates

@@ -85,11 +85,17 @@ def _theorems34(loop: UncertainLoop, radius: float, *, nonrep: bool, w_bound: fl
     prog.matrix("Q2", p, p)
     prog.symmetric("Q3", p)
     prog.symmetric("Q4", p)
-    prog.scalar("eps")
+    # At radius 0 the S-procedure rows are dropped (the nominal LMI): their -eps I blocks would
+    # still carry F W, whose Schur complement F W W' F' / eps vanishes only as eps grows without
+    # bound, and the solver then ends 'unknown' where a small positive radius designs.
+    robust = radius > 0
+    if robust:
+        prog.scalar("eps")
     if nonrep:
         prog.scalar("rho")
 
     def psi(v, o):
+        eps = v.eps if robust else 0.0      # the dropped rows' multiplier
         AW = o.mm(o.c(At), v.W)
         B1 = o.mm(o.c(BK), v.Q1)
         B0 = o.mm(o.c(BK), v.Q2)
@@ -97,37 +103,43 @@ def _theorems34(loop: UncertainLoop, radius: float, *, nonrep: bool, w_bound: fl
         FW = o.mm(o.c(F), v.W)
         FQ1 = o.mm(o.c(FbK), v.Q1)
         FQ2 = o.mm(o.c(FbK), v.Q2)
-        eD0 = v.eps * o.c(D0)
-        eCD0 = v.eps * o.c(Ct @ D0)
+        eD0 = eps * o.c(D0)
+        eCD0 = eps * o.c(Ct @ D0)
         I_q = o.eye(q)
         if not nonrep:
-            return o.sym([[-v.W, None, AW, B1, B0, None, eD0],
-                          [-v.Q4, -CAW, -CB1, v.Q4 - CB0, None, -eCD0],
-                          [-v.W, None, None, FW.T, None],
-                          [-v.Q3, None, FQ1.T, None],
-                          [v.Q3 - v.Q4, FQ2.T, None],
-                          [-v.eps * I_q, None],
-                          [-v.eps * I_q]], name="(35)")
+            return o.sym(_nominal([[-v.W, None, AW, B1, B0, None, eD0],
+                                   [-v.Q4, -CAW, -CB1, v.Q4 - CB0, None, -eCD0],
+                                   [-v.W, None, None, FW.T, None],
+                                   [-v.Q3, None, FQ1.T, None],
+                                   [v.Q3 - v.Q4, FQ2.T, None],
+                                   [-eps * I_q, None],
+                                   [-eps * I_q]], robust), name="(35)")
         Bd = o.c(Bdh)
         CBd = o.c(Ct @ Bdh)
-        return o.sym([[-v.W, None, AW, B1, B0, Bd, None, None, eD0],
-                      [-v.Q4, -CAW, -CB1, v.Q4 - CB0, -CBd, None, None, -eCD0],
-                      [-v.W, None, None, None, -CAW.T, FW.T, None],
-                      [-v.Q3, None, None, -CB1.T, FQ1.T, None],
-                      [v.Q3 - v.Q4, None, (v.Q4 - CB0).T, FQ2.T, None],
-                      [-v.rho * o.eye(nd), -CBd.T, None, None],
-                      [-o.eye(p), None, -eCD0],
-                      [-v.eps * I_q, None],
-                      [-v.eps * I_q]], name="(45)")
+        return o.sym(_nominal([[-v.W, None, AW, B1, B0, Bd, None, None, eD0],
+                               [-v.Q4, -CAW, -CB1, v.Q4 - CB0, -CBd, None, None, -eCD0],
+                               [-v.W, None, None, None, -CAW.T, FW.T, None],
+                               [-v.Q3, None, None, -CB1.T, FQ1.T, None],
+                               [v.Q3 - v.Q4, None, (v.Q4 - CB0).T, FQ2.T, None],
+                               [-v.rho * o.eye(nd), -CBd.T, None, None],
+                               [-o.eye(p), None, -eCD0],
+                               [-eps * I_q, None],
+                               [-eps * I_q]], robust), name="(45)")
 
     prog.lmi("(45)" if nonrep else "(35)", psi)
     prog.positive("W > 0", lambda v, o: v.W)
     prog.positive("Q3 > 0", lambda v, o: v.Q3)
     prog.positive("Q4 > 0", lambda v, o: v.Q4)
-    prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    if robust:
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
     bound = w_bound if nonrep else 1.0   # (35) is homogeneous: normalise; (45) is not
     prog.bound(f"W <= {bound:g} I", lambda v, o: v.W, bound)
     prog.bound(f"Q4 <= {bound:g} I", lambda v, o: v.Q4, bound)
     return prog
 
 
+def _nominal(upper: list, robust: bool) -> list:
+    """The block rows of (35)/(45) without their last two (the S-procedure's) when not ``robust``."""
+    if robust:
+        return upper
+    return [row[:len(row) - 2] for row in upper[:-2]]

@@ -9,7 +9,7 @@ from typing import Any, Callable
 
 from ..analysis import certified_radius, certify, destabilising_radius, stabilisability_radius
 from ..design.common import W_BOUND
-from ..design.inner import _largest_radius
+from ..design.inner_radius import largest_radius
 from ..exceptions import InaccurateSolutionWarning
 from . import cases
 
@@ -124,7 +124,7 @@ def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, A
     row = {"tau": tau, "stabilisability_radius": bound,
            "predictor_radius": certified_radius(p, inner, part="inner", tol=tol), "augmented_radius": None}
     if augmented:
-        row["augmented_radius"] = _largest_radius(p.augmented(), W_BOUND, "cvxopt", bound)
+        row["augmented_radius"] = largest_radius(p.augmented(), W_BOUND, "cvxopt", bound)
     return row
 
 

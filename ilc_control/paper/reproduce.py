@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._blas import blas_threads_limited, single_blas_thread
 from .._validation import as_int
 from ..sim import DirectILCLoop, ILCLoop, TrialResult
 from ..sim.metrics import trials_to
@@ -114,7 +115,9 @@ def _start(tasks: list, workers: int) -> tuple[Any, dict]:
         return None, {}
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    # one BLAS thread per worker, and in this process while the pool runs (ilc_control._blas)
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=single_blas_thread)
     return pool, _submit(pool, tasks, {})
 
 
@@ -166,9 +169,11 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         bar.update(1)
         return value
 
-    pool = None
+    pool = limit = None
     try:
         pool, submitted = _start(bound_tasks(quick=settings.quick), workers)
+        if pool is not None:
+            limit = blas_threads_limited(1)     # the workers fill the cores (ilc_control._blas)
         designs, paper, objects = design_all(proc, step)
         (cert_tasks, cert_table), (map_tasks, map_table) = (certified_tasks(objects, quick=settings.quick),
                                                             radius_map_tasks(objects, quick=settings.quick))
@@ -203,5 +208,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
+        if limit is not None:
+            limit.restore_original_limits()
         bar.close()
     return clean

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+from .._blas import single_blas_thread
 from .._validation import as_int
 from .grid import Point, Sweep
 from .point import evaluate
@@ -31,7 +32,8 @@ def _pool(sweep: Sweep, todo: list[Point], workers: int) -> Iterator[dict]:
     # "spawn": a clean interpreter per worker on every platform (a forked copy of a process that holds
     # threads, numba's or BLAS's, can deadlock)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    # one BLAS thread per worker: more oversubscribe the cores the workers already fill (ilc_control._blas)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=single_blas_thread) as pool:
         futures = [pool.submit(evaluate, sweep.factory, p, sweep.settings) for p in todo]
         try:
             for fut in as_completed(futures):
