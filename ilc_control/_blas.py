@@ -11,7 +11,6 @@ initializer runs; threadpoolctl sets the limit at run time.
 
 from __future__ import annotations
 
-from contextlib import AbstractContextManager
 from typing import Any
 
 __all__ = ["single_blas_thread", "blas_threads_limited"]
@@ -26,8 +25,9 @@ def single_blas_thread() -> None:
     _LIMIT = threadpool_limits(limits=1, user_api="blas")
 
 
-def blas_threads_limited(threads: int = 1) -> AbstractContextManager[Any]:
-    """A context in which this process's BLAS libraries use at most ``threads`` threads."""
+def blas_threads_limited(threads: int = 1) -> Any:
+    """This process's BLAS libraries use at most ``threads`` threads until the returned object's
+    ``restore_original_limits()`` (or the end of its ``with`` block)."""
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=threads, user_api="blas")

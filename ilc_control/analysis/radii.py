@@ -160,7 +160,10 @@ def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: s
     def holds(r: float) -> bool:
         if _solve(robust_stability_lmi(loop, r)) is None:
             return False
-        return trial is None or _solve(trial_lmi(*trial, r)) is not None
+        if trial is None:
+            return True
+        Xi0, E, H, n_state = trial
+        return _solve(trial_lmi(Xi0, E, H, n_state, r)) is not None
 
     r_opt = radius_optimum(stability_radius_lmi(loop), "max")
     if trial is not None and isinstance(r_opt, Optimum):
@@ -177,7 +180,7 @@ _BOUND_LOCK = threading.Lock()
 _BOUND_CACHE_SIZE = 256
 
 
-def _full_information(process: Any) -> tuple[np.ndarray, ...]:
+def _full_information(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     A, B = process.A, process.B
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
@@ -250,8 +253,10 @@ def stabilisability_radius(process: Any, *, tol: float = 1e-3) -> float:
         if key in _BOUND_CACHE:
             return _BOUND_CACHE[key]
 
+    Aa, Ba, Fx, Fu, Da = mats
+
     def holds(r: float) -> bool:
-        return _stabilisable(*mats, r)
+        return _stabilisable(Aa, Ba, Fx, Fu, Da, r)
 
     r = radius_from_optimum(radius_optimum(stabilisability_radius_lmi(*mats), "min"), holds, tol)
     r = r if r is not None else bisect_radius(holds, tol)

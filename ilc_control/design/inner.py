@@ -28,7 +28,8 @@ from ..model import BatchProcess, kappa_grid
 from .common import W_BOUND, check_process, radius_of, recorded, require_checks
 from .result import Design
 from .basis import canonical_basis, law_from_basis
-from .inner_radius import largest_radius
+from ..analysis.radii import radius_optimum
+from .inner_radius import largest_radius, theorem1_radius_lmi
 from .theorem1 import FORMULATIONS, inner_loop_lmi
 
 __all__ = ["design_inner_loop", "inner_loop_lmi"]
@@ -134,11 +135,14 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     except DesignError as exc:
         from ..analysis import stabilisability_radius
         bound = stabilisability_radius(process, tol=1e-2)
-        # the hint costs two SDP solves (the bound is cached): never more than the design that failed
+        # the hint is one SDP (and the bound, cached): an error must not cost more than the work that
+        # failed (a bisection here once ran past 600 s on a 5-state plant)
+        reach = radius_optimum(theorem1_radius_lmi(aug), "min", solver)
+        reach_text = f"at most {float(reach):.4g}" if isinstance(reach, float) else f"nothing ({reach})"
         raise type(exc)(
             f"Theorem 1 on the delayed plant (tau = {process.tau}): no certified design at radius {r:g} ({exc});"
             f" no causal controller can certify more than stabilisability_radius = {bound:.4g}, and this"
-            f" structure reaches {largest_radius(aug, w_bound, solver, bound):.4g} (objective='radius')",
+            f" structure reaches {reach_text} (objective='radius' designs there)",
             status=exc.status) from exc
     g: Any = d.law
     law = InnerLaw(g.L, g.K1, g.K2, structure="augmented",
@@ -212,10 +216,16 @@ def _theorem1(process: BatchProcess, r: float, formulation: str, w_bound: float,
         if alt is None:
             raise
         canon, T = alt
-        try:
-            d = _solve_theorem1(canon, r, formulation, w_bound, solver, points)
-        except DesignError:
-            raise exc from None
+        # the retry's warnings are the design's only if the retry is the design: a warning about an
+        # attempt that then fails tells the user nothing (lab 05 showed one above its error message)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                d = _solve_theorem1(canon, r, formulation, w_bound, solver, points)
+            except DesignError:
+                raise exc from None
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     law = law_from_basis(d.law, T)
     cl = law.disturbance_loop(process)          # the same loop in the process's coordinates
     measures = {**d.measures, "hinf_norm": hinf_norm(cl), "basis_condition": float(np.linalg.cond(T))}

@@ -50,7 +50,7 @@ def run_solve(picos: Any, P: Any, solver: str, label: str, stages: list, *, fall
         saved = dict(cvxopt.solvers.options)
         try:
             t0 = time.perf_counter()
-            kkt = KKT_ORDER_SMALL if n_scalars <= QR_ABOVE else KKT_ORDER_LARGE
+            kkt: tuple[str, ...] = KKT_ORDER_SMALL if n_scalars <= QR_ABOVE else KKT_ORDER_LARGE
             kkt = kkt if fallback else kkt[:1]
             failures: list[str] = []
             sol = None
