@@ -6,6 +6,7 @@ student's would; the first also pays numba's and PICOS's imports. Beside each, p
 """
 
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,10 +28,10 @@ def main():
     os.environ.pop("MPLBACKEND", None)
     for path in NOTEBOOKS:
         nb = nbformat.read(path, as_version=4)
-        t0 = time.perf_counter()
-        NotebookClient(nb, timeout=600, kernel_name="python3",
-                       resources={"metadata": {"path": str(path.parent)}}).execute()
-        s = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as work:      # a lab's files (lab 06's sweep store) go here
+            t0 = time.perf_counter()
+            NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": work}}).execute()
+            s = time.perf_counter() - t0
         print(f"{path.stem:<28} {s:6.1f} s  ({s / ref:,.0f} forced responses)", flush=True)
 
 
