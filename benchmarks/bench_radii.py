@@ -1,9 +1,9 @@
 """Radii in one SDP against the bisection they replace, measured in the same run.
 
 Run by hand: ``python benchmarks/bench_radii.py [--quick]``. For each radius it prints the value and
-seconds of the one-solve path (the package's) and of a bisection of the same certificate (the
-package's fallback, ``bisect_radius`` with the same ``holds``), their ratio, and whether the value lies
-within the tolerance of the bisection's bracket. Then the costs the issue of one-solve radii set
+seconds of the one-solve path (the package's) and of the bisection it replaced (``bisect_radius`` over
+the LMIs as they were before, full-size and without the KKT retry, copied below), their ratio, and
+whether the value lies within the tolerance of the bisection's bracket. Then the costs the issue of one-solve radii set
 targets for: ``reproduce --quick`` and the full ``reproduce`` (in a subprocess, 2 workers), and one
 sweep point at tau = 12 (design, certificate, full-information bound, 100 x 30 Monte Carlo).
 """
@@ -19,10 +19,11 @@ import warnings
 
 import ilc_control as ilc
 from ilc_control.analysis import radii
-from ilc_control.analysis.causal_lmis import _solve, robust_stability_lmi, trial_lmi
+from ilc_control.analysis.causal_lmis import _solve
 from ilc_control.analysis.robust import _trial
 from ilc_control.design.inner_radius import largest_radius
 from ilc_control.design.theorem1 import inner_loop_lmi
+from ilc_control.lmi import LMIProgram
 
 
 def timed(fn):
@@ -31,14 +32,59 @@ def timed(fn):
     return value, time.perf_counter() - t0
 
 
+def _full_stability(loop, radius):
+    """The robust-stability LMI as the bisection solved it before the one-solve radii (size 2N + q)."""
+    A, D0, F = loop.A, radius * loop.D0, loop.F
+    N, q = A.shape[0], D0.shape[1]
+    prog = LMIProgram("robust stability of the causal loop")
+    prog.symmetric("P", N)
+    prog.scalar("eps")
+
+    def lmi(v, o):
+        PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
+        return o.sym([[-v.P + v.eps * o.c(F.T @ F), None, PA.T], [-v.eps * o.eye(q), PD.T], [-v.P]],
+                     name="robust stability")
+
+    prog.lmi("robust stability", lmi)
+    prog.positive("P > 0", lambda v, o: v.P)
+    prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    prog.bound("P <= I", lambda v, o: v.P, 1.0)
+    return prog
+
+
+def _full_trial(Xi0, E, H, n_state, radius):
+    """(30) over the ball as the bisection solved it before (size 2N + q)."""
+    Nx, q = Xi0.shape[0], E.shape[1]
+    E = radius * E
+    prog = LMIProgram("stability along the trial of the causal loop (30)")
+    prog.symmetric("S1", n_state)
+    prog.symmetric("S2", Nx - n_state)
+
+    def S(v, o):
+        return o.block([[v.S1, o.zeros(n_state, Nx - n_state)], [o.zeros(Nx - n_state, n_state), v.S2]])
+
+    def lmi(v, o):
+        Sv = S(v, o)
+        return o.sym([[-Sv + v.eps * o.c(H.T @ H), None, o.mm(Sv, o.c(Xi0)).T],
+                      [-v.eps * o.eye(q), o.mm(Sv, o.c(E)).T], [-Sv]], name="(30)")
+
+    prog.scalar("eps")
+    prog.lmi("(30) over the ball", lmi)
+    prog.positive("S > 0", S)
+    prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    prog.bound("S <= I", S, 1.0)
+    return prog
+
+
 def _law_holds(proc, law, part):
+    """The bisection's predicate before the one-solve radii: the full-size LMIs, no KKT retry."""
     loop = law.uncertain_loop(proc, "causal", "natural")
     trial = _trial(proc, law, "causal") if part == "all" else None
 
     def holds(r):
-        if _solve(robust_stability_lmi(loop, r), fallback=False) is None:
+        if _solve(_full_stability(loop, r), fallback=False) is None:
             return False
-        return trial is None or _solve(trial_lmi(*trial, r), fallback=False) is not None
+        return trial is None or _solve(_full_trial(*trial, r), fallback=False) is not None
 
     return holds
 

@@ -8,7 +8,9 @@ where the strict LMI fails: it is a value, not a certificate. The radius returne
 ``r* (1 - min(tol, 1e-3))``, or ``r* (1 - tol)`` if the certificate's own program (a strict margin,
 re-checked in numpy) does not solve there: two solves per radius instead of the 7-18 of a
 bisection, and within ``tol`` of the largest radius the LMI admits. An optimum the solver only
-approaches (status "unknown") must also fail to certify at ``r* (1 + tol)``.
+approaches (status "unknown") must also fail to certify at ``r* (1 + tol)``. Where the certificate's
+program stops short of the optimum (a design LMI with its own bound on W), the radius steps down
+from ``r*`` by doubling steps and is bisected between the last failure and the first success.
 
 Bisection remains as the fallback, used only when the SDP does not end optimal or its value does
 not certify. Every loop here has an iteration cap, and tolerances below ``1e-12`` are refused.
@@ -36,8 +38,6 @@ __all__ = ["certified_radius", "stabilisability_radius", "destabilising_radius",
 RADIUS_CAP = float(np.sqrt(S_CAP))
 #: iteration caps: a bisection halves its bracket at most this often, a doubling at most this often
 MAX_HALVINGS = 200
-#: the first back-off below an optimum (see radius_from_optimum)
-FIRST_BACKOFF = 1e-3
 MAX_DOUBLINGS = 12
 
 
@@ -67,7 +67,8 @@ def radius_optimum(prog: LMIProgram, sense: str, solver: str = "cvxopt") -> Opti
     return Optimum(float(r), status)
 
 
-def radius_from_optimum(r_opt: Optimum | str, holds: Callable[[float], bool], tol: float) -> float | None:
+def radius_from_optimum(r_opt: Optimum | str, holds: Callable[[float], bool], tol: float, *,
+                        first_backoff: float = 1e-3, step_down: bool = True) -> float | None:
     """A radius within ``tol`` below the optimum ``r_opt`` at which ``holds`` (the certificate), or None.
 
     ``r_opt`` is "infeasible" when the radius program has no solution at all (the nominal loop fails):
@@ -83,15 +84,38 @@ def radius_from_optimum(r_opt: Optimum | str, holds: Callable[[float], bool], to
     # the optimum the strict margin thins, and a failed try costs as much as the solve that succeeds
     # (the full-information bound at tau = 20: the certificate fails at r* (1 - 2.5e-4) and holds at
     # r* (1 - 1e-3), 0.9 s each); a coarse tol (the radius map's 2 %) keeps the precision the SDP has
-    for back in ((FIRST_BACKOFF, tol) if tol > FIRST_BACKOFF else (tol,)):
-        r = float(r_opt) * (1 - back)
-        if holds(r):
+    top = float(r_opt)
+    r = None
+    for back in ((first_backoff, tol) if tol > first_backoff else (tol,)):
+        if holds(top * (1 - back)):
+            r = top * (1 - back)
             break
-    else:
+        failed = top * (1 - back)
+    if r is None and not step_down:
         return None
+    if r is None:
+        # the certificate's program stops short of the closed LMI's optimum (a design LMI with its own
+        # bound on W and strict margin: Theorem 1 at tau = 10 by 1.3 %): step down from the optimum,
+        # doubling the step, and bisect between the last failure and the first success
+        step = 2 * tol
+        for _ in range(MAX_DOUBLINGS):
+            if step >= 0.5:
+                return None
+            if holds(top * (1 - step)):
+                r = top * (1 - step)
+                break
+            failed, step = top * (1 - step), 2 * step
+        else:
+            return None
+        for _ in range(MAX_HALVINGS):
+            if failed - r <= tol * top:
+                break
+            mid = 0.5 * (r + failed)
+            r, failed = (mid, failed) if holds(mid) else (r, mid)
+        return r        # bracketed: the certificate fails within tol above r
     # an optimum only approached ("unknown") is a value of unproven accuracy: it stands only if the
     # certificate fails tol above it, so that r is within 2 tol of the largest certified radius
-    if r_opt.status != "optimal" and float(r_opt) * (1 + tol) < RADIUS_CAP and holds(float(r_opt) * (1 + tol)):
+    if r_opt.status != "optimal" and top * (1 + tol) < RADIUS_CAP and holds(top * (1 + tol)):
         return None
     return r
 
@@ -165,10 +189,19 @@ def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: s
         Xi0, E, H, n_state = trial
         return _solve(trial_lmi(Xi0, E, H, n_state, r)) is not None
 
-    r_opt = radius_optimum(stability_radius_lmi(loop), "max")
-    if trial is not None and isinstance(r_opt, Optimum):
+    t_opt: Optimum | str | None = None
+    if trial is not None:
         t_opt = radius_optimum(trial_radius_lmi(*trial), "max")
-        r_opt = min(r_opt, t_opt) if isinstance(t_opt, Optimum) else t_opt
+        # stability along the trial binds for every learning law of the case study (0.112 against the
+        # inner loop's 0.223 at tau = 10): certified just below its optimum, the inner loop included,
+        # the radius is found in three solves; the inner loop's SDP only if it fails there
+        if isinstance(t_opt, Optimum):
+            r = radius_from_optimum(t_opt, holds, tol, step_down=False)
+            if r is not None:
+                return r
+    r_opt = radius_optimum(stability_radius_lmi(loop), "max")
+    if isinstance(t_opt, Optimum) or isinstance(t_opt, str):
+        r_opt = (min(r_opt, t_opt) if isinstance(t_opt, Optimum) else t_opt) if isinstance(r_opt, Optimum) else r_opt
     r = radius_from_optimum(r_opt, holds, tol)
     return r if r is not None else bisect_radius(holds, tol)
 

@@ -79,7 +79,10 @@ def largest_radius(process: BatchProcess, w_bound: float, solver: str, bound: fl
 
     if process.uncertainty is None:
         return 0.0
-    r = radius_from_optimum(radius_optimum(theorem1_radius_lmi(process), "min", solver), solves, tol)
+    # (14) itself, with W <= w_bound and its strict margin, stops short of the SDP's supremum (by 1.4 %
+    # at tau = 10, where each of its solves costs 2.3 s): no first try 1e-3 below the optimum
+    r = radius_from_optimum(radius_optimum(theorem1_radius_lmi(process), "min", solver), solves, tol,
+                            first_backoff=tol)
     if r is not None:
         return r
     hi = 1.02 * bound if bound is not None else max(process.radius, 0.1)
