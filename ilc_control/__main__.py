@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="few trials and realisations, low-resolution figures")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--workers", type=int, default=None,
-                     help="processes for the certificate bisections (default: every core; 1: none)")
+                     help="processes for the certificates' radii (default: every core; 1: none)")
     rep.set_defaults(func=_reproduce)
     sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
                                       " resumes from the records already in --out")

@@ -8,9 +8,9 @@ where the strict LMI fails: it is a value, not a certificate. The radius returne
 ``r* (1 - min(tol, 1e-3))``, or ``r* (1 - tol)`` if the certificate's own program (a strict margin,
 re-checked in numpy) does not solve there: two solves per radius instead of the 7-18 of a
 bisection, and within ``tol`` of the largest radius the LMI admits. An optimum the solver only
-approaches (status "unknown") must also fail to certify at ``r* (1 + tol)``. Where the certificate's
-program stops short of the optimum (a design LMI with its own bound on W), the radius steps down
-from ``r*`` by doubling steps and is bisected between the last failure and the first success.
+approaches (status "unknown") is of unproven accuracy: from it the radius steps up by doubling steps
+until the certificate fails, then is bisected between the two. Where the certificate's program stops
+short of the optimum (a design LMI with its own bound on W), it steps down the same way.
 
 Bisection remains as the fallback, used only when the SDP does not end optimal or its value does
 not certify. Every loop here has an iteration cap, and tolerances below ``1e-12`` are refused.
@@ -52,11 +52,13 @@ class Optimum(float):
         return obj
 
 
-def radius_optimum(prog: LMIProgram, sense: str, solver: str = "cvxopt") -> Optimum | str:
+def radius_optimum(prog: LMIProgram, sense: str, solver: str = "cvxopt", *,
+                   iterations: int | None = None) -> Optimum | str:
     """The radius program's value as a radius (``sense="max"``: of ``s = r^2``, ``"min"``: of
     ``w = 1 / r^2``); "infeasible" or "failed" when there is none."""
     try:
-        value, status = prog.optimum(lambda v, o: v.s if sense == "max" else v.w, sense=sense, solver=solver)
+        value, status = prog.optimum(lambda v, o: v.s if sense == "max" else v.w, sense=sense, solver=solver,
+                                     iterations=iterations)
     except InfeasibleDesignError:
         return "infeasible"
     except NumericalFailureError:
@@ -85,39 +87,49 @@ def radius_from_optimum(r_opt: Optimum | str, holds: Callable[[float], bool], to
     # (the full-information bound at tau = 20: the certificate fails at r* (1 - 2.5e-4) and holds at
     # r* (1 - 1e-3), 0.9 s each); a coarse tol (the radius map's 2 %) keeps the precision the SDP has
     top = float(r_opt)
-    r = None
+    failed = None
     for back in ((first_backoff, tol) if tol > first_backoff else (tol,)):
         if holds(top * (1 - back)):
-            r = top * (1 - back)
-            break
+            if r_opt.status == "optimal":
+                return top * (1 - back)     # nothing certifies beyond the closed LMI's optimum
+            return _step(top * (1 - back), None, top, holds, tol, up=True)
         failed = top * (1 - back)
-    if r is None and not step_down:
+    if not step_down:
         return None
-    if r is None:
-        # the certificate's program stops short of the closed LMI's optimum (a design LMI with its own
-        # bound on W and strict margin: Theorem 1 at tau = 10 by 1.3 %): step down from the optimum,
-        # doubling the step, and bisect between the last failure and the first success
-        step = 2 * tol
-        for _ in range(MAX_DOUBLINGS):
-            if step >= 0.5:
-                return None
-            if holds(top * (1 - step)):
-                r = top * (1 - step)
+    # the certificate's program stops short of the closed LMI's optimum (a design LMI with its own
+    # bound on W and strict margin: Theorem 1 at tau = 10 by 1.4 %)
+    return _step(None, failed, top, holds, tol, up=False)
+
+
+def _step(ok: float | None, failed: float | None, top: float, holds: Callable[[float], bool], tol: float, *,
+          up: bool) -> float | None:
+    """From the optimum ``top``, steps that double (down from a failure, or up from a success while
+    the optimum's accuracy is unproven: status "unknown"), then a bisection between the last failure
+    and the last success, to ``tol * top``. None if no bracket is found within the caps."""
+    step = 2 * tol
+    for _ in range(MAX_DOUBLINGS):
+        r = top * (1 + step) if up else top * (1 - step)
+        if not (0.5 * top < r < RADIUS_CAP):
+            return None if ok is None else ok
+        if holds(r):
+            ok = r
+            if not up:
                 break
-            failed, step = top * (1 - step), 2 * step
         else:
-            return None
-        for _ in range(MAX_HALVINGS):
-            if failed - r <= tol * top:
+            failed = r
+            if up:
                 break
-            mid = 0.5 * (r + failed)
-            r, failed = (mid, failed) if holds(mid) else (r, mid)
-        return r        # bracketed: the certificate fails within tol above r
-    # an optimum only approached ("unknown") is a value of unproven accuracy: it stands only if the
-    # certificate fails tol above it, so that r is within 2 tol of the largest certified radius
-    if r_opt.status != "optimal" and top * (1 + tol) < RADIUS_CAP and holds(top * (1 + tol)):
+        step *= 2
+    else:
         return None
-    return r
+    if ok is None or failed is None:
+        return ok
+    for _ in range(MAX_HALVINGS):
+        if failed - ok <= tol * top:
+            break
+        mid = 0.5 * (ok + failed)
+        ok, failed = (mid, failed) if holds(mid) else (ok, mid)
+    return ok       # bracketed: the certificate fails within tol * top above it
 
 
 def bisect_radius(holds: Callable[[float], bool], tol: float, hi: float = 1.0, cap: float = RADIUS_CAP) -> float:

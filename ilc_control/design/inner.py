@@ -66,7 +66,7 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
         set-point response is the delay-free loop's, which the learning laws need: on the
         augmented loop Theorem 3 has no solution at tau = 10 already at radius 0.1, on the
         predictor loop it has at 0.2. ``"auto"`` (default): the predictor structure where it is
-        certified at ``radius``, else the augmented one (which reaches larger radii: 0.42 against
+        certified at ``radius``, else the augmented one (which reaches larger radii: 0.43 against
         0.29 at tau = 10); ``objective="radius"`` always takes the augmented one.
     objective : {"gamma", "radius"}
         ``"radius"``: the largest radius (to 1 %) for which this structure is feasible, then

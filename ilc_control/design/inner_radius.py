@@ -18,6 +18,7 @@ from ..analysis.radii import bisect_radius, radius_from_optimum, radius_optimum
 from ..exceptions import DesignError, InaccurateSolutionWarning
 from ..laws.composite import Composite
 from ..lmi import LMIProgram
+from ..lmi.program import MINIMISE_ITERATIONS
 from ..model import BatchProcess
 from .structure import OutputStructure
 from .theorem1 import inner_loop_lmi
@@ -81,8 +82,10 @@ def largest_radius(process: BatchProcess, w_bound: float, solver: str, bound: fl
         return 0.0
     # (14) itself, with W <= w_bound and its strict margin, stops short of the SDP's supremum (by 1.4 %
     # at tau = 10, where each of its solves costs 2.3 s): no first try 1e-3 below the optimum
-    r = radius_from_optimum(radius_optimum(theorem1_radius_lmi(process), "min", solver), solves, tol,
-                            first_backoff=tol)
+    # and the value is only a starting point for that bracket: its SDP capped as a minimisation is (at
+    # tau = 12 it ends 'unknown' after 200 iterations and 12.7 s)
+    r = radius_from_optimum(radius_optimum(theorem1_radius_lmi(process), "min", solver, iterations=MINIMISE_ITERATIONS),
+                            solves, tol, first_backoff=tol)
     if r is not None:
         return r
     hi = 1.02 * bound if bound is not None else max(process.radius, 0.1)

@@ -191,14 +191,15 @@ class LMIProgram:
                          n_scalars=self.n_scalars, title=self.title)
 
     def optimum(self, objective: Builder, *, sense: str = "max", solver: str = "cvxopt",
-                margin: float = 0.0) -> tuple[float, str]:
+                margin: float = 0.0, iterations: int | None = None) -> tuple[float, str]:
         """The optimal value of ``objective`` over the (closed, ``margin=0``) LMIs, in one solve.
 
         A value, not a certificate: the optimum of a radius lies on the boundary of the feasible
         set, where the strict LMI fails. Callers certify a point strictly inside (see
         :mod:`ilc_control.analysis.radii`). Returns the value and the solver's status:
         ``"optimal"``, or ``"unknown"`` for an optimum approached but not attained within
-        ``MAX_ITERATIONS`` (ERRATA A9; the value is then the last iterate's, to be checked).
+        ``iterations`` (default ``MAX_ITERATIONS``; ERRATA A9; the value is then the last iterate's,
+        to be checked).
 
         Raises
         ------
@@ -216,7 +217,7 @@ class LMIProgram:
         P, _, _ = self._picos_problem(picos, margin=margin, objective=objective, sense=sense)
         # not capped as a minimisation is: at 60 iterations the full-information bound at tau = 0 ended
         # 'unknown' at 7.7633, at 200 'optimal' at 7.8300 (0.9 % more)
-        sol, _ = self._run(picos, P, solver, f"{sense}imise", [], True)
+        sol, _ = self._run(picos, P, solver, f"{sense}imise", [], True, iterations)
         status = self._check_status(sol, f"{sense}imise")
         if status not in ("optimal", "unknown") or P.value is None or not np.isfinite(float(P.value)):
             raise NumericalFailureError(f"{self.title}: {sense}imise: the solver ended '{status}' (problem"

@@ -17,7 +17,8 @@ __all__ = ["bound_tasks", "certified_tasks", "radius_map_tasks", "run_tasks", "l
 
 TAUS = (4, 10)
 #: the delays of the radius map: (every curve, the augmented design's too) in quick and full mode;
-#: the augmented feasibility bisection costs 12 s at tau = 10 and 43 s at 14, so it stops at 12
+#: the augmented design's largest radius costs 4.9-6.6 s at tau = 10 and 26 s at 12 (one SDP, then
+#: Theorem 1's own LMI stepped down from its optimum), so it stops at 12
 MAP_TAUS = {True: ((0, 4, 10), (0, 4, 10)), False: (tuple(range(0, 21, 2)), tuple(range(0, 13, 2)))}
 
 
@@ -47,7 +48,7 @@ def _bound(tau: int, tol: float) -> float:
 
 
 def _quiet(fn: Callable[[], Any]) -> Any:
-    # in this process or a pool's: the bisections' inaccurate minimisations are expected
+    # in this process or a pool's: the radii's inaccurate minimisations are expected
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
         return fn()

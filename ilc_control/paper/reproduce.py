@@ -108,7 +108,7 @@ def simulate_all(objects: dict, settings: Settings,
 
 
 def _start(tasks: list, workers: int) -> tuple[Any, dict]:
-    """A pool for the bisections (independent of the simulations and figures), started before the
+    """A pool for the certificates (independent of the simulations and figures), started before the
     designs with the ``tasks`` that need none: its processes start (imports, kernels from numba's
     cache) while this one designs."""
     if workers <= 1:
@@ -140,7 +140,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
 
     ``workers``: processes that compute the certified-radius table and the radius map (the
-    bisections, most of the time) while this one simulates and draws; default every core this
+    radii, most of the time) while this one simulates and draws; default every core this
     process may use, 1 to run everything here. The numbers do not depend on it.
 
     Returns the results dictionary (the content of ``results.json``).

@@ -98,7 +98,7 @@ class Sweep:
         Point i simulates with the i-th child of ``numpy.random.SeedSequence(seed)``: its numbers do not
         depend on which worker ran it, or when.
     certified_radius : bool
-        Also bisect the certified radius of every designed law (the slowest measure).
+        Also find the certified radius of every designed law (one SDP and its certificate; the slowest measure).
     **process_params
         Parameters of ``factory`` to sweep over (a value or a sequence of values each), e.g.
         ``tau=range(0, 21)``.
