@@ -168,3 +168,52 @@ def test_long_functions_say_why():
             if not any(line.strip().startswith("#") for line in head):
                 long.append(f"{path.relative_to(PACKAGE)}: {node.name} ({n} lines)")
     assert not long, long
+
+
+def _package_imports(path, parts):
+    """The ilc_control modules a file imports at run time (at any depth), not those imported for
+    annotations under ``if TYPE_CHECKING:``."""
+    tree = ast.parse(path.read_text())
+    skip = {id(sub) for node in ast.walk(tree) if isinstance(node, ast.If)
+            and getattr(node.test, "id", "") == "TYPE_CHECKING" for sub in ast.walk(node)}
+    package = parts[:-1]
+    for node in ast.walk(tree):
+        if id(node) in skip or not isinstance(node, ast.ImportFrom) or not node.level:
+            continue
+        base = package[:len(package) - node.level + 1]
+        mod = base + (tuple(node.module.split(".")) if node.module else ())
+        for a in node.names:
+            yield mod + (a.name,), mod
+
+
+def test_no_import_cycles():
+    # grid.Sweep.run imported run, which imported grid (and point, grid): the only cycle there was
+    modules = {parts: path for path, parts in _modules()}
+    names = {p[:-1] if p[-1] == "__init__" else p: p for p in modules}
+    graph = {}
+    for parts, path in modules.items():
+        me = parts[:-1] if parts[-1] == "__init__" else parts
+        deps = set()
+        for with_name, mod in _package_imports(path, parts):
+            target = with_name if with_name in names else mod
+            if target in names and target != me and target[-1:] != ("__init__",) and len(target) > 1:
+                deps.add(target)
+        graph[me] = deps
+
+    def cycle_from(start):
+        stack, seen = [(start, (start,))], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in graph.get(node, ()):
+                if nxt == start:
+                    return path + (start,)
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, path + (nxt,)))
+        return None
+
+    # a package's __init__ re-exports its modules: only module-to-module cycles count
+    cycles = [c for m in graph if not any(m == p[:-1] for p in modules if p[-1] == "__init__")
+              and (c := cycle_from(m)) and not any(any(x == p[:-1] for p in modules if p[-1] == "__init__")
+                                                   for x in c)]
+    assert not cycles, [" -> ".join(".".join(x) for x in c) for c in cycles]

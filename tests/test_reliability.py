@@ -267,3 +267,19 @@ def test_theorem_1_in_another_basis_is_solved_in_the_canonical_one():
     # and the simulated loop (the kernel, the user's coordinates) runs
     res = ilc.ILCLoop(p, ilc.IndirectLaw(d.law.L, d.law.K1, d.law.K2, 0.0, 0.0)).run(trials=2, disturbance=np.ones(51))
     assert np.all(np.isfinite(res.rms))
+
+
+def test_a_huge_run_is_refused_before_anything_is_allocated():
+    # realisations=10**8 with keep="rms": the kept kappa array alone is 150 GiB; numpy's own
+    # MemoryError (from Draws) came before the package's check
+    proc = ilc.cases.injection_molding(tau=4)
+    with pytest.raises(ilc.TooLargeError, match="realisations=100000000"):
+        ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "indirect")).run(2, realisations=10 ** 8, keep="rms")
+
+
+@pytest.mark.parametrize("radius", [1e308, 2e6])
+def test_a_radius_beyond_what_the_lmis_carry_is_refused(radius):
+    # radius=1e308 ended in numpy's LinAlgError inside the solve
+    proc = ilc.cases.injection_molding(tau=4)
+    with pytest.raises(ValueError, match="radius: expected at most 1e"):
+        ilc.certify(proc, ilc.cases.paper_gains(2, "indirect"), radius=radius)

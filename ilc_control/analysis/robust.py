@@ -39,6 +39,8 @@ from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, 
 __all__ = ["RobustCertificate", "certify", "destabilising_search"]
 
 PARTS = ("all", "inner")
+#: the largest radius certify accepts
+MAX_RADIUS = 1e6
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,10 @@ def _prepare(process: Any, gains: Any, radius: float | None, model: str, part: s
     if radius is None:      # a design's own radius, else the process's
         radius = getattr(gains, "radius", None) if gains is not law else None
     r = process.radius if radius is None else as_positive_float("radius", radius, allow_zero=True)
+    if r > MAX_RADIUS:
+        # r^2 multiplies the LMIs' data: past this their entries span more than double precision
+        # resolves (radius=1e308 ended in a LinAlgError inside the solver)
+        raise ValueError(f"radius: expected at most {MAX_RADIUS:g} (the LMIs carry r^2), got {r!r}")
     if r > 0 and process.uncertainty is None:
         raise ValueError("radius: this process has no uncertainty description (D, Fa, Fb)")
     return law, r

@@ -50,12 +50,22 @@ class Draws:
         self.depth = trials if mode == "fresh" else 1
         random_kappa = process.uncertainty is not None and mode in ("repeated", "fresh")
         self.kappa_draws = M * self.depth * T if random_kappa else 0
-        self.kappa_kept = np.empty((M, self.depth, T)) if keep_kappa else None
+        # allocated by allocate(), after the caller's memory check: at realisations=10**8 this array
+        # alone is 150 GiB, and numpy's MemoryError would come before the package's TooLargeError
+        self.keep_kappa = keep_kappa
+        self.kappa_kept: np.ndarray | None = None
         self.streamed = M > block and isinstance(rng.bit_generator, _JUMPABLE)
         random = self.kappa_draws > 0 or not dist.repetitive
         # exactly PCG64: pcg reproduces its stream (a subclass could change it; DXSM is another generator)
         self.in_kernel = in_kernel and random and type(rng.bit_generator) is np.random.PCG64
-        self.kappa_out = self.kappa_kept if self.kappa_kept is not None else np.empty((0, 1, 1))
+        self.kappa_out = np.empty((0, 1, 1))
+
+    def allocate(self) -> "Draws":
+        """Allocate the kept kappa realisation (once the request's memory has been checked)."""
+        if self.keep_kappa and self.kappa_kept is None:
+            self.kappa_kept = np.empty((self.M, self.depth, self.process.samples))
+            self.kappa_out = self.kappa_kept
+        return self
 
     def _kappa(self, m: int, rng: np.random.Generator) -> np.ndarray:
         proc = self.process

@@ -159,6 +159,7 @@ class _Loop(ABC):
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
                      _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
+        draws.allocate()
         rms, y, u, s = run_blocks(self._prepared(model == "delay_free"), draws, M, trials, keep=keep,
                                   threads=threads)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]

@@ -6,7 +6,7 @@ import dataclasses
 import functools
 import time
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,7 +15,9 @@ from ..design import design_direct_ilc, design_indirect_ilc, design_inner_loop
 from ..exceptions import (DimensionError, DivergenceWarning, InaccurateSolutionWarning, InfeasibleDesignError,
                           ModelWarning, NumericalFailureError)
 from ..sim import DirectILCLoop, ILCLoop, metrics
-from .grid import Point, Settings
+
+if TYPE_CHECKING:       # for the annotations only: grid.Sweep.run -> run -> this module (no import cycle)
+    from .grid import Point, Settings
 
 __all__ = ["evaluate", "MEASURES"]
 

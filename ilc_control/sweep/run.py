@@ -11,14 +11,16 @@ import multiprocessing
 import os
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._blas import single_blas_thread
 from .._validation import as_int
-from .grid import Point, Sweep
 from .point import evaluate
 from .result import SweepResult
 from .store import Store
+
+if TYPE_CHECKING:       # for the annotations only: grid.Sweep.run imports this module (no import cycle)
+    from .grid import Point, Sweep
 
 __all__ = ["run_sweep"]
 
