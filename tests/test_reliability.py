@@ -283,3 +283,26 @@ def test_a_radius_beyond_what_the_lmis_carry_is_refused(radius):
     proc = ilc.cases.injection_molding(tau=4)
     with pytest.raises(ValueError, match="radius: expected at most 1e"):
         ilc.certify(proc, ilc.cases.paper_gains(2, "indirect"), radius=radius)
+
+
+def test_designs_pickle_with_their_closed_loops():
+    # "Can't pickle local object 'StateSpace.__init__.<locals>.<lambda>'": a design holds
+    # python-control systems; it is saved with them as plain data and rebuilt equal
+    import pickle
+
+    proc = ilc.cases.injection_molding(tau=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        inner = ilc.design_inner_loop(proc, model="delay_free")
+        pd = ilc.design_indirect_ilc(proc, inner, disturbance="repetitive", model="delay_free")
+    for d in (inner, pd):
+        back = pickle.loads(pickle.dumps(d))
+        assert back.law == d.law and back.gamma == d.gamma and back.certificate == d.certificate
+        for name in ("A", "B", "C", "D"):
+            np.testing.assert_array_equal(getattr(back.closed_loop, name), getattr(d.closed_loop, name))
+        assert back.closed_loop.dt == d.closed_loop.dt
+        assert back.closed_loop.input_labels == d.closed_loop.input_labels
+        assert back.closed_loop.output_labels == d.closed_loop.output_labels
+        w = np.linspace(0.01, 3.0, 7)
+        np.testing.assert_array_equal(ct.frequency_response(back.closed_loop, w).magnitude,
+                                      ct.frequency_response(d.closed_loop, w).magnitude)

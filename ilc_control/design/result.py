@@ -73,6 +73,16 @@ class Design:
     warnings: tuple[str, ...] = ()
     elapsed: float = 0.0
 
+    # A python-control StateSpace does not pickle (it holds a lambda); a design does: its systems are
+    # carried as their matrices, sample time, name and signal labels, and rebuilt on loading, so that
+    # designs cross process pools and can be saved.
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: _SavedSystem.of(v) if _is_statespace(v) else v for k, v in self.__dict__.items()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v.rebuild() if isinstance(v, _SavedSystem) else v)
+
     def __getattr__(self, name: str) -> Any:
         # design.hinf_norm is design.measures["hinf_norm"]; design.K2 is design.law.K2
         if name.startswith("__"):
@@ -124,3 +134,36 @@ class Design:
         gains = ", ".join(f"{n}={getattr(self.law, n).ravel()}" for n in self.law.GAINS)
         level = "" if self.gamma is None else f", gamma={self.gamma:.6g}"
         return f"Design({self.lmi}, radius={self.radius:g}, {gains}{level}, {self.certificate})"
+
+
+def _is_statespace(value: Any) -> bool:
+    import sys
+    ct = sys.modules.get("control")       # a design made without python-control loaded holds none
+    return ct is not None and isinstance(value, ct.StateSpace)
+
+
+@dataclass(frozen=True)
+class _SavedSystem:
+    """A ``control.StateSpace`` as plain data, for pickling."""
+
+    A: Any
+    B: Any
+    C: Any
+    D: Any
+    dt: Any
+    name: str
+    inputs: list
+    outputs: list
+    states: list
+
+    @classmethod
+    def of(cls, sys: Any) -> "_SavedSystem":
+        return cls(sys.A, sys.B, sys.C, sys.D, sys.dt, sys.name, list(sys.input_labels), list(sys.output_labels),
+                   list(sys.state_labels))
+
+    def rebuild(self) -> Any:
+        import control as ct
+
+        return ct.ss(self.A, self.B, self.C, self.D, self.dt, name=self.name, inputs=self.inputs,
+                     outputs=self.outputs, states=self.states)
+
