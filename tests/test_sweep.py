@@ -164,3 +164,43 @@ def test_cli_sweep_writes_records_and_maps_and_resumes(tmp_path):
     assert again.returncode == 0 and (tmp_path / "sweep.jsonl").read_text() == records
     bad = subprocess.run(cmd[:4] + ["--tau", "0:x"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--tau: expected first:last[:step]" in bad.stderr
+
+
+_SCRIPT = """
+import warnings
+import ilc_control as ilc
+def my_process(tau=0):
+    return ilc.cases.injection_molding(tau=tau)
+sweep = ilc.Sweep({factory}, tau=[0, 4], radius=[0.3], realisations=2, trials=3, seed=0)
+{body}
+"""
+
+
+def _script(tmp_path, factory, body, *, stdin=False):
+    text = _SCRIPT.format(factory=factory, body=body)
+    if stdin:
+        return subprocess.run([sys.executable, "-"], input=text, capture_output=True, text=True, cwd=tmp_path,
+                              timeout=600)
+    path = tmp_path / "my_sweep.py"
+    path.write_text(text)
+    return subprocess.run([sys.executable, str(path)], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+
+
+def test_an_unguarded_script_gets_the_guard_not_a_broken_pool(tmp_path):
+    # the README's example pasted into a script: spawned workers re-import it, and each would start the
+    # sweep again ("An attempt has been made to start a new process ...", then BrokenProcessPool)
+    out = _script(tmp_path, "ilc.cases.injection_molding", "res = sweep.run(workers=2, progress=False)")
+    assert out.returncode != 0
+    assert 'if __name__ == "__main__":' in out.stderr and "my_sweep.py (line 7)" in out.stderr
+    assert "BrokenProcessPool" not in out.stderr and "bootstrapping" not in out.stderr
+    guarded = _script(tmp_path, "ilc.cases.injection_molding",
+                      'if __name__ == "__main__":\n    print(len(sweep.run(workers=2, progress=False).records))')
+    assert guarded.returncode == 0 and guarded.stdout.strip() == "2", guarded.stderr
+
+
+def test_a_factory_from_stdin_runs_serially_with_a_warning(tmp_path):
+    body = ("with warnings.catch_warnings(record=True) as w:\n    warnings.simplefilter('always')\n"
+            "    res = sweep.run(workers=2, progress=False)\n"
+            "print(len(res.records), any('standard input' in str(x.message) for x in w))")
+    out = _script(tmp_path, "my_process", body, stdin=True)
+    assert out.returncode == 0 and out.stdout.split()[-2:] == ["2", "True"], out.stderr

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import TYPE_CHECKING, Any
@@ -43,6 +45,52 @@ def _pool(sweep: Sweep, todo: list[Point], workers: int) -> Iterator[dict]:
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+_GUARD = ('if __name__ == "__main__":\n    res = sweep.run(...)\n(a process pool starts fresh interpreters that'
+          ' import your script again; unguarded, each would start the sweep once more)')
+
+
+def _unguarded_script_line() -> int | None:
+    """The line of this process's main script that called into the sweep from its top level, outside an
+    ``if __name__ == "__main__":`` block, or None (called from a function, a notebook, or guarded)."""
+    import ast
+    import sys
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or not path or not os.path.isfile(path):
+        return None
+    frame = sys._getframe(1)
+    while frame is not None and frame.f_globals is not vars(main):
+        frame = frame.f_back
+    if frame is None or frame.f_code.co_name != "<module>":
+        return None
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(open(path, encoding="utf-8").read())
+    except (OSError, SyntaxError, UnicodeDecodeError):
+        return None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test) and "__name__" in ast.unparse(node.test):
+            if node.lineno <= line <= (node.end_lineno or node.lineno):
+                return None
+    return line
+
+
+def _pool_problem(sweep: Sweep) -> str | None:
+    """Why a local process pool cannot run this sweep from here: "unguarded" (raise), "stdin" (serial)."""
+    import sys
+
+    if _unguarded_script_line() is not None:
+        return "unguarded"
+    main = sys.modules.get("__main__")
+    factory_module = getattr(sweep.factory, "__module__", None) or getattr(getattr(sweep.factory, "func", None),
+                                                                          "__module__", None)
+    path = getattr(main, "__file__", None)
+    if factory_module == "__main__" and not (path and os.path.isfile(path)):
+        return "stdin"          # a worker cannot import a factory defined in a script read from stdin or -c
+    return None
 
 
 def _dask(sweep: Sweep, todo: list[Point], client: Any) -> Iterator[dict]:
@@ -92,7 +140,18 @@ def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, s
     elif workers == 1 or len(todo) <= 1:
         stream = _serial(sweep, todo)
     else:
-        stream = _pool(sweep, todo, min(workers, len(todo)))
+        problem = _pool_problem(sweep)
+        if problem == "unguarded":
+            raise RuntimeError(f"Sweep.run on a process pool was called at the top level of the script"
+                               f" {sys.modules['__main__'].__file__} (line {_unguarded_script_line()}): put it"
+                               f" under\n{_GUARD}; or run serially with workers=1")
+        if problem == "stdin":
+            warnings.warn("Sweep.run: the factory is defined in a script read from standard input (or -c), which"
+                          " a worker process cannot import; running the points serially in this process",
+                          RuntimeWarning, stacklevel=3)
+            stream = _serial(sweep, todo)
+        else:
+            stream = _pool(sweep, todo, min(workers, len(todo)))
     bar = None
     if progress and todo:
         from tqdm.auto import tqdm
