@@ -19,6 +19,14 @@ from .exceptions import DimensionError, TooLargeError
 Matrix = Any
 
 
+def refuse_complex(name: str, value: Any) -> None:
+    """A complex array would be cut to its real part by ``dtype=float`` (with only numpy's
+    ComplexWarning): refused instead."""
+    if isinstance(value, complex) or (not isinstance(value, (str, bytes)) and np.iscomplexobj(value)):
+        raise TypeError(f"{name}: expected real numbers, got complex values (their imaginary parts would be"
+                        " dropped)")
+
+
 def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None] | None = None, *,
               allow_empty: bool = False) -> np.ndarray:
     """Return ``value`` as a finite, read-only 2-D float array.
@@ -29,6 +37,7 @@ def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None] | None
     """
     if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray) and value.dtype == bool):
         raise TypeError(f"{name}: expected a numeric array, got a boolean {value!r}")
+    refuse_complex(name, value)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -60,6 +69,7 @@ def as_signal(name: str, value: Any, length: int, channels: int | None = None) -
 
     A 1-D array is one channel.
     """
+    refuse_complex(name, value)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:

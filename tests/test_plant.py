@@ -143,3 +143,34 @@ def test_batch_process_is_validated_and_frozen():
         dataclasses.replace(proc, uncertainty=ilc.NormBoundedUncertainty(np.eye(2), np.eye(2), np.ones((2, 2))))
     with pytest.raises(TypeError, match="uncertainty"):
         dataclasses.replace(proc, uncertainty="big")
+
+
+def test_a_transfer_function_is_realised_as_plant_from_tf_does():
+    import control as ct
+
+    proc = ilc.cases.injection_molding(tau=4)
+    tf = ct.tf([1.2390, -0.9282], [1, -1.607, 0.6086], dt=1)          # (58) as python-control users write it
+    p2 = ilc.BatchProcess(plant=tf, Bd=proc.Bd, tau=4, alpha=proc.alpha, reference=proc.reference,
+                          uncertainty=proc.uncertainty)
+    ref = ilc.plant_from_tf(tf)
+    for name in ("A", "B", "C"):
+        np.testing.assert_array_equal(getattr(p2, name), getattr(ref, name))
+        np.testing.assert_allclose(getattr(p2, name), getattr(proc, name), rtol=0, atol=0)   # the paper's (58)
+    with pytest.raises(ilc.DimensionError, match="SISO"):
+        ilc.BatchProcess(plant=ct.tf([[[1], [1]]], [[[1, -0.5], [1, -0.2]]], dt=1), Bd=proc.Bd, tau=4,
+                         alpha=proc.alpha, reference=proc.reference)
+
+
+@pytest.mark.parametrize("field", ["reference", "Bd"])
+def test_complex_arrays_are_refused_not_cut_to_their_real_part(field):
+    proc = ilc.cases.injection_molding(tau=4)
+    kw = dict(plant=proc.plant, Bd=proc.Bd, tau=4, alpha=proc.alpha, reference=proc.reference)
+    kw[field] = kw[field] + 1j
+    with pytest.raises(TypeError, match=f"{field}: expected real numbers, got complex"):
+        ilc.BatchProcess(**kw)
+
+
+def test_a_complex_disturbance_is_refused():
+    proc = ilc.cases.injection_molding(tau=4)
+    with pytest.raises(TypeError, match="disturbance: expected real numbers"):
+        ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "indirect")).run(2, disturbance=np.ones(proc.samples) * 1j)

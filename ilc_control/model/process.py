@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from .._validation import Matrix, as_int, as_matrix, as_signal
+from .._validation import Matrix, as_int, as_matrix, as_signal, refuse_complex
 from ..exceptions import DimensionError, ModelWarning
-from .plant import add_input_delay, require_discrete
+from .plant import add_input_delay, plant_from_tf, require_discrete
 from .uncertainty import NormBoundedUncertainty
 
 __all__ = ["BatchProcess"]
@@ -25,8 +25,9 @@ class BatchProcess:
 
     Parameters
     ----------
-    plant : control.StateSpace
-        Nominal delay-free plant, discrete time, strictly proper (``D = 0``).
+    plant : control.StateSpace or control.TransferFunction
+        Nominal delay-free plant, discrete time, strictly proper (``D = 0``). A SISO transfer function
+        P(z^-1) is realised as :func:`~ilc_control.plant_from_tf` does (observable canonical form).
     Bd : array_like, shape (n, nd)
         Disturbance input matrix.
     tau : int
@@ -57,9 +58,16 @@ class BatchProcess:
     name: str = field(default="", compare=False)
 
     def __post_init__(self):
+        if isinstance(self.plant, ct.TransferFunction):
+            # as python-control users write it: P(z^-1) in its observable canonical realisation, the one
+            # plant_from_tf builds (ERRATA C1); MIMO transfer functions have no canonical one here
+            object.__setattr__(self, "plant", plant_from_tf(self.plant))
         require_discrete("plant", self.plant)
         if not isinstance(self.plant, ct.StateSpace):
-            raise TypeError(f"plant: expected a control.StateSpace, got {type(self.plant).__name__}")
+            raise TypeError(f"plant: expected a control.StateSpace or a SISO control.TransferFunction, got"
+                            f" {type(self.plant).__name__}")
+        for label in ("A", "B", "C", "D"):
+            refuse_complex(f"plant.{label}", getattr(self.plant, label))
         n, m, p = self.plant.nstates, self.plant.ninputs, self.plant.noutputs
         if np.any(self.plant.D != 0):
             raise ValueError("plant: expected a strictly proper plant (D = 0): y(t) = C x(t) in (3)")

@@ -12,7 +12,7 @@ import control as ct
 import numpy as np
 from scipy.signal import lfilter
 
-from .._validation import as_int, as_positive_float, as_signal, choice
+from .._validation import as_int, as_positive_float, as_signal, choice, refuse_complex
 
 __all__ = [
     "paper_reference",
@@ -97,6 +97,7 @@ class Disturbance:
     """
 
     def __init__(self, signal: Any, *, bound: float = 0.0, label: str = "custom") -> None:
+        refuse_complex("disturbance", signal)
         sig = np.asarray(signal, dtype=float)
         self.signal = as_signal("disturbance", sig, sig.shape[-1] if sig.ndim else 0)
         self.bound = as_positive_float("bound", bound, allow_zero=True)
