@@ -179,8 +179,11 @@ def _compile(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ilc_control",
-                                     description="ilc-control: ILC for batch processes with input delay")
+    # the name the user typed: the console script or the module
+    prog = "ilc-control" if Path(sys.argv[0]).name == "ilc-control" else "python -m ilc_control"
+    parser = argparse.ArgumentParser(prog=prog, description="ilc-control: ILC for batch processes with input delay")
+    from . import __version__
+    parser.add_argument("--version", action="version", version=f"ilc-control {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="simulate a case of the paper with its published gains")
     sim.add_argument("--case", type=int, choices=(1, 2, 3), default=1,

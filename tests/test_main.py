@@ -78,3 +78,18 @@ def test_compile_fills_numbas_cache_for_every_later_run(tmp_path):
     assert later.returncode == 0, later.stderr
     misses, hits = map(int, later.stdout.split())
     assert misses == 0 and hits >= 4
+
+
+def test_version_and_the_name_the_user_typed():
+    from pathlib import Path
+
+    import ilc_control as ilc
+
+    out = subprocess.run([sys.executable, "-m", "ilc_control", "--version"], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == f"ilc-control {ilc.__version__}"
+    script = Path(sys.executable).parent / "ilc-control"      # the console script pip installs beside python
+    assert script.exists()
+    helped = subprocess.run([str(script), "--help"], capture_output=True, text=True)
+    assert helped.stdout.startswith("usage: ilc-control ")
+    helped = subprocess.run([sys.executable, "-m", "ilc_control", "--help"], capture_output=True, text=True)
+    assert helped.stdout.startswith("usage: python -m ilc_control ")
