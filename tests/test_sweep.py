@@ -204,3 +204,121 @@ def test_a_factory_from_stdin_runs_serially_with_a_warning(tmp_path):
             "print(len(res.records), any('standard input' in str(x.message) for x in w))")
     out = _script(tmp_path, "my_process", body, stdin=True)
     assert out.returncode == 0 and out.stdout.split()[-2:] == ["2", "True"], out.stderr
+
+
+def _store_lines(path):
+    return path.read_text().splitlines()
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory, serial):
+    """A store of the SMALL sweep (4 points), made once; tests copy it and tamper with the copy."""
+    path = tmp_path_factory.mktemp("store") / "small.jsonl"
+    ilc.Sweep(ilc.cases.injection_molding, **SMALL).run(workers=1, progress=False, store=path)
+    return path
+
+
+def _rerun(path):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = ilc.Sweep(ilc.cases.injection_molding, **SMALL).run(workers=1, progress=False, store=path)
+    return res, [str(w.message) for w in caught if "do not belong" in str(w.message)]
+
+
+def test_a_store_serves_only_records_that_match_their_points(tmp_path, stored, serial):
+    # found with a hand-edited store: a rewritten line, a fractional or negative index, a record of
+    # another sweep, malformed lines; each was served (or crashed the reading) before
+    lines = _store_lines(stored)
+    header, recs = lines[0], [json.loads(x) for x in lines[1:]]
+    other = dict(recs[1], seed=[99, 1])                    # the same parameters, another sweep's seed
+    tampered = [header,
+                json.dumps(dict(recs[0], tau=99, certified=True)),       # claims point 0 at another tau
+                json.dumps(dict(recs[3], index=4.7)),
+                json.dumps(dict(recs[2], index=-1)),
+                json.dumps(other), '{"foo": 1}', "3", "",
+                *[json.dumps(r) for r in recs[2:]]]
+    path = tmp_path / "s.jsonl"
+    path.write_text("\ufeff" + "\n".join(tampered) + "\n")     # a byte-order mark an editor added
+    res, warned = _rerun(path)
+    assert warned and "6 line(s)" in warned[0]
+    assert [r["index"] for r in res.records] == list(range(4))
+    for got, want in zip(res.records, serial.records):
+        assert {k: got[k] for k in ("tau", "radius", "law", "seed", "status", "certified", "rms_final_mean")} == \
+               {k: want[k] for k in ("tau", "radius", "law", "seed", "status", "certified", "rms_final_mean")}
+    # the bad lines are gone from the file, the good ones kept; a second rerun warns of nothing
+    assert len(_store_lines(path)) == 5
+    assert _rerun(path)[1] == []
+
+
+def test_a_torn_last_line_is_cut_atomically(tmp_path, stored, monkeypatch):
+    path = tmp_path / "s.jsonl"
+    text = stored.read_text()
+    path.write_text(text + '{"index": 3, "ta')                # a kill in the middle of a write
+    from ilc_control.sweep import store as store_module
+
+    def failing_replace(src, dst):                             # the repair's last step fails
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(store_module.os, "replace", failing_replace)
+    with pytest.raises(OSError, match="store: cannot write"):
+        _rerun(path)
+    assert path.read_text() == text + '{"index": 3, "ta'      # nothing lost: the file is as it was
+    monkeypatch.undo()
+    res, _ = _rerun(path)
+    assert path.read_text() == text and len(res.records) == 4
+
+
+def test_factories_are_told_apart_or_refused():
+    import functools
+
+    f = ilc.cases.injection_molding
+    a = ilc.Sweep(functools.partial(f, alpha=60), tau=[0], radius=[0.3])
+    b = ilc.Sweep(functools.partial(f, alpha=200), tau=[0], radius=[0.3])
+    assert a.spec_hash() != b.spec_hash() and "alpha=60" in a.spec()["factory"]
+    with pytest.raises(TypeError, match="lambda or a function defined inside another"):
+        ilc.Sweep(lambda tau: f(tau=tau), tau=[0])
+
+    def local(tau):
+        return f(tau=tau)
+
+    with pytest.raises(TypeError, match="define it at module level"):
+        ilc.Sweep(local, tau=[0])
+
+
+def test_bad_clients_and_radii_are_refused_before_anything_is_made(tmp_path):
+    f = ilc.cases.injection_molding
+    with pytest.raises(TypeError, match="client: expected a distributed.Client, got str"):
+        ilc.Sweep(f, tau=[0]).run(client="nonsense", store=tmp_path / "s.jsonl", progress=False)
+    assert not (tmp_path / "s.jsonl").exists()
+    with pytest.raises(TypeError, match="radius: expected numbers"):
+        ilc.Sweep(f, radius="0.5")
+
+
+def test_an_unwritable_store_is_found_before_a_point_is_computed(tmp_path, stored):
+    import os
+
+    if os.geteuid() == 0:               # root writes anywhere: a read-only file system instead
+        path = tmp_path / "s.jsonl"
+        path.write_text(stored.read_text())
+        real = open
+
+        def readonly(p, mode="r", *a, **k):
+            if str(p) == str(path) and "a" in mode:
+                raise PermissionError(13, "Permission denied")
+            return real(p, mode, *a, **k)
+
+        import builtins
+        builtins.open, saved = readonly, builtins.open
+        try:
+            with pytest.raises(OSError, match="store: cannot write"):
+                ilc.Sweep(ilc.cases.injection_molding, **SMALL).run(workers=1, progress=False, store=path)
+        finally:
+            builtins.open = saved
+    else:
+        folder = tmp_path / "ro"
+        folder.mkdir()
+        (folder / "s.jsonl").write_text(stored.read_text())
+        folder.chmod(0o500)
+        (folder / "s.jsonl").chmod(0o400)
+        with pytest.raises(OSError, match="store: cannot write"):
+            ilc.Sweep(ilc.cases.injection_molding, **SMALL).run(workers=1, progress=False, store=folder / "s.jsonl")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import itertools
@@ -74,6 +75,37 @@ class Point:
     def params(self) -> dict:
         return {**self.process, "radius": self.radius, "law": self.law, "disturbance": self.disturbance}
 
+    @property
+    def identity(self) -> dict:
+        """What this point's record must say: its parameters and its seed (a store checks each line)."""
+        return {"index": self.index, **self.params,
+                "seed": [int(self.seed.entropy), *map(int, self.seed.spawn_key)]}  # type: ignore[arg-type]
+
+
+def factory_identity(factory: Any) -> str:
+    """The factory's name, and for a ``functools.partial`` its bound arguments: part of the sweep's hash,
+    so that two sweeps with different factories never share a store.
+
+    A lambda or a function defined inside another has no name a store could keep (every lambda was
+    ``__main__.<lambda>``) and cannot be sent to a worker process: refused.
+    """
+    if isinstance(factory, functools.partial):
+        args = ", ".join([*map(repr, factory.args), *(f"{k}={v!r}" for k, v in sorted(factory.keywords.items()))])
+        return f"functools.partial({factory_identity(factory.func)}{', ' if args else ''}{args})"
+    qualname = getattr(factory, "__qualname__", None)
+    module = getattr(factory, "__module__", None)
+    if qualname is None or module is None:
+        qualname = getattr(type(factory), "__qualname__", None)
+        module = getattr(type(factory), "__module__", None)
+        if qualname is None or module is None:
+            raise TypeError(f"factory: cannot name {factory!r}; give a function defined at module level")
+        return f"{module}.{qualname}(instance {factory!r})"
+    if "<lambda>" in qualname or "<locals>" in qualname:
+        raise TypeError(f"factory: {module}.{qualname} is a lambda or a function defined inside another; a store"
+                        " cannot tell two of them apart and a worker process cannot import it: define it at"
+                        " module level (functools.partial of such a function is fine)")
+    return f"{module}.{qualname}"
+
 
 class Sweep:
     """Design, certify and simulate every point of a grid of processes and designs.
@@ -126,11 +158,16 @@ class Sweep:
             if unknown:
                 raise TypeError(f"{', '.join(unknown)}: not parameters of {getattr(factory, '__name__', factory)}"
                                 f" (it takes {', '.join(sig.parameters) or 'none'})")
+        factory_identity(factory)         # refused now if it cannot be named (nor sent to a worker)
         self.factory = factory
         self.process_params = {k: _values(k, v) for k, v in process_params.items()}
         self.laws = [choice("laws", v, LAWS) for v in _values("laws", laws)]
         self.disturbances = [choice("disturbance", v, DISTURBANCE_KINDS) for v in _values("disturbance", disturbance)]
-        self.radii = [float(v) for v in _values("radius", radius)]
+        radii = _values("radius", radius)
+        bad = [v for v in radii if isinstance(v, (bool, str)) or not isinstance(v, numbers.Real)]
+        if bad:         # radius="0.5" was accepted and became 0.5
+            raise TypeError(f"radius: expected numbers, got {bad!r}")
+        self.radii = [float(v) for v in radii]
         if any(r <= 0 for r in self.radii):
             raise ValueError(f"radius: expected positive values, got {self.radii}")
         choice("uncertainty", uncertainty, tuple(m for m in UNCERTAINTY_MODES if m != "fixed"))
@@ -158,7 +195,7 @@ class Sweep:
 
     def spec(self) -> dict:
         """Everything that decides the numbers of the sweep, as JSON data (the store keeps it)."""
-        return {"factory": f"{getattr(self.factory, '__module__', '?')}.{getattr(self.factory, '__qualname__', '?')}",
+        return {"factory": factory_identity(self.factory),
                 "process_params": self.process_params, "radius": self.radii, "laws": self.laws,
                 "disturbance": self.disturbances, "seed": self.seed,
                 "settings": self.settings.__dict__}

@@ -74,8 +74,8 @@ def _simulate(proc: Any, law: Any, point: Point, settings: Settings) -> dict:
 def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
     """Everything a sweep records about one point; never raises (an error is recorded with its message)."""
     t0 = time.perf_counter()
-    rec: dict = {"index": point.index, **point.params, **dict.fromkeys(MEASURES)}
-    rec["seed"] = [int(point.seed.entropy), *map(int, point.seed.spawn_key)]   # type: ignore[arg-type]
+    rec: dict = {**point.identity, **dict.fromkeys(MEASURES)}
+    rec.update(point.identity)          # the measures' names never hide the point's own
     try:
         proc = _process(factory, point)
         with warnings.catch_warnings():

@@ -61,7 +61,7 @@ def _unguarded_script_line() -> int | None:
     path = getattr(main, "__file__", None)
     if main is None or not path or not os.path.isfile(path):
         return None
-    frame = sys._getframe(1)
+    frame: Any = sys._getframe(1)
     while frame is not None and frame.f_globals is not vars(main):
         frame = frame.f_back
     if frame is None or frame.f_code.co_name != "<module>":
@@ -129,10 +129,14 @@ def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, s
     """
     if client is not None and workers is not None:
         raise ValueError("workers: only without a client (the cluster has its own workers)")
+    if client is not None and not all(callable(getattr(client, name, None)) for name in ("map", "cancel")):
+        # before the store is made: client="nonsense" ended in "'str' object has no attribute 'map'" after it
+        raise TypeError(f"client: expected a distributed.Client, got {type(client).__name__} {client!r}")
     workers = (os.cpu_count() or 1) if workers is None else as_int("workers", workers, minimum=1)
     if not isinstance(progress, bool):
         raise TypeError(f"progress: expected True or False, got {progress!r}")
-    st = None if store is None else Store(store, sweep.spec(), sweep.spec_hash())
+    st = None if store is None else Store(store, sweep.spec(), sweep.spec_hash(),
+                                          {p.index: p.identity for p in sweep.points})
     records: dict[int, dict] = {} if st is None else {i: r for i, r in st.records.items() if i < len(sweep)}
     todo = [p for p in sweep.points if p.index not in records]
     if client is not None:
