@@ -109,10 +109,16 @@ def _taus(text: str) -> list[int]:
             parts = [int(p) for p in text.split(":")]
             if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] <= 0):
                 raise ValueError
-            return list(range(parts[0], parts[1] + 1, parts[2] if len(parts) == 3 else 1))
-        return [int(p) for p in text.split(",")]
+            taus = list(range(parts[0], parts[1] + 1, parts[2] if len(parts) == 3 else 1))
+        else:
+            taus = [int(p) for p in text.split(",")]
+        if not taus or min(taus) < 0:
+            # a negative delay ran every point as "error" and the command exited 0
+            raise ValueError
+        return taus
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected first:last[:step] or a comma list of integers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected first:last[:step] or a comma list of delays >= 0 (integers),"
+                                         f" got {text!r}") from None
 
 
 def _radii(text: str) -> list[float]:
@@ -139,8 +145,16 @@ def _sweep(args):
                   disturbance=args.disturbance, realisations=args.realisations, trials=args.trials, seed=args.seed)
     client = None
     if args.scheduler:
-        from distributed import Client      # the distributed extra
-        client = Client(args.scheduler)
+        try:
+            from distributed import Client      # the distributed extra
+        except ImportError:
+            raise ValueError("--scheduler needs dask's distributed: python -m pip install -e \".[distributed]\"")
+        try:
+            client = Client(args.scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            # a traceback with the library's internals said less than this, and only after 30 s
+            raise ValueError(f"--scheduler {args.scheduler}: no dask scheduler answered there within 10 s"
+                             f" ({type(exc).__name__}: {exc}); give its address as tcp://HOST:PORT") from None
     store = out / "sweep.jsonl"
     try:
         res = sweep.run(client=client, workers=None if client else args.workers, store=store,

@@ -93,3 +93,24 @@ def test_version_and_the_name_the_user_typed():
     assert helped.stdout.startswith("usage: ilc-control ")
     helped = subprocess.run([sys.executable, "-m", "ilc_control", "--help"], capture_output=True, text=True)
     assert helped.stdout.startswith("usage: python -m ilc_control ")
+
+
+def test_sweep_cli_refuses_a_negative_delay(capsys):
+    # --tau -3 ran every point as "error" and exited 0
+    with pytest.raises(SystemExit) as stop:
+        main(["sweep", "--tau", "-3", "--radius", "0.3", "--no-progress"])
+    assert stop.value.code == 2 and "delays >= 0" in capsys.readouterr().err
+
+
+def test_sweep_cli_says_when_no_scheduler_answers(tmp_path, capsys, monkeypatch):
+    # --scheduler nonsense:1 printed the OSError traceback of distributed's internals after 30 s
+    import distributed
+
+    def no_scheduler(address, timeout=None):
+        raise OSError(f"Timed out trying to connect to tcp://{address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", no_scheduler)
+    code = main(["sweep", "--tau", "0", "--radius", "0.3", "--out", str(tmp_path), "--no-progress",
+                 "--scheduler", "nonsense:1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--scheduler nonsense:1: no dask scheduler answered" in err and "Traceback" not in err
