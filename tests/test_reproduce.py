@@ -110,3 +110,13 @@ def test_a_failed_design_exits_non_zero(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(designs, "design_inner_loop", broken)
     assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 1
     assert "error: a design failed (infeasible)" in capsys.readouterr().err
+
+
+def test_every_figure_is_numbered_and_captioned_once(quick_reproduction):
+    # figures 8-14 had no "Fig. N:", and report.md printed each caption twice
+    _, out, r = quick_reproduction
+    report = (out / "report.md").read_text()
+    for f in r["figures"]:
+        number = int(f["file"][3:5])
+        assert f["caption"].startswith(f"Fig. {number}")
+        assert report.count(f["caption"]) == 1, f["file"]

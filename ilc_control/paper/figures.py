@@ -18,6 +18,15 @@ from .specs import FIGURE_MODE, SimSpec
 __all__ = ["write_figures", "start_figures", "finish_figures"]
 
 
+def numbered(name: str, caption: str) -> str:
+    """The caption with its figure's number from the file name (``fig08_...``): the paper's Figs. 2-14,
+    and beyond them the toolbox's own, said as such."""
+    if caption.startswith("Fig. "):
+        return caption
+    number = int(name[3:5])
+    return f"Fig. {number}: {caption}" if number <= 14 else f"Fig. {number} (not in the paper): {caption}"
+
+
 def _key(case, law, gains, tau, mode_id, model="causal"):
     return SimSpec(case, law, gains, tau, "none", None, model).with_mode(mode_id)
 
@@ -33,7 +42,7 @@ class _Writer:
 
     def save(self, fig, name, caption):
         self.step(f"figure {name}", lambda: fig.savefig(self.out / name, dpi=self.dpi))
-        self.written.append({"file": name, "caption": caption})
+        self.written.append({"file": name, "caption": numbered(name, caption)})
 
     def trials_fig(self, key, signal, name, caption, title):
         fig = Figure(figsize=(7, 4), layout="constrained")

@@ -153,7 +153,8 @@ def _rms(r: dict) -> list[str]:
 def _figures(r: dict) -> list[str]:
     lines = ["", "## Figures", ""] if r.get("figures") else []
     for f in r.get("figures", []):
-        lines += [f"![{f['caption']}]({f['file']})", "", f"*{f['file']}*: {f['caption']}", ""]
+        # the caption once, under the picture (as alt text it was shown a second time by some viewers)
+        lines += [f"![{f['file']}]({f['file']})", "", f"*{f['caption']}*", ""]
     return lines
 
 
