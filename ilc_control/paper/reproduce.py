@@ -85,7 +85,8 @@ def simulate_all(objects: dict, settings: Settings,
                  progress: Any = None) -> tuple[dict[SimSpec, TrialResult], dict[str, Any]]:
     """Every simulation of :func:`simulation_specs`; returns the results by spec and their JSON summaries.
 
-    ``progress(text)``, if given, is told which simulation runs (the progress bar's label)."""
+    ``progress(text)``, if given, is called as each simulation starts (the progress bar's label and
+    step: one step per simulation, so that the bar moves and its estimate of the time left holds)."""
     procs = {tau: cases.injection_molding(tau=tau) for tau in (4, 10)}
     ref = procs[4].reference_level
     results, summaries = {}, {}
@@ -156,9 +157,10 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     proc = cases.injection_molding(tau=4)
-    # 18 design steps, the simulations, the certified-radius table and radius map, 16 figures
     table_steps = 2 + (4 if quick else 12) * 3 + len(MAP_TAUS[bool(quick)][0])
-    bar = tqdm(total=19 + table_steps + (16 if figures else 0), desc="reproduce", disable=not progress, unit="step")
+    # 18 design steps, one per simulation, the table's and the map's, the figures
+    bar = tqdm(total=18 + len(simulation_specs()) + table_steps + (16 if figures else 0), desc="reproduce",
+               disable=not progress, unit="step")
     timings = {}
 
     def step(name, fn):
@@ -178,8 +180,19 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         (cert_tasks, cert_table), (map_tasks, map_table) = (certified_tasks(objects, quick=settings.quick),
                                                             radius_map_tasks(objects, quick=settings.quick))
         _submit(pool, cert_tasks + map_tasks, submitted)
-        sims, summaries = step("simulations", lambda: simulate_all(objects, settings,
-                                                                   lambda text: bar.set_postfix_str(text[:40])))
+        started = []
+
+        def one_simulation(text: str) -> None:
+            if started:                 # the one before has finished
+                bar.update(1)
+            started.append(text)
+            bar.set_postfix_str(text[:40])
+
+        t_sims = time.perf_counter()
+        sims, summaries = simulate_all(objects, settings, one_simulation)
+        if started:
+            bar.update(1)
+        timings["simulations"] = time.perf_counter() - t_sims
         # the simulations' figures while the pool computes the certificates (the radius map's last)
         drawing = None
         if figures:
