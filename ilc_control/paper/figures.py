@@ -69,9 +69,10 @@ def _case1(w):
     fig = Figure(figsize=(11, 4), layout="constrained")
     a1, a2 = fig.subplots(1, 2)
     k = _key(1, "indirect", "paper", 4, "none")
-    t1 = "Case 1 (tau = 4, no uncertainty, no disturbance), indirect, paper's gains"
-    plot_trials(w.sims[k], ax=a1, title=t1 + ": outputs")
-    plot_trials(w.sims[k], signal="inputs", ax=a2, title=t1 + ": inputs")
+    # the common part once above both panels: as two panel titles it overlapped and was cut
+    fig.suptitle("Case 1 (tau = 4, no uncertainty, no disturbance), indirect law, paper's gains", fontsize="medium")
+    plot_trials(w.sims[k], ax=a1, title="outputs")
+    plot_trials(w.sims[k], signal="inputs", ax=a2, title="inputs")
     w.save(fig, "fig02_case1_indirect.png",
            "Fig. 2: Case 1 (nominal, no disturbance, tau = 4), indirect law with the paper's gains.")
     w.rms_fig(_both_gains(1, 4, "none"), _LABELS, "fig03_case1_rms.png",
@@ -157,6 +158,10 @@ def _radius_map(w, rmap):
     ax.axhline(0.5, color="r", ls=":", label="the case study's radius 0.5")
     ax.set(xlabel="input delay tau (samples)", ylabel="certified radius ||Delta||", yscale="log",
            title="Injection molding: inner loop certified for the loop that runs, against tau")
+    from matplotlib.ticker import MaxNLocator, NullFormatter
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))       # a delay is a whole number of samples
+    ax.yaxis.set_minor_formatter(NullFormatter())                # decades only: minor labels crowded the axis
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
     w.save(fig, "fig17_radius_vs_tau.png",
