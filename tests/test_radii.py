@@ -37,8 +37,9 @@ def _bisection(proc, law, part, tol):
     return radii.bisect_radius(holds, tol)
 
 
-@pytest.mark.parametrize("tau", [4, 10])
-@pytest.mark.parametrize("part", ["inner", "all"])
+# the full law at tau = 10 (0.10159 against the bisection's 0.10155) is measured by
+# benchmarks/bench_radii.py: its bisection reference costs 10 s of the suite's budget
+@pytest.mark.parametrize("tau, part", [(4, "inner"), (10, "inner"), (4, "all")])
 def test_one_solve_radius_is_the_bisections(procs, tau, part):
     # measured: inner 0.47928 / 0.22302 (bisection 0.47925 / 0.22290), the full law 0.20012 / 0.10159
     proc, tol = procs[tau], 1e-3

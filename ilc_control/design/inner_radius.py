@@ -21,7 +21,7 @@ from ..lmi import LMIProgram
 from ..lmi.program import MINIMISE_ITERATIONS
 from ..model import BatchProcess
 from .structure import OutputStructure
-from .theorem1 import inner_loop_lmi
+from .theorem1 import inner_loop_lmi, structured_variables
 
 __all__ = ["theorem1_radius_lmi", "largest_radius"]
 
@@ -29,25 +29,15 @@ __all__ = ["theorem1_radius_lmi", "largest_radius"]
 def theorem1_radius_lmi(process: BatchProcess) -> LMIProgram:
     """``minimise w``: (14)'s robust-stability rows with eps = 1 and ``w = 1 / r^2`` (see the module)."""
     c = Composite.of(process, 1.0)
-    st = OutputStructure(process.C)
-    n, m, p, q = c.n, c.m, c.p, c.q
-    C = process.C
+    q = c.q
     prog = LMIProgram("largest radius of Theorem 1 (14)")
-    prog.symmetric("W11", n)
-    st.declare(prog, "W22_")
-    prog.matrix("P1", m, n)
-    prog.matrix("M", m, p)
-    prog.matrix("Z", n, p)
+    W, P, R = structured_variables(prog, OutputStructure(process.C), c, process.C)
     prog.scalar("w")
-
-    def W(v, o):
-        return st.W(v, o, "W22_")
 
     def big(v, o):
         Wv = W(v, o)
-        P = o.block([[v.P1, -o.mm(v.M, o.c(C))]])
-        AW = o.mm(o.c(c.A1), Wv) + o.mm(o.c(c.B1), P) + st.observer_term(v.Z, o)
-        FW = o.mm(o.c(c.F1), Wv) + o.mm(o.c(c.Fb), P)
+        AW = o.mm(o.c(c.A1), Wv) + o.mm(o.c(c.B1), P(v, o)) + R(v, o)
+        FW = o.mm(o.c(c.F1), Wv) + o.mm(o.c(c.Fb), P(v, o))
         return o.sym([[-Wv, AW, None, o.c(c.D0)],
                       [-Wv, FW.T, None],
                       [-o.eye(q), None],

@@ -3,34 +3,28 @@ ERRATA A2 that makes the gain recovery (15) exact (see :mod:`ilc_control.design.
 
 from __future__ import annotations
 
+from typing import Any
+
 from ..laws.composite import Composite
 from ..lmi import LMIProgram
 from ..model import BatchProcess
 from .common import W_BOUND
 from .structure import OutputStructure
 
-__all__ = ["inner_loop_lmi", "FORMULATIONS"]
+__all__ = ["inner_loop_lmi", "structured_variables", "FORMULATIONS"]
 
 FORMULATIONS = ("corrected", "as_printed")
 
 
-def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "corrected",
-                   w_bound: float = W_BOUND) -> tuple[LMIProgram, OutputStructure, tuple]:
-    """The LMI program of Theorem 1 (robust if ``radius > 0``), with its structure."""
-    c = Composite.of(process, radius)
-    st = OutputStructure(process.C)
-    n, m, p, nd, q = c.n, c.m, c.p, c.nd, c.q
-    C = process.C
-    robust = radius > 0
-    prog = LMIProgram(f"Theorem 1 ({formulation}{', robust' if robust else ', nominal'})")
-    prog.symmetric("W11", n)
+def structured_variables(prog: LMIProgram, st: OutputStructure, c: Composite, C: Any) -> tuple:
+    """Declare the variables of ERRATA A2's structure (W11, W22, P1, M, Z) and return the builders of
+    ``W = diag(W11, W22)``, ``P = [P1, -M C]`` and ``R = [[0, Z C], [0, -Z C]]``: one place for the
+    structure that makes the gain recovery (15) exact, used by (14) and by its radius program."""
+    prog.symmetric("W11", c.n)
     st.declare(prog, "W22_")
-    prog.matrix("P1", m, n)
-    prog.matrix("M", m, p)
-    prog.matrix("Z", n, p)
-    prog.scalar("rho")
-    if robust:
-        prog.scalar("eps")
+    prog.matrix("P1", c.m, c.n)
+    prog.matrix("M", c.m, c.p)
+    prog.matrix("Z", c.n, c.p)
 
     def W(v, o):
         return st.W(v, o, "W22_")
@@ -40,6 +34,23 @@ def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "
 
     def R(v, o):
         return st.observer_term(v.Z, o)
+
+    return W, P, R
+
+
+def inner_loop_lmi(process: BatchProcess, *, radius: float, formulation: str = "corrected",
+                   w_bound: float = W_BOUND) -> tuple[LMIProgram, OutputStructure, tuple]:
+    """The LMI program of Theorem 1 (robust if ``radius > 0``), with its structure."""
+    c = Composite.of(process, radius)
+    st = OutputStructure(process.C)
+    p, nd, q = c.p, c.nd, c.q
+    C = process.C
+    robust = radius > 0
+    prog = LMIProgram(f"Theorem 1 ({formulation}{', robust' if robust else ', nominal'})")
+    W, P, R = structured_variables(prog, st, c, C)
+    prog.scalar("rho")
+    if robust:
+        prog.scalar("eps")
 
     def big(v, o):
         Wv = W(v, o)

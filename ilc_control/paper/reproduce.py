@@ -180,7 +180,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         (cert_tasks, cert_table), (map_tasks, map_table) = (certified_tasks(objects, quick=settings.quick),
                                                             radius_map_tasks(objects, quick=settings.quick))
         _submit(pool, cert_tasks + map_tasks, submitted)
-        started = []
+        started: list[str] = []
 
         def one_simulation(text: str) -> None:
             if started:                 # the one before has finished
