@@ -212,8 +212,9 @@ def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: s
             if r is not None:
                 return r
     r_opt = radius_optimum(stability_radius_lmi(loop), "max")
-    if isinstance(t_opt, Optimum) or isinstance(t_opt, str):
-        r_opt = (min(r_opt, t_opt) if isinstance(t_opt, Optimum) else t_opt) if isinstance(r_opt, Optimum) else r_opt
+    if isinstance(r_opt, Optimum) and t_opt is not None:
+        # the smaller optimum binds; a trial program without a value ("infeasible", "failed") decides
+        r_opt = min(r_opt, t_opt) if isinstance(t_opt, Optimum) else t_opt
     r = radius_from_optimum(r_opt, holds, tol)
     return r if r is not None else bisect_radius(holds, tol)
 

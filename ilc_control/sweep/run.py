@@ -55,7 +55,6 @@ def _unguarded_script_line() -> int | None:
     """The line of this process's main script that called into the sweep from its top level, outside an
     ``if __name__ == "__main__":`` block, or None (called from a function, a notebook, or guarded)."""
     import ast
-    import sys
 
     main = sys.modules.get("__main__")
     path = getattr(main, "__file__", None)
@@ -78,19 +77,13 @@ def _unguarded_script_line() -> int | None:
     return line
 
 
-def _pool_problem(sweep: Sweep) -> str | None:
-    """Why a local process pool cannot run this sweep from here: "unguarded" (raise), "stdin" (serial)."""
-    import sys
-
-    if _unguarded_script_line() is not None:
-        return "unguarded"
+def _factory_unimportable(sweep: Sweep) -> bool:
+    """The factory is defined in a script read from stdin or ``-c``: a worker process cannot import it."""
     main = sys.modules.get("__main__")
     factory_module = getattr(sweep.factory, "__module__", None) or getattr(getattr(sweep.factory, "func", None),
                                                                           "__module__", None)
     path = getattr(main, "__file__", None)
-    if factory_module == "__main__" and not (path and os.path.isfile(path)):
-        return "stdin"          # a worker cannot import a factory defined in a script read from stdin or -c
-    return None
+    return factory_module == "__main__" and not (path and os.path.isfile(path))
 
 
 def _dask(sweep: Sweep, todo: list[Point], client: Any) -> Iterator[dict]:
@@ -144,12 +137,12 @@ def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, s
     elif workers == 1 or len(todo) <= 1:
         stream = _serial(sweep, todo)
     else:
-        problem = _pool_problem(sweep)
-        if problem == "unguarded":
+        line = _unguarded_script_line()
+        if line is not None:
             raise RuntimeError(f"Sweep.run on a process pool was called at the top level of the script"
-                               f" {sys.modules['__main__'].__file__} (line {_unguarded_script_line()}): put it"
+                               f" {sys.modules['__main__'].__file__} (line {line}): put it"
                                f" under\n{_GUARD}; or run serially with workers=1")
-        if problem == "stdin":
+        if _factory_unimportable(sweep):
             warnings.warn("Sweep.run: the factory is defined in a script read from standard input (or -c), which"
                           " a worker process cannot import; running the points serially in this process",
                           RuntimeWarning, stacklevel=3)
