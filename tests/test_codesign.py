@@ -42,6 +42,17 @@ def test_a_candidate_without_a_design_is_recorded_with_its_reason(proc):
     assert good["improved"] and cd.inner.radius == 0.5
 
 
+def test_the_nominal_rate_objective_keeps_the_fastest_model_and_stays_certified(proc):
+    cd = ilc.codesign_indirect(proc, radius=0.5, objective="nominal_rate", inner_radii=[0.5, 0.55])
+    first, second = cd.history
+    rates = [first["nominal_rate"], second["nominal_rate"]]
+    assert cd.law.measures["nominal_rate"] == min(rates) and cd.inner.radius == [0.5, 0.55][int(np.argmin(rates))]
+    # the model's rate holds in the certificate's own LMI, and the ball stays stable along the trial
+    assert ilc.certified_rate(proc, cd.law.law, radius=0.0, tol=1e-3).rate <= min(rates) + 1e-3
+    assert ilc.certify(proc, cd.law.law, radius=0.5, search=False).certified
+    assert set(first) == {"inner_radius", "nominal_rate", "gamma", "trials_to_1%", "improved", "reason"}
+
+
 def test_the_radius_objective_keeps_the_widest(proc):
     cd = ilc.codesign_indirect(proc, objective="radius", inner_radii=[0.5, 0.6])
     radii = [h["certified_radius"] for h in cd.history]

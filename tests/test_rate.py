@@ -108,6 +108,32 @@ def test_direct_law_rate_objective():
     assert ilc.certified_rate(proc, d, tol=1e-3).rate <= d.measures["rate"] + 1e-3
 
 
+def test_nominal_rate_objective_learns_the_case_study_in_eight_trials_and_stays_certified():
+    # the target: injection molding, tau 4, radius 0.5, a certified law at 1 % of the reference
+    # level within 8 trials (mean of 50 realisations of repeated uncertainty, repetitive disturbance)
+    proc = _with_radius(ilc.cases.injection_molding(tau=4), 0.5)
+    d = ilc.design_direct_ilc(proc, disturbance="repetitive", objective="nominal_rate")
+    fast = ilc.design_direct_ilc(proc, disturbance="repetitive", objective="rate")
+    assert all(d.checks.values()) and d.radius == 0.5
+    # certified over the ball by the certificate's own LMI, judged apart from the design
+    assert ilc.certify(proc, d, search=False).certified
+    assert ilc.certified_rate(proc, d, tol=1e-3).rate <= d.measures["rate"] + 1e-3 < 1
+    # the model's rate holds in the certificate's LMI; the rate design's gains are feasible for this
+    # program (its W certifies both LMIs at its rate), so the model's rate is no slower than theirs
+    model = ilc.certified_rate(proc, d, radius=0.0, tol=1e-3)
+    assert model.rate <= d.measures["nominal_rate"] + 1e-3
+    assert d.measures["nominal_rate"] <= fast.measures["rate"] + 5e-3
+    # the model's certified rate bounds its simulated decay (no uncertainty, no disturbance)
+    rms = ilc.DirectILCLoop(proc, d).run(20, uncertainty="none", disturbance="none", keep="rms").rms
+    k = np.arange(1, 20)
+    assert np.all(rms[1:] / rms[0] <= model.constant * model.rate ** k * (1 + 1e-9))
+    run = dict(uncertainty="repeated", disturbance="repetitive", realisations=50, seed=0, keep="rms")
+    level = 0.01 * proc.reference_level
+    quick = ilc.metrics.trials_to(ilc.DirectILCLoop(proc, d).run(20, **run).rms.mean(axis=0), level)
+    slow = ilc.metrics.trials_to(ilc.DirectILCLoop(proc, fast).run(20, **run).rms.mean(axis=0), level)
+    assert quick <= 8 < slow
+
+
 def test_tradeoff_is_monotone_and_matches_the_certificate(proc01):
     t = ilc.tradeoff(proc01, ilc.cases.paper_gains(2, "indirect"), [0.0, 0.1, 0.2])
     assert np.all(np.diff(t.rates) >= -1e-9)        # a larger ball cannot be learnt faster
@@ -123,6 +149,7 @@ def test_tradeoff_is_monotone_and_matches_the_certificate(proc01):
     ({"objective": "radius", "disturbance": "repetitive", "radius": 0.3}, ValueError, "finds the radius"),
     ({"objective": "radius", "disturbance": "none"}, ValueError, "repetitive"),
     ({"objective": "rate", "disturbance": "nonrepetitive"}, ValueError, "H-infinity"),
+    ({"objective": "nominal_rate", "disturbance": "nonrepetitive"}, ValueError, "H-infinity"),
 ])
 def test_bad_objectives(inner, kwargs, exc, match):
     proc = ilc.cases.injection_molding(tau=4)

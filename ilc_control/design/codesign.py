@@ -44,7 +44,8 @@ INNER_STEPS = (1.0, 1.1, 1.2, 1.35, 1.5)
 class CoDesign:
     """The best inner loop and learning gains found, and every candidate tried.
 
-    ``history[i]``: ``inner_radius``, ``rate`` (``objective="rate"``) or ``certified_radius``
+    ``history[i]``: ``inner_radius``, ``rate`` (``objective="rate"``), ``nominal_rate``
+    (``"nominal_rate"``) or ``certified_radius``
     (``"radius"``), ``gamma`` (the inner loop's level), ``trials_to_1%``, ``improved`` (whether it
     beat every candidate before it) and ``reason`` (None, or why the candidate has no design).
     """
@@ -61,9 +62,14 @@ class CoDesign:
 
     def __repr__(self) -> str:
         best = next(h for h in self.history if h["inner_radius"] == self.inner.radius)
-        key = "rate" if self.objective == "rate" else "certified_radius"
+        key = _key(self.objective)
         return (f"CoDesign({self.objective}: {key} {best[key]:.4g} with the inner loop designed at radius"
                 f" {self.inner.radius:.4g}; {self.iterations} candidates, the first {self.history[0][key]:.4g})")
+
+
+def _key(objective: str) -> str:
+    """The history's column for the objective."""
+    return "certified_radius" if objective == "radius" else objective
 
 
 def codesign_indirect(process: BatchProcess, *, radius: float | None = None, objective: str = "rate",
@@ -76,11 +82,12 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     ----------
     process : BatchProcess
     radius : float, optional
-        The radius the law is certified for (``objective="rate"``; default the process's own).
-    objective : {"rate", "radius"}
+        The radius the law is certified for (the rates' objectives; default the process's own).
+    objective : {"rate", "nominal_rate", "radius"}
+        As in :func:`~ilc_control.design_indirect_ilc`.
     disturbance : {"none", "repetitive"}
     inner_radii : sequence of float, optional
-        The inner loop's design radii to try, each at least ``radius`` for ``objective="rate"``
+        The inner loop's design radii to try, each at least ``radius`` for the rates' objectives
         (default the process's radius times :data:`INNER_STEPS`, stopping at the first without a
         design).
 
@@ -97,7 +104,7 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     True
     """
     check_process(process)
-    choice("objective", objective, ("rate", "radius"))
+    choice("objective", objective, ("rate", "nominal_rate", "radius"))
     choice("disturbance", disturbance, ("none", "repetitive"))
     if objective == "radius" and disturbance != "repetitive":
         raise ValueError('objective="radius": expected disturbance="repetitive" (the objective designs pose'
@@ -113,13 +120,13 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
         refuse_complex("inner_radii", inner_radii)
         candidates = [float(x) for x in np.atleast_1d(np.asarray(inner_radii, dtype=float))]
         # the rate is certified at r, so its inner loop must be too; the radius objective has no r of its own
-        least = r if objective == "rate" else 0.0
+        least = r if objective != "radius" else 0.0
         if not candidates or not all(np.isfinite(candidates)) or min(candidates) < least:
-            what = f"{least:g} (the law's radius)" if objective == "rate" else f"{least:g}"
+            what = f"{least:g} (the law's radius)" if objective != "radius" else f"{least:g}"
             raise ValueError(f"inner_radii: expected finite radii of at least {what}, got {inner_radii!r}")
         stop_at_first_failure = False
-    key = "rate" if objective == "rate" else "certified_radius"
-    better = (lambda a, b: a < b) if objective == "rate" else (lambda a, b: a > b)
+    key = _key(objective)
+    better = (lambda a, b: a < b) if objective != "radius" else (lambda a, b: a > b)
     history: list[dict] = []
     best: tuple | None = None
     for rho in candidates:
@@ -135,7 +142,7 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
             if stop_at_first_failure:
                 break
             continue
-        value = law.measures["rate"] if objective == "rate" else law.radius
+        value = law.measures[key] if objective != "radius" else law.radius
         row.update({key: float(value), "gamma": float(inner.gamma),
                     "trials_to_1%": float(law.measures["trials_to_1%"])})
         if best is None or better(value, best[0]):

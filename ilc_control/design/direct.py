@@ -128,10 +128,11 @@ def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radiu
         of that joint design, then ``Kd2, Kd3`` designed again on the repetitive process of the
         loop that runs (Theorem 2, 3 or 4 with the within-trial gains fixed); the joint LMI has
         no convex form on the delayed loop. The certificate is the second LMI's.
-    objective : {"feasible", "rate", "radius"}
-        As in :func:`design_indirect_ilc`: ``"rate"`` or ``"radius"`` keep ``Ld, Kd1`` of the joint
+    objective : {"feasible", "rate", "nominal_rate", "radius"}
+        As in :func:`design_indirect_ilc`: the objectives keep ``Ld, Kd1`` of the joint
         design ((66) for "none", (68) otherwise) and choose ``Kd2, Kd3`` on the chosen model for the
-        fastest certified rate, or for the largest certified radius.
+        fastest certified rate (over the ball, or of the model with the ball stable along the
+        trial), or for the largest certified radius.
 
     Returns
     -------

@@ -52,15 +52,20 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
         ``"causal"`` (default): the LMIs posed on the repetitive process of the loop that runs,
         with the true delay (at plant time the set-point law acts tau samples ahead);
         ``"delay_free"``: on the paper's (28) (the reproduction's).
-    objective : {"feasible", "rate", "radius"}
+    objective : {"feasible", "rate", "nominal_rate", "radius"}
         ``"feasible"`` (default): Theorem 2, 3 or 4 as the paper poses them, a feasibility problem
         whose solver returns a cautious interior point (the reproduction's). ``"rate"``: the gains
         of the fastest trial-to-trial contraction certified over the whole uncertainty ball
-        (:mod:`ilc_control.design.rate`; ``disturbance`` "none" or "repetitive"). ``"radius"``: the
+        (:mod:`ilc_control.design.rate`; ``disturbance`` "none" or "repetitive").
+        ``"nominal_rate"``: the fastest contraction certified for the model (``Delta = 0``) among
+        gains certified stable along the trial over the whole ball; it learns faster on most plants
+        of the ball (injection molding, tau = 4, radius 0.5, the direct law: 8 trials to 1 % of the
+        reference level against 9 for ``"rate"``), and guarantees less for the worst one
+        (``measures["nominal_rate"]`` carries the model's rate). ``"radius"``: the
         gains certified for the largest radius, which the result's ``radius`` then holds
-        (``disturbance="repetitive"``, no ``radius``). Both carry ``measures["rate"]``, the rate
-        :func:`~ilc_control.certified_rate` certifies, and the trials it implies to 1 % and 0.1 % of
-        the first trial's error (``measures["trials_to_1%"]``, an upper bound).
+        (``disturbance="repetitive"``, no ``radius``). All carry ``measures["rate"]``, the rate
+        :func:`~ilc_control.certified_rate` certifies over the ball, and the trials it implies to 1 %
+        and 0.1 % of the first trial's error (``measures["trials_to_1%"]``, an upper bound).
 
     Returns
     -------

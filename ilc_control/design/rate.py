@@ -15,6 +15,11 @@ dual with ``W = S^-1 = diag(W_x, W_e, W_p)`` (state, last error, pass profile), 
 It is linear in ``(W, R1, R2, eps)`` for fixed ``lam`` and ``r``:
 
 * ``objective="rate"``: the smallest ``lam`` by bisection (feasibility is monotone in ``lam``);
+* ``objective="nominal_rate"``: the smallest ``lam`` of the model (``Delta = 0``) with stability along
+  the trial (``lam = 1``) for every ``||Delta|| <= r`` in the same ``(W, R1, R2)``: one Lyapunov
+  matrix for both LMIs keeps them linear in the gains (the usual multi-objective price). The
+  worst case only has to stay stable, not contract fast, so the gains may learn faster where the
+  model is right, which is where most plants in the ball are;
 * ``objective="radius"``: at ``lam = 1`` the LMI is homogeneous, so with ``eps = 1`` the radius
   enters as ``s = r^2`` and one SDP gives the largest; the gains are then those of the fastest
   rate just inside it.
@@ -31,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import choice
-from ..analysis import certified_radius
+from ..analysis import certified_radius, certified_rate
 from ..analysis.causal_lmis import RADIUS_BOUND, S_CAP
 from ..analysis.radii import Optimum, radius_optimum
 from ..analysis.rate import rate_bisection, rate_certificate
@@ -41,10 +46,10 @@ from ..laws.causal import UncertainLoop, learning_loop
 from ..lmi import LMIProgram, LMISolution
 from .common import ilc_design
 
-__all__ = ["OBJECTIVES", "rate_design_lmi", "radius_design_lmi", "fastest_gains", "widest_radius", "objective_gains",
+__all__ = ["OBJECTIVES", "rate_design_lmi", "nominal_rate_design_lmi", "radius_design_lmi", "fastest_gains", "widest_radius", "objective_gains",
            "rate_checks", "with_learning_gains", "objective_design"]
 
-OBJECTIVES = ("feasible", "rate", "radius")
+OBJECTIVES = ("feasible", "rate", "nominal_rate", "radius")
 #: the absolute accuracy of a designed rate (its bisection's); 5e-3 moves the trials a rate implies
 #: by under 5 % at rate 0.9
 RATE_TOL = 5e-3
@@ -106,6 +111,22 @@ def rate_design_lmi(loop: UncertainLoop, radius: float, lam: float) -> LMIProgra
     return prog
 
 
+def nominal_rate_design_lmi(loop: UncertainLoop, radius: float, lam: float) -> LMIProgram:
+    """Feasibility: learning gains for which the model (``Delta = 0``) contracts by ``lam`` from trial
+    to trial and the loop is stable along the trial for every ``||Delta|| <= radius``, one ``W`` for both."""
+    prog = LMIProgram(f"learning gains at nominal rate {lam:.6g}, stable along the trial at radius {radius:g}")
+    _declare(prog, loop)
+    prog.lmi("along the trial at the rate, Delta = 0", lambda v, o: _blocks(loop, v, o, lam))
+    if radius > 0:
+        prog.scalar("eps")
+        r2 = float(radius) ** 2
+        prog.lmi("along the trial, every ||Delta|| <= r", lambda v, o: _blocks(loop, v, o, 1.0, v.eps * r2, v.eps))
+        prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
+    prog.positive("W > 0", _W)
+    prog.bound("W <= I", _W, 1.0)     # homogeneous: normalise
+    return prog
+
+
 def radius_design_lmi(loop: UncertainLoop) -> LMIProgram:
     """``maximise s = r^2`` over learning gains: the largest radius of stability along the trial any
     gains reach on this loop (the LMI at ``lam = 1`` with ``eps = 1``; closed, a value)."""
@@ -125,15 +146,18 @@ def _gains(sol: LMISolution) -> tuple[np.ndarray, np.ndarray]:
     return val["R1"] @ np.linalg.inv(val["We"]), val["R2"] @ np.linalg.inv(val["Wp"])
 
 
-def fastest_gains(loop: UncertainLoop, radius: float, tol: float,
-                  solver: str = "cvxopt") -> tuple[np.ndarray, np.ndarray, float, LMISolution]:
-    """The learning gains of the smallest certified rate at ``radius``: ``(K, K4, lam, solution)``.
+def fastest_gains(loop: UncertainLoop, radius: float, tol: float, solver: str = "cvxopt", *,
+                  nominal: bool = False) -> tuple[np.ndarray, np.ndarray, float, LMISolution]:
+    """The learning gains of the smallest certified rate at ``radius`` (``nominal``: of the model's rate,
+    stable along the trial at ``radius``): ``(K, K4, lam, solution)``.
 
     Raises InfeasibleDesignError when no gains make the loop stable along the trial at the radius.
     """
+    program = nominal_rate_design_lmi if nominal else rate_design_lmi
+
     def feasible(lam: float) -> LMISolution | None:
         try:
-            return rate_design_lmi(loop, radius, lam).solve(solver=solver)
+            return program(loop, radius, lam).solve(solver=solver)
         except InfeasibleDesignError:
             return None
         except NumericalFailureError:
@@ -165,11 +189,11 @@ RADIUS_BACKOFFS = (1e-3, 3e-3, 1e-2, 2e-2, 3.5e-2, 5e-2, 0.1)
 def objective_gains(loop: UncertainLoop, *, objective: str, radius: float, inner_radius: float | None,
                     tol: float = RATE_TOL,
                     solver: str = "cvxopt") -> tuple[np.ndarray, np.ndarray, float, float, LMISolution]:
-    """Learning gains for ``objective`` ("rate" at ``radius``, or "radius"): ``(K, K4, radius, rate,
-    solution)``. For "radius", ``inner_radius`` is how far the loop within a trial is certified (None:
+    """Learning gains for ``objective`` ("rate" or "nominal_rate" at ``radius``, or "radius"): ``(K, K4,
+    radius, rate, solution)``. For "radius", ``inner_radius`` is how far the loop within a trial is certified (None:
     not limiting); the gains are the fastest at the smaller of the two radii, just inside."""
-    if objective == "rate":
-        K, K4, lam, sol = fastest_gains(loop, radius, tol, solver)
+    if objective in ("rate", "nominal_rate"):
+        K, K4, lam, sol = fastest_gains(loop, radius, tol, solver, nominal=objective == "nominal_rate")
         return K, K4, radius, lam, sol
     opt = widest_radius(loop, solver)
     if not isinstance(opt, Optimum):
@@ -189,18 +213,31 @@ def objective_gains(loop: UncertainLoop, *, objective: str, radius: float, inner
     raise last
 
 
-def rate_checks(process: Any, law: Any, radius: float, lam: float,
-                model: str) -> tuple[dict[str, bool], dict[str, float]]:
+def rate_checks(process: Any, law: Any, radius: float, lam: float, model: str,
+                nominal: bool = False) -> tuple[dict[str, bool], dict[str, float]]:
     """The independent check of a rate or radius design: the certificate's own LMI (state block
     full, the inner loop included; a superset of the design's block-diagonal one) holds for the law
-    at the radius and at the design's rate. The measures carry that rate and what it implies."""
-    rate = rate_certificate(process, law, lam, radius=radius, model=model)
-    ok = rate.rate is not None
-    measures = {"rate": float("nan") if rate.rate is None else rate.rate, "rate_constant": rate.constant}
+    at the radius and at the design's rate. The measures carry that rate and what it implies.
+
+    ``nominal`` (a "nominal_rate" design): the certificate's LMI holds at ``lam`` for the model and at
+    rate 1 over the ball; the rate over the ball is then found by the certificate's bisection
+    (:func:`~ilc_control.certified_rate`), and the trials are those it guarantees."""
+    if nominal:
+        model_rate = rate_certificate(process, law, lam, radius=0.0, model=model)
+        stable = rate_certificate(process, law, 1.0, radius=radius, model=model)
+        checks = {"nominal rate certified by the certificate's LMI": model_rate.rate is not None,
+                  "stable along the trial over the ball (the certificate's LMI)": stable.rate is not None}
+        rate = certified_rate(process, law, radius=radius, model=model, tol=RATE_TOL) if stable.rate else stable
+        extra = {"nominal_rate": lam, "nominal_rate_constant": model_rate.constant}
+    else:
+        rate = rate_certificate(process, law, lam, radius=radius, model=model)
+        checks = {"rate certified by the certificate's LMI": rate.rate is not None}
+        extra = {}
+    measures = {"rate": float("nan") if rate.rate is None else rate.rate, "rate_constant": rate.constant, **extra}
     for f, name in ((0.01, "trials_to_1%"), (0.001, "trials_to_0.1%")):
         k = rate.trials_to(f)
         measures[name] = float("nan") if k is None else float(k)
-    return {"rate certified by the certificate's LMI": bool(ok)}, measures
+    return checks, measures
 
 
 def check_objective(objective: Any, disturbance: str, radius: Any) -> str:
@@ -243,11 +280,12 @@ def objective_design(process: Any, base: Any, objective: str, r: float, model: s
     recovery)."""
     K, K4, r, lam, sol = objective_gains(learning_loop(base, process, model), objective=objective, radius=r,
                                          inner_radius=inner_radius(process, base, model, objective), solver=solver)
-    what = "the fastest certified rate" if objective == "rate" else "the largest certified radius"
+    what = {"rate": "the fastest certified rate", "nominal_rate": "the fastest certified rate of the model, stable"
+            " along the trial over the ball", "radius": "the largest certified radius"}[objective]
     part = "Kd2, Kd3 (Ld, Kd1 of the joint LMI)" if isinstance(base, DirectLaw) else "learning gains"
     where = " on the loop that runs" if model == "causal" else ""
     law = with_learning_gains(base, K, K4, f"designed: {part} for {what}{where}, radius {r:g}")
-    more, rate = rate_checks(process, law, r, lam, model)
+    more, rate = rate_checks(process, law, r, lam, model, nominal=objective == "nominal_rate")
     return ilc_design(process, law, sol, lmi=f"along the trial, {objective} objective"
                       + (", causal loop" if model == "causal" else ""), radius=r,
                       disturbance="none" if r == 0 else "repetitive", level="gamma",
