@@ -69,6 +69,8 @@ _LAZY = {
     "Tradeoff": "design.tradeoff",
     "codesign_indirect": "design.codesign",
     "CoDesign": "design.codesign",
+    "joint_design": "design.joint",
+    "JointDesign": "design.joint",
     "Sweep": "sweep.grid",
     "SweepResult": "sweep.result",
     "reproduce": "paper.reproduce",

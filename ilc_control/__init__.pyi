@@ -33,6 +33,8 @@ from .design.tradeoff import Tradeoff as Tradeoff
 from .design.tradeoff import tradeoff as tradeoff
 from .design.codesign import CoDesign as CoDesign
 from .design.codesign import codesign_indirect as codesign_indirect
+from .design.joint import JointDesign as JointDesign
+from .design.joint import joint_design as joint_design
 from .laws import DirectGains as DirectGains
 from .laws import IndirectGains as IndirectGains
 from .laws.base import law_from_dict as law_from_dict

@@ -1,0 +1,87 @@
+"""All the gains of a law at once for the largest certified radius: joint_design.
+
+Judged apart from the steps that propose the gains: by certify's LMIs, by certified_radius (its own
+SDPs), and against the full-information bound no causal controller passes."""
+
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.design.joint import _Affine, _groups
+
+
+@pytest.fixture(scope="module")
+def proc():
+    return ilc.cases.injection_molding(tau=4)
+
+
+@pytest.fixture(scope="module")
+def start(proc):
+    return ilc.design_direct_ilc(proc, disturbance="repetitive", objective="radius")
+
+
+@pytest.fixture(scope="module")
+def joint(proc, start):
+    return ilc.joint_design(proc, start, iterations=3)
+
+
+def test_the_direct_law_designed_jointly_is_certified_further(proc, start, joint):
+    radii = [h["radius"] for h in joint.history]
+    assert joint.iterations == 3 and all(h["improved"] for h in joint.history[1:])
+    assert np.all(np.diff(radii) > 0)                                   # monotone, each iterate kept
+    assert joint.start_radius == pytest.approx(ilc.certified_radius(proc, start), rel=1e-9)
+    # measured: 0.7374 -> 0.763 after one iteration, 0.798 after three
+    assert joint.law.radius > 1.03 * joint.start_radius
+    # certified by the certificate's LMIs, judged independently of the steps ...
+    assert ilc.certify(proc, joint.law, radius=joint.law.radius, search=False).certified
+    assert ilc.certified_radius(proc, joint.law, tol=1e-3) >= joint.law.radius * (1 - 1e-3)
+    # ... and no further than any causal controller can be
+    assert joint.law.radius < ilc.stabilisability_radius(proc, tol=1e-2)
+    # the loop within the trial moved too: past what the delay-free joint LMI's loop is certified for
+    assert ilc.certified_radius(proc, joint.law, part="inner") > ilc.certified_radius(proc, start, part="inner")
+    assert isinstance(joint.law.law, ilc.DirectLaw) and "jointly" in joint.law.law.source
+    assert "3 iterations" in repr(joint)
+
+
+def test_the_certificate_is_affine_in_the_direct_gains_but_not_in_all_indirect_ones(proc, start):
+    law = start.law
+    aff = _Affine(proc, law, law.GAINS)
+    dg = np.random.default_rng(7).normal(size=aff.g0.size)
+    exact, _ = aff.matrices(aff.g0 + dg)
+    for key, value in aff.at(dg).items():
+        np.testing.assert_allclose(value, exact[key], atol=1e-10 * (1 + np.abs(exact[key]).max()))
+    assert _groups(proc, law) == [law.GAINS]
+    indirect = ilc.cases.paper_gains(2, "indirect")
+    with pytest.raises(ilc.DesignError, match="not affine"):
+        _Affine(proc, indirect, indirect.GAINS)
+    assert _groups(proc, indirect) == [("L", "K1", "K2"), ("K3", "K4")]
+
+
+def test_the_indirect_law_steps_its_two_groups_in_turn(proc):
+    start = ilc.design_indirect_ilc(proc, ilc.design_inner_loop(proc), disturbance="repetitive", objective="radius")
+    jd = ilc.joint_design(proc, start, iterations=1)
+    assert len(jd.history[1]["steps"]) == 2 and jd.history[1]["improved"]
+    assert jd.law.radius > jd.start_radius
+    assert ilc.certify(proc, jd.law, radius=jd.law.radius, search=False).certified
+
+
+def test_bad_input(proc, start):
+    nominal = ilc.BatchProcess(plant=proc.plant, Bd=proc.Bd, tau=4, alpha=proc.alpha, reference=proc.reference)
+    with pytest.raises(ValueError, match="no uncertainty"):
+        ilc.joint_design(nominal, start)
+    with pytest.raises(ValueError, match="iterations"):
+        ilc.joint_design(proc, start, iterations=0)
+    with pytest.raises(TypeError, match="iterations"):
+        ilc.joint_design(proc, start, iterations=1.5)
+    with pytest.raises(ValueError, match="tol"):
+        ilc.joint_design(proc, start, tol=2.0)
+    with pytest.raises(TypeError, match="start"):
+        ilc.joint_design(proc, "law")
+    with pytest.raises(TypeError, match="start"):
+        ilc.joint_design(proc, ilc.cases.paper_gains(2, "indirect").inner)
+    with pytest.raises(TypeError, match="process"):
+        ilc.joint_design("process", start)
+    # a law certified at no radius: the learning gain far past what stability along the trial allows
+    wild = ilc.DirectLaw(Ld=start.law.Ld, Kd1=start.law.Kd1, Kd2=5.0, Kd3=5.0)
+    with pytest.raises(ilc.InfeasibleDesignError, match="not certified at any radius"):
+        ilc.joint_design(proc, wild)
