@@ -29,9 +29,9 @@ def test_the_direct_law_designed_jointly_is_certified_further(proc, start, joint
     radii = [h["radius"] for h in joint.history]
     assert joint.iterations == 3 and all(h["improved"] for h in joint.history[1:])
     assert np.all(np.diff(radii) > 0)                                   # monotone, each iterate kept
-    assert joint.start_radius == pytest.approx(ilc.certified_radius(proc, start), rel=1e-9)
+    assert joint.start_value == pytest.approx(ilc.certified_radius(proc, start), rel=1e-9)
     # measured: 0.7374 -> 0.763 after one iteration, 0.798 after three
-    assert joint.law.radius > 1.03 * joint.start_radius
+    assert joint.law.radius > 1.03 * joint.start_value
     # certified by the certificate's LMIs, judged independently of the steps ...
     assert ilc.certify(proc, joint.law, radius=joint.law.radius, search=False).certified
     assert ilc.certified_radius(proc, joint.law, tol=1e-3) >= joint.law.radius * (1 - 1e-3)
@@ -61,8 +61,23 @@ def test_the_indirect_law_steps_its_two_groups_in_turn(proc):
     start = ilc.design_indirect_ilc(proc, ilc.design_inner_loop(proc), disturbance="repetitive", objective="radius")
     jd = ilc.joint_design(proc, start, iterations=1)
     assert len(jd.history[1]["steps"]) == 2 and jd.history[1]["improved"]
-    assert jd.law.radius > jd.start_radius
+    assert jd.law.radius > jd.start_value
     assert ilc.certify(proc, jd.law, radius=jd.law.radius, search=False).certified
+
+
+def test_the_rate_objective_is_certified_faster():
+    import dataclasses
+    proc = ilc.cases.injection_molding(tau=4)
+    proc = dataclasses.replace(proc, uncertainty=dataclasses.replace(proc.uncertainty, radius=0.5))
+    jd = ilc.joint_design(proc, objective="rate", iterations=1)
+    assert jd.objective == "rate" and jd.history[1]["improved"] and jd.value < jd.start_value - 1e-3
+    # judged apart from the steps: the certificate's bisection and certify, at the radius asked
+    judged = ilc.certified_rate(proc, jd.law, radius=0.5, tol=1e-4)
+    assert judged.rate <= jd.law.measures["rate"] + 1e-4 and jd.law.radius == 0.5
+    assert ilc.certify(proc, jd.law, radius=0.5, search=False).certified
+    # no faster than the learning-gains-only design could be improved on: it started there
+    assert jd.start_value == pytest.approx(ilc.certified_rate(
+        proc, ilc.design_direct_ilc(proc, disturbance="repetitive", objective="rate"), tol=2.5e-4).rate, abs=1e-12)
 
 
 def test_bad_input(proc, start):
@@ -79,6 +94,12 @@ def test_bad_input(proc, start):
         ilc.joint_design(proc, "law")
     with pytest.raises(TypeError, match="start"):
         ilc.joint_design(proc, ilc.cases.paper_gains(2, "indirect").inner)
+    with pytest.raises(ValueError, match="objective"):
+        ilc.joint_design(proc, start, objective="speed")
+    with pytest.raises(ValueError, match="finds the radius"):
+        ilc.joint_design(proc, start, radius=0.3)
+    with pytest.raises(ValueError, match="radius"):
+        ilc.joint_design(proc, start, objective="rate", radius=-0.1)
     with pytest.raises(TypeError, match="process"):
         ilc.joint_design("process", start)
     # a law certified at no radius: the learning gain far past what stability along the trial allows

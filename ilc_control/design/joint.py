@@ -16,27 +16,36 @@ turn, each affine with the other fixed. Affinity is checked on every call, at a 
   ``[[-P, A(g)'P, F(g)'], [P A(g), -P + e1 r^2 P D0 D0' P, 0], [F(g), 0, -e1 I]] < 0`` and the same
   with ``S``, ``Xi0(g)``, ``E``, ``H(g)``.
 
-One iteration: the Lyapunov step at the law's certified radius (just inside), the gains step at that
-radius with the margin maximised, then a line search along the gains' change, doubling the step while
-the certified radius grows (:func:`~ilc_control.certified_radius`, judged apart from the steps). The
-new law is kept only if its certified radius is larger: the radius is monotone and every iterate is
-certified. The line search is what makes the method useful: the gains step alone moves the radius by
-about 1e-4 relative per iteration (the injection-molding direct law at tau = 4: 0.73738, 0.73747,
-0.73755, ...), the known slowness of alternating Lyapunov-gain iterations, but its direction is good.
+One iteration for the radius: the Lyapunov step at the law's certified radius (just inside), the gains
+step at that radius with the margin maximised, then a line search along the gains' change, doubling
+the step while the certified radius does not fall (:func:`~ilc_control.certified_radius`, judged apart
+from the steps). For the rate at a given radius: the Lyapunov step at the certified rate (just above),
+the gains step minimising ``t = rate^2`` on the pass block, the line search on
+:func:`~ilc_control.certified_rate`. A new law is kept only if it is certified further (faster): the
+objective is monotone and every iterate is certified. The line search is what makes the method useful:
+the gains step alone moves the radius by about 1e-4 relative per iteration (the injection-molding
+direct law at tau = 4: 0.73738, 0.73747, 0.73755, ...), the known slowness of alternating
+Lyapunov-gain iterations, but its direction is good.
+
+Measured on the injection-molding case (direct law, from its "radius" / "rate" designs):
+the certified radius 0.737 -> 0.841 at tau = 4 (10 iterations, 25 s), 0.291 -> 0.317 at tau = 10;
+the certified rate at tau = 4, radius 0.5, only 0.860 -> 0.855 (the direct law's learning gains, not
+its loop within a trial, set its rate).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .._validation import as_int, as_tolerance
-from ..analysis import certified_radius, certify
+from .._validation import as_int, as_positive_float, as_tolerance, choice
+from ..analysis import certified_radius, certified_rate, certify
 from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
-from ..exceptions import DesignError, InfeasibleDesignError, NumericalFailureError
+from ..exceptions import DesignError, InaccurateSolutionWarning, InfeasibleDesignError, NumericalFailureError
 from ..laws import DirectLaw, IndirectLaw, as_law
 from ..laws.causal import learning_loop
 from ..laws.repetitive import trial_process
@@ -58,14 +67,15 @@ INSIDE = (1e-3, 1e-2)
 class JointDesign:
     """The law found, and what each iteration did.
 
-    ``history[0]`` is the starting law; then one row per iteration: ``iteration``, ``radius`` (the
-    certified radius after it), ``steps`` (per group of gains stepped, the line search's factor on
+    ``history[0]`` is the starting law; then one row per iteration: ``iteration``, ``radius`` or
+    ``rate`` (the objective's certified value after it), ``steps`` (per group of gains stepped, the line search's factor on
     the gains step's change; 0 for a group that did not improve), ``improved`` and ``reason`` (None,
     or why a group did not improve).
     """
 
     law: Design
-    start_radius: float
+    start_value: float
+    objective: str
     history: tuple
 
     @property
@@ -73,8 +83,13 @@ class JointDesign:
         """Iterations run (the starting law not counted)."""
         return len(self.history) - 1
 
+    @property
+    def value(self) -> float:
+        """The certified radius, or rate, of the law found."""
+        return float(self.history[-1][self.objective])     # a row that did not improve repeats the best
+
     def __repr__(self) -> str:
-        return (f"JointDesign(certified radius {self.start_radius:.4g} -> {self.law.radius:.4g} in"
+        return (f"JointDesign(certified {self.objective} {self.start_value:.4g} -> {self.value:.4g} in"
                 f" {self.iterations} iterations)")
 
 
@@ -124,25 +139,44 @@ class _Affine:
                                   f" {', '.join(self.names)} of this law", status="not affine")
 
 
-def _lyapunov(aff: _Affine, g: np.ndarray, r: float, solver: str) -> tuple[np.ndarray, np.ndarray]:
-    """``P`` and ``S`` of the certificate for the gains ``g`` at radius ``r`` (margins maximised)."""
+def _lyapunov(aff: _Affine, g: np.ndarray, r: float, solver: str,
+              rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``P`` and ``S`` of the certificate for the gains ``g`` at radius ``r`` and ``rate`` (margins maximised)."""
     law = aff.law_at(g)
     P = robust_stability_lmi(law.uncertain_loop(aff.process, "causal", "natural"), r).solve(solver=solver).values["P"]
     M = aff.at(g - aff.g0)
-    sol = trial_lmi(M["Xi0"], M["E"], M["H"], aff.ns, r).solve(solver=solver).values
+    sol = trial_lmi(M["Xi0"], M["E"], M["H"], aff.ns, r, rate=rate).solve(solver=solver).values
     Nx, ns = M["Xi0"].shape[0], aff.ns
     S = np.block([[sol["S1"], np.zeros((ns, Nx - ns))], [np.zeros((Nx - ns, ns)), sol["S2"]]])
-    return P, S
+    if rate == 1.0:
+        return P, S
+    # the rate's gains step is a minimisation, with every LMI asked to hold by an absolute 1e-7; both
+    # LMIs are homogeneous in their Lyapunov matrix and multiplier, and scaled to a smallest eigenvalue of
+    # 1 their margins are not lost under it (as solved, S <= I, the step was infeasible at the current
+    # gains). The radius's step maximises the margin instead, and keeps the matrices as solved: scaled,
+    # its margin fell under the solver's floor (1e-9) one iteration in
+    return P / np.linalg.eigvalsh(P)[0], S / np.linalg.eigvalsh(S)[0]
 
 
-def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: float, solver: str) -> np.ndarray:
-    """The gains certified with ``P``, ``S`` fixed at radius ``r``, the margin maximised (``g`` is one)."""
+def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: float, solver: str,
+                fastest: bool = False) -> np.ndarray:
+    """The gains certified with ``P``, ``S`` fixed at radius ``r``, the margin maximised (``g`` is one);
+    ``fastest``: the pass block asked to shrink by ``t = rate^2``, ``t`` minimised."""
     ng, base = g.size, g - aff.g0
+    ns = aff.ns
     prog = LMIProgram(f"all gains with the Lyapunov matrices fixed, radius {r:g}")
     prog.matrix("dg", ng, 1)
     prog.scalar("e1")
     prog.scalar("e2")
+    if fastest:
+        prog.scalar("t")
     r2 = float(r) ** 2
+
+    def target(v, o):       # diag(S_state, t S_pass): what S must exceed after one trial
+        if not fastest:
+            return o.c(S)
+        Z = o.zeros(ns, S.shape[0] - ns)
+        return o.block([[o.c(S[:ns, :ns]), Z], [Z.T, v.t * o.c(S[ns:, ns:])]])
 
     def aff_expr(v, o, key):
         expr = o.c(aff.M0[key] + sum(d * B[key] for d, B in zip(base, aff.basis)))
@@ -150,26 +184,61 @@ def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: fl
             expr = expr + v.dg[i, 0] * o.c(aff.basis[i][key])
         return expr
 
-    def petersen(L, X, H, U, e, o):
+    def petersen(L, X, H, U, e, o, top=None):
         LX = o.mm(o.c(L), X)
-        return o.sym([[-o.c(L), LX.T, H.T], [-o.c(L) + e * r2 * o.c(L @ U @ U.T @ L), None],
-                      [-e * o.eye(H.shape[0])]], name="Petersen")
+        return o.sym([[-(o.c(L) if top is None else top), LX.T, H.T],
+                      [-o.c(L) + e * r2 * o.c(L @ U @ U.T @ L), None], [-e * o.eye(H.shape[0])]], name="Petersen")
 
     prog.lmi("within the trial, P fixed",
              lambda v, o: petersen(P, aff_expr(v, o, "A"), aff_expr(v, o, "F"), aff.M0["D0"], v.e1, o))
     prog.lmi("along the trial, S fixed",
-             lambda v, o: petersen(S, aff_expr(v, o, "Xi0"), aff_expr(v, o, "H"), aff.M0["E"], v.e2, o))
+             lambda v, o: petersen(S, aff_expr(v, o, "Xi0"), aff_expr(v, o, "H"), aff.M0["E"], v.e2, o, target(v, o)))
     prog.positive("e1 > 0", lambda v, o: v.e1 * o.eye(1))
     prog.positive("e2 > 0", lambda v, o: v.e2 * o.eye(1))
-    return g + prog.solve(solver=solver).values["dg"].ravel()
+    if fastest:
+        prog.positive("t > 0", lambda v, o: v.t * o.eye(1))
+        prog.bound("t <= 1", lambda v, o: v.t * o.eye(1), 1.0)
+    with warnings.catch_warnings():
+        # the step only proposes a direction: nothing is claimed of its t, and every law it leads to is
+        # judged by the certificate's own bisection; an optimum approached, not attained, is no news here
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        sol = prog.solve(solver=solver, minimise=(lambda v, o: v.t) if fastest else None)
+    return g + sol.values["dg"].ravel()
 
 
-def _radius(process: BatchProcess, law: Any, tol: float) -> float:
-    """The certified radius, 0 where the law is not a valid one for the process or the solver fails."""
-    try:
-        return certified_radius(process, law.check(process), tol=tol)
-    except (ValueError, NumericalFailureError):
-        return 0.0
+@dataclass(frozen=True)
+class _Goal:
+    """What the iterations improve: the certified radius, or the certified rate at ``radius``."""
+
+    objective: str
+    radius: float
+    tol: float
+
+    def value(self, process: BatchProcess, law: Any) -> float:
+        """The certified radius, or the certified rate; the worst value where the law is not a valid one
+        for the process, is not certified, or the solver fails."""
+        try:
+            law = law.check(process)
+            if self.objective == "radius":
+                return certified_radius(process, law, tol=self.tol)
+            # finer than the improvement asked for, so that one is not lost between grid points
+            rate = certified_rate(process, law, radius=self.radius, tol=self.tol / 4).rate
+            return float("inf") if rate is None else rate
+        except (ValueError, NumericalFailureError):
+            return 0.0 if self.objective == "radius" else float("inf")
+
+    def better(self, new: float, old: float) -> bool:
+        """``new`` beats ``old`` by more than ``tol`` (relative for a radius, absolute for a rate)."""
+        return new > old * (1 + self.tol) if self.objective == "radius" else new < old - self.tol
+
+    def step(self, aff: _Affine, value: float, inside: float, solver: str) -> np.ndarray:
+        """The Lyapunov step a little inside ``value``, then the gains step: the gains proposed."""
+        g = aff.g0
+        if self.objective == "radius":
+            P, S = _lyapunov(aff, g, value * (1 - inside), solver)
+            return _gains_step(aff, g, P, S, value * (1 - inside), solver)
+        P, S = _lyapunov(aff, g, self.radius, solver, rate=min(1.0, value * (1 + inside)))
+        return _gains_step(aff, g, P, S, self.radius, solver, fastest=True)
 
 
 def _groups(process: BatchProcess, law: Any) -> list[tuple[str, ...]]:
@@ -183,111 +252,141 @@ def _groups(process: BatchProcess, law: Any) -> list[tuple[str, ...]]:
         return [law.inner.GAINS, ("K3", "K4")]
 
 
-def _iterate(process: BatchProcess, aff: _Affine, r: float, tol: float, solver: str) -> tuple | str:
-    """One iteration on ``aff``'s gains: ``(law, certified radius, step)`` if it improves on ``r`` by more
-    than ``tol``, else why not."""
+def _iterate(process: BatchProcess, aff: _Affine, value: float, goal: _Goal, solver: str) -> tuple | str:
+    """One iteration on ``aff``'s gains: ``(law, its value, step)`` if it beats ``value`` by more than the
+    goal's ``tol``, else why not."""
     reason = ""
     g = aff.g0
-    for inside in INSIDE:       # a stall just inside the radius is retried from deeper inside
+    for inside in INSIDE:       # a stall just inside the certified value is retried from deeper inside
         try:
-            P, S = _lyapunov(aff, g, r * (1 - inside), solver)
-            proposed = _gains_step(aff, g, P, S, r * (1 - inside), solver)
+            change = goal.step(aff, value, inside, solver) - g
         except (InfeasibleDesignError, NumericalFailureError) as exc:
             reason = f"a step has no solution: {exc}"
             continue
-        best, step = _line_search(process, aff, g, proposed - g, tol)
-        if best > r * (1 + tol):
-            return aff.law_at(g + step * (proposed - g)), best, step
-        reason = f"the radius grew by less than tol = {tol:g}"
+        best, step = _line_search(process, aff, g, change, goal)
+        if goal.better(best, value):
+            return aff.law_at(g + step * change), best, step
+        reason = f"the {goal.objective} improved by less than tol = {goal.tol:g}"
     return reason
 
 
 def _line_search(process: BatchProcess, aff: _Affine, g: np.ndarray, change: np.ndarray,
-                 tol: float) -> tuple[float, float]:
-    """The certified radius along ``g + step * change``, the step doubled from 1 while it grows."""
-    best, best_step, step = _radius(process, aff.law_at(g + change), tol), 1.0, 2.0
+                 goal: _Goal) -> tuple[float, float]:
+    """The goal's value along ``g + step * change``, the step doubled from 1 while it does not get worse."""
+    sign = 1.0 if goal.objective == "radius" else -1.0
+    best, best_step, step = goal.value(process, aff.law_at(g + change)), 1.0, 2.0
     while step <= MAX_STEP:
-        trial = _radius(process, aff.law_at(g + step * change), tol)
-        if trial <= best:
+        trial = goal.value(process, aff.law_at(g + step * change))
+        if sign * trial < sign * best:      # a tie goes on: the values are bisections' grid points
             break
         best, best_step, step = trial, step, 2 * step
     return best, best_step
 
 
-def joint_design(process: BatchProcess, start: Any = None, *, iterations: int = 25, tol: float = 1e-3,
-                 solver: str = "cvxopt") -> JointDesign:
-    """All the gains of a learning law (within the trial and the learning gains) improved together for
-    the largest radius certified on the loop that runs, by alternating convex steps.
+def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "radius", radius: float | None = None,
+                 iterations: int = 25, tol: float = 1e-3, solver: str = "cvxopt") -> JointDesign:
+    """All the gains of a learning law (within the trial and the learning gains) improved together on the
+    loop that runs, by alternating convex steps, for the largest certified radius or the fastest
+    certified rate.
 
     Parameters
     ----------
     process : BatchProcess
         With an uncertainty description.
     start : DirectLaw or IndirectLaw, or a design result carrying one, optional
-        The law to start from; it must be certified at some radius. Default: the direct law designed
-        for the largest radius (``design_direct_ilc(process, disturbance="repetitive",
-        objective="radius")``), whose loop within a trial comes from the delay-free joint LMI (68).
+        The law to start from; it must be certified (at some radius; for ``"rate"``, at ``radius``).
+        Default: the direct law designed for the objective (``design_direct_ilc(process,
+        disturbance="repetitive", objective=...)``), whose loop within a trial comes from the
+        delay-free joint LMI (68).
+    objective : {"radius", "rate"}
+        ``"radius"``: the largest radius the whole law is certified for (:func:`~ilc_control.certified_radius`).
+        ``"rate"``: the fastest trial-to-trial rate certified over ``||Delta|| <= radius``
+        (:func:`~ilc_control.certified_rate`).
+    radius : float, optional
+        For ``"rate"``: the radius (default a design's own, else the process's).
     iterations : int
-        At most this many iterations; the search stops earlier when one improves the certified radius
-        by less than ``tol`` (relative).
+        At most this many iterations; the search stops earlier when one improves by less than ``tol``.
     tol : float
-        Relative accuracy of the certified radii compared, in ``[1e-12, 1)``.
+        Accuracy of the values compared, in ``[1e-12, 1)``: relative for a radius, absolute for a rate.
 
     Returns
     -------
     JointDesign
-        ``law`` is the :class:`Design` of the best law, certified at ``law.radius`` (checked by
-        :func:`~ilc_control.certify`); ``history`` says what each iteration did.
+        ``law`` is the :class:`Design` of the best law, certified (by :func:`~ilc_control.certify`) at
+        ``law.radius``; for ``"rate"``, ``law.measures["rate"]`` is its certified rate. ``history``
+        says what each iteration did.
 
     Examples
     --------
     >>> import ilc_control as ilc
     >>> proc = ilc.cases.injection_molding(tau=4)
     >>> jd = ilc.joint_design(proc, iterations=2)
-    >>> jd.law.radius > jd.start_radius and jd.iterations == 2
+    >>> jd.law.radius > jd.start_value and jd.iterations == 2
     True
     """
     check_process(process)
+    choice("objective", objective, ("radius", "rate"))
     if process.uncertainty is None:
-        raise ValueError("process: joint_design maximises the certified radius; this process has no uncertainty"
+        raise ValueError("process: joint_design improves a law over its uncertainty; this process has no uncertainty"
                          " description (D, Fa, Fb)")
     iterations = as_int("iterations", iterations, minimum=1)
     tol = as_tolerance("tol", tol)
+    if objective == "radius" and radius is not None:
+        raise ValueError(f"radius: objective='radius' finds the radius; got radius={radius!r} as well: drop it, or"
+                         " use objective='rate' at that radius")
+    if radius is None:
+        radius = getattr(start, "radius", None) if getattr(start, "law", None) is not None else None
+    r = process.radius if radius is None else as_positive_float("radius", radius, allow_zero=True)
     if start is None:
         from .direct import design_direct_ilc
-        start = design_direct_ilc(process, disturbance="repetitive", objective="radius", solver=solver)
+        start = design_direct_ilc(process, disturbance="repetitive", objective=objective, solver=solver,
+                                  **({"radius": r} if objective == "rate" else {}))
     law = as_law(start, (IndirectLaw, DirectLaw), "start").check(process)
-    r = _radius(process, law, tol)
-    if r <= 0:
-        raise InfeasibleDesignError("start: the law is not certified at any radius on the loop that runs;"
-                                    " joint_design improves a certified law", status="infeasible")
+    goal = _Goal(objective, r, tol)
+    value = goal.value(process, law)
+    if not np.isfinite(value) or value <= 0:
+        where = "at any radius" if objective == "radius" else f"at radius {r:g}"
+        raise InfeasibleDesignError(f"start: the law is not certified {where} on the loop that runs; joint_design"
+                                    " improves a certified law", status="infeasible")
     groups = _groups(process, law)
-    history: list[dict] = [{"iteration": 0, "radius": r, "steps": (), "improved": False, "reason": "start"}]
+    history: list[dict] = [{"iteration": 0, objective: value, "steps": (), "improved": False, "reason": "start"}]
     for it in range(1, iterations + 1):
-        row: dict = {"iteration": it, "radius": r, "steps": (), "improved": False, "reason": None}
+        row: dict = {"iteration": it, objective: value, "steps": (), "improved": False, "reason": None}
         for names in groups:
-            aff = _Affine(process, law, names)
-            found = _iterate(process, aff, r, tol, solver)
+            found = _iterate(process, _Affine(process, law, names), value, goal, solver)
             if isinstance(found, str):
                 row["reason"], row["steps"] = found, row["steps"] + (0.0,)
                 continue
-            law, r, step = found
-            row.update(radius=r, steps=row["steps"] + (step,), improved=True, reason=None)
+            law, value, step = found
+            row.update({objective: value, "steps": row["steps"] + (step,), "improved": True, "reason": None})
         history.append(row)
         if not row["improved"]:
             break
-    kind = "Kd1, Ld, Kd2, Kd3" if isinstance(law, DirectLaw) else "L, K1, K2, K3, K4"
-    final = dataclasses.replace(law, source=f"designed: {kind} jointly for the largest certified radius on the loop that runs"
-                                 f" ({len(history) - 1} alternating convex iterations), radius {r:.6g}")
-    trial = trial_process(learning_loop(final, process, "causal"), *final.learning_gains)
+    return JointDesign(law=_final(process, law, goal, value, len(history) - 1, solver),
+                       start_value=history[0][objective], objective=objective, history=tuple(history))
+
+
+def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iterations: int, solver: str) -> Design:
+    """The :class:`Design` of the law found: its certificate solved again, and checked by ``certify``."""
+    kind = "Ld, Kd1, Kd2, Kd3" if isinstance(law, DirectLaw) else "L, K1, K2, K3, K4"
+    what = "the largest certified radius" if goal.objective == "radius" else "the fastest certified rate"
+    r = value if goal.objective == "radius" else goal.radius
+    rate = 1.0 if goal.objective == "radius" else value
+    law = dataclasses.replace(law, source=f"designed: {kind} jointly for {what} on the loop that runs"
+                                          f" ({iterations} alternating convex iterations), radius {r:.6g}")
+    trial = trial_process(learning_loop(law, process, "causal"), *law.learning_gains)
     try:
-        sol = trial_lmi(*trial, r).solve(solver=solver)
-    except InfeasibleDesignError:       # certified_radius certified r itself; its margin may be thinner than this solve's
-        r *= 1 - INSIDE[0]
-        sol = trial_lmi(*trial, r).solve(solver=solver)
-    checks = {"certified at the radius (certify's LMIs)": certify(process, final, radius=r, search=False).certified}
-    design = ilc_design(process, final, sol, lmi="all gains jointly, alternating convex steps, causal loop", radius=r,
-                        disturbance="repetitive", level="gamma", checks=checks,
-                        measures={"start_radius": history[0]["radius"], "iterations": float(len(history) - 1)},
-                        model="causal")
-    return JointDesign(law=design, start_radius=history[0]["radius"], history=tuple(history))
+        sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
+    except InfeasibleDesignError:   # certified at the value itself; its margin may be thinner than this solve's
+        if goal.objective == "radius":
+            r *= 1 - INSIDE[0]
+        else:
+            rate = min(1.0, rate + goal.tol)
+        sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
+    checks = {"certified at the radius (certify's LMIs)": certify(process, law, radius=r, search=False).certified}
+    measures = {"iterations": float(iterations)}
+    if goal.objective == "rate":
+        measures["rate"] = rate
+    return ilc_design(process, law, sol, lmi=f"all gains jointly ({goal.objective}), alternating convex steps,"
+                      " causal loop", radius=r, disturbance="repetitive", level="gamma", checks=checks,
+                      measures=measures, model="causal")
