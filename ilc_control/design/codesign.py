@@ -8,13 +8,14 @@ structure, 50 realisations of repeated uncertainty, no disturbance): at tau = 4,
 from 0.918 (inner loop designed at 0.5) to 0.879 (at 0.54-0.72) and the trials to 1 % of the
 reference level from 12 to 10; at tau = 10, radius 0.2, from 0.895 to 0.859 (at 0.23-0.25) and 14 to 12.
 
-The issue asked for alternating convex steps (the inner loop with the learning gains fixed, then the
-gains with the loop fixed). The second step is the objective design of :mod:`.rate`; the first has no
-convex form here: with the learning gains fixed, the along-the-trial certificate is bilinear in the
-inner gains and its Lyapunov matrix. So the inner loop is searched over Theorem 1's own family
-(its design radius), every candidate a certified design and its learning gains certified by the
-objective's LMI; the best is kept, so the objective never gets worse than the plain chain's (the
-first candidate). Each candidate is one row of :attr:`CoDesign.history`.
+With the learning gains fixed, the along-the-trial certificate is bilinear in the inner gains and its
+Lyapunov matrix, so Theorem 1 cannot simply be posed again with the learning in it. Here the inner loop
+is searched over Theorem 1's own family (its design radius), every candidate a certified design and
+its learning gains certified by the objective's LMI; the best is kept, so the objective never gets
+worse than the plain chain's (the first candidate). :func:`~ilc_control.joint_design` goes on from any
+law by alternating convex steps (the Lyapunov matrices with the gains fixed, then the gains with them
+fixed, where the certificate is linear in the gains), for the radius or the rate.
+Each candidate is one row of :attr:`CoDesign.history`.
 """
 
 from __future__ import annotations
