@@ -2,8 +2,10 @@
 
 For the injection-molding chain (tau 4 at radius 0.5, tau 10 at radius 0.2): the inner loop of
 ``design_inner_loop`` and, for the direct law, ``Ld, Kd1`` of its joint LMI; the learning gains by
-each objective ("feasible", the paper's Theorems 3 / (68); "rate"; "radius"), and for the indirect
-law the rate with its inner loop chosen too (``codesign_indirect``). Per law: the gains,
+each objective ("feasible", the paper's Theorems 3 / (68); "rate"; "nominal_rate"; "radius"), and for
+the indirect law the two rates with the inner loop chosen too (``codesign_indirect``); "radius, joint" is
+``joint_design`` started from the "radius" row's law (every gain stepped, the radius certified at each
+iterate). Per law: the gains,
 the certified rate (``certified_rate``), the certified radius (``certified_radius``) against the
 full-information bound, and the simulated mean RMS (60 trials, ``uncertainty="repeated"``, 50
 realisations, seed 0, repetitive disturbance), with the trials to 1 % and 0.1 % of the reference
@@ -49,10 +51,17 @@ def main() -> None:
         inner = ilc.design_inner_loop(proc)
         ref = proc.reference_level
         for law in ("indirect", "direct"):
-            for objective in ("feasible", "rate", "radius") + (("rate, co-designed",) if law == "indirect" else ()):
+            codesigned = ("rate, co-designed", "nominal_rate, co-designed") if law == "indirect" else ()
+            widest = None       # the "radius" row's design, where "radius, joint" starts
+            for objective in ("feasible", "rate", "nominal_rate", "radius", "radius, joint") + codesigned:
                 t0 = time.perf_counter()
-                if objective == "rate, co-designed":
-                    d = ilc.codesign_indirect(proc, radius=r).law
+                if objective == "radius, joint":
+                    d = ilc.joint_design(proc, widest).law
+                    gains = (d.law.K3.item(), d.law.K4.item()) if law == "indirect" else (d.law.Kd2.item(),
+                                                                                          d.law.Kd3.item())
+                    Loop = ilc.ILCLoop if law == "indirect" else ilc.DirectILCLoop
+                elif objective.endswith("co-designed"):
+                    d = ilc.codesign_indirect(proc, radius=r, objective=objective.split(",")[0]).law
                     gains = (d.law.K3.item(), d.law.K4.item())
                     Loop = ilc.ILCLoop
                 elif law == "indirect":
@@ -64,6 +73,8 @@ def main() -> None:
                     gains = (d.law.Kd2.item(), d.law.Kd3.item())
                     Loop = ilc.DirectILCLoop
                 elapsed = time.perf_counter() - t0
+                if objective == "radius":
+                    widest = d
                 rate = ilc.certified_rate(proc, d, radius=r, tol=1e-3)
                 radius = ilc.certified_radius(proc, d, tol=1e-2)
                 rms = Loop(proc, d).run(60, uncertainty="repeated", disturbance="repetitive",

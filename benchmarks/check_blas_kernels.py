@@ -57,6 +57,12 @@ CHECKS = [
     # a rate is bisected to design.rate.RATE_TOL (5e-3): two kernels agree to one step of it
     ("codesign_indirect, tau 4, r 0.5, certified rate", 5e-3,
      "ilc.codesign_indirect(proc(4), radius=0.5, inner_radii=[0.5, 0.55]).law.measures['rate']"),
+    ("nominal_rate direct, tau 4, r 0.5, the model's certified rate", 5e-3,
+     "ilc.design_direct_ilc(proc(4), disturbance='repetitive', objective='nominal_rate').measures['nominal_rate']"),
+    # a local method: each kernel follows its own path (line-search steps on certified radii), so the
+    # radius after two iterations agrees to a step's worth, not to the solver's tolerance
+    ("joint_design direct, tau 4, 2 iterations, certified radius", 2e-2,
+     "ilc.joint_design(proc(4), iterations=2).law.radius"),
     # its level is small (gamma 0.039, rho = gamma^2 1.5e-3): CVXOPT's absolute tolerance (1e-7 on the
     # objective rho) guarantees 7e-5 of rho relative, 3e-5 of gamma
     ("consecutive reactor (Ray), Theorem 1 gamma", 1e-4,
