@@ -1,4 +1,5 @@
-"""Every gain of a learning law at once, for the largest certified radius: alternating convex steps.
+"""Every gain of a learning law at once, for the largest certified radius or the fastest certified rate:
+alternating convex steps.
 
 The certificate of a law on the loop that runs (:func:`~ilc_control.certify`) has two Lyapunov
 matrices: ``P`` for robust stability within a trial, ``S = diag(S_state, S_pass)`` for stability
@@ -68,9 +69,9 @@ class JointDesign:
     """The law found, and what each iteration did.
 
     ``history[0]`` is the starting law; then one row per iteration: ``iteration``, ``radius`` or
-    ``rate`` (the objective's certified value after it), ``steps`` (per group of gains stepped, the line search's factor on
-    the gains step's change; 0 for a group that did not improve), ``improved`` and ``reason`` (None,
-    or why a group did not improve).
+    ``rate`` (the objective's certified value after it), ``steps`` (per group of gains stepped, the
+    line search's factor on the gains step's change; 0 for a group that did not improve),
+    ``improved`` and ``reason`` (None, or why a group did not improve).
     """
 
     law: Design

@@ -46,8 +46,8 @@ from ..laws.causal import UncertainLoop, learning_loop
 from ..lmi import LMIProgram, LMISolution
 from .common import ilc_design
 
-__all__ = ["OBJECTIVES", "rate_design_lmi", "nominal_rate_design_lmi", "radius_design_lmi", "fastest_gains", "widest_radius", "objective_gains",
-           "rate_checks", "with_learning_gains", "objective_design"]
+__all__ = ["OBJECTIVES", "rate_design_lmi", "nominal_rate_design_lmi", "radius_design_lmi", "fastest_gains",
+           "widest_radius", "objective_gains", "rate_checks", "with_learning_gains", "objective_design"]
 
 OBJECTIVES = ("feasible", "rate", "nominal_rate", "radius")
 #: the absolute accuracy of a designed rate (its bisection's); 5e-3 moves the trials a rate implies
@@ -274,9 +274,9 @@ def with_learning_gains(base: Any, K: np.ndarray, K4: np.ndarray, source: str) -
 
 def objective_design(process: Any, base: Any, objective: str, r: float, model: str, solver: str, *,
                      checks: dict[str, bool] | None = None, measures: dict[str, float] | None = None) -> Any:
-    """The learning-law design for ``objective`` ("rate" or "radius") on ``base``'s loop within a trial,
-    checked by the certificate's own LMI: the :class:`Design` of ``design_indirect_ilc`` and
-    ``design_direct_ilc``. ``checks`` and ``measures`` are the caller's own (the direct law's gain
+    """The learning-law design for ``objective`` ("rate", "nominal_rate" or "radius") on ``base``'s loop
+    within a trial, checked by the certificate's own LMI: the :class:`Design` of ``design_indirect_ilc``
+    and ``design_direct_ilc``. ``checks`` and ``measures`` are the caller's own (the direct law's gain
     recovery)."""
     K, K4, r, lam, sol = objective_gains(learning_loop(base, process, model), objective=objective, radius=r,
                                          inner_radius=inner_radius(process, base, model, objective), solver=solver)
