@@ -3,6 +3,8 @@
 Judged apart from the steps that propose the gains: by certify's LMIs, by certified_radius (its own
 SDPs), and against the full-information bound no causal controller passes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -66,7 +68,6 @@ def test_the_indirect_law_steps_its_two_groups_in_turn(proc):
 
 
 def test_the_rate_objective_is_certified_faster():
-    import dataclasses
     proc = ilc.cases.injection_molding(tau=4)
     proc = dataclasses.replace(proc, uncertainty=dataclasses.replace(proc.uncertainty, radius=0.5))
     jd = ilc.joint_design(proc, objective="rate", iterations=1)

@@ -140,12 +140,12 @@ class _Affine:
                                   f" {', '.join(self.names)} of this law", status="not affine")
 
 
-def _lyapunov(aff: _Affine, g: np.ndarray, r: float, solver: str,
-              rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """``P`` and ``S`` of the certificate for the gains ``g`` at radius ``r`` and ``rate`` (margins maximised)."""
-    law = aff.law_at(g)
-    P = robust_stability_lmi(law.uncertain_loop(aff.process, "causal", "natural"), r).solve(solver=solver).values["P"]
-    M = aff.at(g - aff.g0)
+def _lyapunov(aff: _Affine, r: float, solver: str, rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``P`` and ``S`` of the certificate for ``aff``'s own gains at radius ``r`` and ``rate`` (margins
+    maximised)."""
+    within = aff.law.uncertain_loop(aff.process, "causal", "natural")
+    P = robust_stability_lmi(within, r).solve(solver=solver).values["P"]
+    M = aff.M0
     sol = trial_lmi(M["Xi0"], M["E"], M["H"], aff.ns, r, rate=rate).solve(solver=solver).values
     Nx, ns = M["Xi0"].shape[0], aff.ns
     S = np.block([[sol["S1"], np.zeros((ns, Nx - ns))], [np.zeros((Nx - ns, ns)), sol["S2"]]])
@@ -159,12 +159,11 @@ def _lyapunov(aff: _Affine, g: np.ndarray, r: float, solver: str,
     return P / np.linalg.eigvalsh(P)[0], S / np.linalg.eigvalsh(S)[0]
 
 
-def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: float, solver: str,
+def _gains_step(aff: _Affine, P: np.ndarray, S: np.ndarray, r: float, solver: str,
                 fastest: bool = False) -> np.ndarray:
-    """The gains certified with ``P``, ``S`` fixed at radius ``r``, the margin maximised (``g`` is one);
-    ``fastest``: the pass block asked to shrink by ``t = rate^2``, ``t`` minimised."""
-    ng, base = g.size, g - aff.g0
-    ns = aff.ns
+    """The gains certified with ``P``, ``S`` fixed at radius ``r``, the margin maximised (``aff``'s own
+    gains are one); ``fastest``: the pass block asked to shrink by ``t = rate^2``, ``t`` minimised."""
+    ng, ns = aff.g0.size, aff.ns
     prog = LMIProgram(f"all gains with the Lyapunov matrices fixed, radius {r:g}")
     prog.matrix("dg", ng, 1)
     prog.scalar("e1")
@@ -180,7 +179,7 @@ def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: fl
         return o.block([[o.c(S[:ns, :ns]), Z], [Z.T, v.t * o.c(S[ns:, ns:])]])
 
     def aff_expr(v, o, key):
-        expr = o.c(aff.M0[key] + sum(d * B[key] for d, B in zip(base, aff.basis)))
+        expr = o.c(aff.M0[key])
         for i in range(ng):
             expr = expr + v.dg[i, 0] * o.c(aff.basis[i][key])
         return expr
@@ -193,7 +192,8 @@ def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: fl
     prog.lmi("within the trial, P fixed",
              lambda v, o: petersen(P, aff_expr(v, o, "A"), aff_expr(v, o, "F"), aff.M0["D0"], v.e1, o))
     prog.lmi("along the trial, S fixed",
-             lambda v, o: petersen(S, aff_expr(v, o, "Xi0"), aff_expr(v, o, "H"), aff.M0["E"], v.e2, o, target(v, o)))
+             lambda v, o: petersen(S, aff_expr(v, o, "Xi0"), aff_expr(v, o, "H"), aff.M0["E"], v.e2, o,
+                                   target(v, o)))
     prog.positive("e1 > 0", lambda v, o: v.e1 * o.eye(1))
     prog.positive("e2 > 0", lambda v, o: v.e2 * o.eye(1))
     if fastest:
@@ -204,7 +204,7 @@ def _gains_step(aff: _Affine, g: np.ndarray, P: np.ndarray, S: np.ndarray, r: fl
         # judged by the certificate's own bisection; an optimum approached, not attained, is no news here
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
         sol = prog.solve(solver=solver, minimise=(lambda v, o: v.t) if fastest else None)
-    return g + sol.values["dg"].ravel()
+    return aff.g0 + sol.values["dg"].ravel()
 
 
 @dataclass(frozen=True)
@@ -234,12 +234,11 @@ class _Goal:
 
     def step(self, aff: _Affine, value: float, inside: float, solver: str) -> np.ndarray:
         """The Lyapunov step a little inside ``value``, then the gains step: the gains proposed."""
-        g = aff.g0
         if self.objective == "radius":
-            P, S = _lyapunov(aff, g, value * (1 - inside), solver)
-            return _gains_step(aff, g, P, S, value * (1 - inside), solver)
-        P, S = _lyapunov(aff, g, self.radius, solver, rate=min(1.0, value * (1 + inside)))
-        return _gains_step(aff, g, P, S, self.radius, solver, fastest=True)
+            P, S = _lyapunov(aff, value * (1 - inside), solver)
+            return _gains_step(aff, P, S, value * (1 - inside), solver)
+        P, S = _lyapunov(aff, self.radius, solver, rate=min(1.0, value * (1 + inside)))
+        return _gains_step(aff, P, S, self.radius, solver, fastest=True)
 
 
 def _groups(process: BatchProcess, law: Any) -> list[tuple[str, ...]]:

@@ -59,7 +59,10 @@ def picos_problem(prog: Any, picos: Any, *, margin: Any = None, objective: Any =
     v = SimpleNamespace(**pv)
     P = picos.Problem()
     t = picos.RealVariable("margin") if margin is None else margin
-    lmi_scales, positive_scales = constraint_scales(prog) if balanced else ([1.0] * len(prog._lmis), [1.0] * len(prog._positive))
+    if balanced:
+        lmi_scales, positive_scales = constraint_scales(prog)
+    else:
+        lmi_scales, positive_scales = [1.0] * len(prog._lmis), [1.0] * len(prog._positive)
     for (name, fn), c in zip(prog._lmis, lmi_scales):
         M = fn(v, ops)
         P.add_constraint(c * M << -(c * t) * picos.Constant(np.eye(M.shape[0])))

@@ -16,8 +16,8 @@ from ..laws import DirectLaw, IndirectLaw
 from ..model import BatchProcess, NormBoundedUncertainty, filtered_reference, plant_from_tf
 from .consecutive import ReactorCase, consecutive_reactor, consecutive_reactor_case
 
-__all__ = ["consecutive_reactor", "consecutive_reactor_case", "ReactorCase", "injection_molding", "paper_gains", "PAPER_LEVELS", "PLANT_NUM", "PLANT_DEN", "batch_reactor",
-           "REACTOR_A", "REACTOR_B", "REACTOR_C"]
+__all__ = ["consecutive_reactor", "consecutive_reactor_case", "ReactorCase", "injection_molding", "paper_gains",
+           "PAPER_LEVELS", "PLANT_NUM", "PLANT_DEN", "batch_reactor", "REACTOR_A", "REACTOR_B", "REACTOR_C"]
 
 #: P(z^-1) of Section 5, ascending powers of z^-1: (1.2390 z^-1 - 0.9282 z^-2) / (1 - 1.607 z^-1 + 0.6086 z^-2).
 PLANT_NUM = (0.0, 1.2390, -0.9282)
