@@ -39,3 +39,36 @@ def test_twine_check_is_clean(sdist):
     res = subprocess.run([sys.executable, "-m", "twine", "check", "--strict", str(sdist)],
                          capture_output=True, text=True)
     assert res.returncode == 0 and "PASSED" in res.stdout, res.stdout + res.stderr
+
+
+def _extra(name):
+    from setuptools.config.setupcfg import read_configuration
+
+    return read_configuration(str(ROOT / "setup.cfg"))["options"]["extras_require"][name]
+
+
+# The tools whose new releases can turn a green suite red without a change of ours: mypy 2.5 did
+# (three arg-type errors that 2.4 did not report), and the docs build runs with warnings as errors.
+CHECKERS = {"mypy", "pytest", "hypothesis", "sphinx", "myst-nb", "numpydoc", "furo", "nbclient", "twine"}
+
+
+@pytest.mark.parametrize("extra", ["test", "docs"])
+def test_checkers_are_bounded_above(extra):
+    from packaging.requirements import Requirement
+
+    reqs = [Requirement(r) for r in _extra(extra)]
+    unbounded = [str(r) for r in reqs if r.name in CHECKERS and not any(s.operator in ("<", "<=", "==", "~=")
+                                                                         for s in r.specifier)]
+    assert not unbounded, f"checkers without an upper bound in the {extra} extra: {unbounded}"
+    # the installed checker is inside its bound: the suite runs with the release the bound names
+    from importlib.metadata import version
+
+    for r in reqs:
+        if r.name == "mypy":
+            assert r.specifier.contains(version("mypy")), (str(r), version("mypy"))
+
+
+def test_docs_extra_bounds_agree_with_the_test_extra():
+    test = {r.split(">")[0].split("<")[0]: r for r in _extra("test")}
+    for r in _extra("docs"):
+        assert test[r.split(">")[0].split("<")[0]] == r

@@ -194,11 +194,13 @@ class Sweep:
                                  tolerance=as_tolerance("tolerance", tolerance))
         self.seed = as_int("seed", seed, minimum=0)       # a sweep's seeds are spawned from it
         names = list(self.process_params)
-        grid = itertools.product(*self.process_params.values(), self.radii, self.laws, self.disturbances)
-        combos = list(grid)
+        # the order of itertools.product over (process parameters..., radius, law, disturbance), built
+        # from typed parts: one product over axes of mixed types types every entry as their union
+        combos = [(dict(zip(names, values)), r, law, dist)
+                  for values in itertools.product(*self.process_params.values())
+                  for r in self.radii for law in self.laws for dist in self.disturbances]
         seeds = np.random.SeedSequence(self.seed).spawn(len(combos))
-        self.points = [Point(i, dict(zip(names, c[:len(names)])), c[-3], c[-2], c[-1], seeds[i])
-                       for i, c in enumerate(combos)]
+        self.points = [Point(i, params, r, law, dist, seeds[i]) for i, (params, r, law, dist) in enumerate(combos)]
 
     def __len__(self) -> int:
         return len(self.points)
