@@ -22,7 +22,8 @@ command line and a user who only wants, say, the case data pay for what they use
 
 import importlib
 
-from .exceptions import (CertificateError, DesignError, DimensionError, DivergenceWarning,
+from .exceptions import (CertificateError, DelayMismatchError, DesignError, DimensionError, DivergenceWarning,
+                         InsufficientDataError,
                          InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
                          NumericalFailureError, SolverNotAvailableError, TooLargeError)
 
@@ -55,6 +56,10 @@ _LAZY = {
     "trial_convergence": "analysis.stability",
     "lyapunov_test": "analysis.lyapunov",
     "certify": "analysis.robust",
+    "delay_margin": "analysis.delay",
+    "DelayMargin": "analysis.delay",
+    "estimate_delay": "analysis.estimate",
+    "DelayEstimate": "analysis.estimate",
     "certified_radius": "analysis.radii",
     "certified_rate": "analysis.rate",
     "Rate": "analysis.rate",
@@ -91,7 +96,7 @@ _SUBMODULES = {
     "sweep": "sweep",
     "paper": "paper",
 }
-_EXCEPTIONS = ["CertificateError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
+_EXCEPTIONS = ["CertificateError", "DelayMismatchError", "InsufficientDataError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
                "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "NumericalFailureError",
                "SolverNotAvailableError", "TooLargeError"]
 

@@ -59,7 +59,12 @@ from .sim.loop import ILCLoop as ILCLoop
 from .sim.results import TrialResult as TrialResult
 from .sweep.grid import Sweep as Sweep
 from .sweep.result import SweepResult as SweepResult
-from .exceptions import (CertificateError as CertificateError, DesignError as DesignError,
+from .analysis.delay import DelayMargin as DelayMargin
+from .analysis.delay import delay_margin as delay_margin
+from .analysis.estimate import DelayEstimate as DelayEstimate
+from .analysis.estimate import estimate_delay as estimate_delay
+from .exceptions import (CertificateError as CertificateError, DelayMismatchError as DelayMismatchError,
+                         InsufficientDataError as InsufficientDataError, DesignError as DesignError,
                          DimensionError as DimensionError, NumericalFailureError as NumericalFailureError,
                          DivergenceWarning as DivergenceWarning, ModelWarning as ModelWarning,
                          InaccurateSolutionWarning as InaccurateSolutionWarning,

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 __all__ = [
     "DimensionError",
+    "DelayMismatchError",
+    "InsufficientDataError",
     "NotDiscreteTimeError",
     "DesignError",
     "InfeasibleDesignError",
@@ -26,6 +28,15 @@ __all__ = [
 
 class DimensionError(ValueError):
     """An array or system has the wrong shape for where it is used."""
+
+
+class DelayMismatchError(ValueError):
+    """A law built for one input delay was asked to run, or be simulated, where the plant's delay is
+    one it does not cover (outside the process's ``tau_range``, or a path that runs one delay only)."""
+
+
+class InsufficientDataError(ValueError):
+    """Records too short or too poorly excited to estimate what was asked (e.g. an input delay)."""
 
 
 class NotDiscreteTimeError(ValueError):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import time
 import warnings
 from pathlib import Path
@@ -74,6 +75,8 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
     The warnings (for example a minimum approached but not attained, ERRATA A9) are
     emitted again to the caller as well, so nothing is hidden.
     """
+    signature = inspect.signature(fn)
+
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         t0 = time.perf_counter()
         caught: list = []
@@ -85,7 +88,15 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
             for w in caught:
                 # the original module, so that the caller's warning filters apply as they would have
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, module=_module_of(w.filename))
-        return dataclasses.replace(design, warnings=tuple(str(w.message) for w in caught),
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        law = design.law
+        if bound.arguments.get("model") == "causal" and law.tau is None:
+            # designed on the loop that runs with the process's nominal delay: the law keeps that
+            # delay, so that its predictor is never rebuilt for another one (gains designed on the
+            # paper's delay-free model keep tau=None: they take the delay of the process they run on)
+            law = law.with_tau(bound.arguments["process"].tau)
+        return dataclasses.replace(design, law=law, warnings=tuple(str(w.message) for w in caught),
                                    elapsed=time.perf_counter() - t0)
 
     # the design's own name, docstring and module: doctest collects a function's Examples only from

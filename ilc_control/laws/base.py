@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validation import as_matrix
+from .._validation import as_int, as_matrix
 from ..exceptions import DimensionError
 
 __all__ = ["Law", "as_law", "law_from_dict"]
@@ -41,6 +41,13 @@ class Law(ABC):
 
     ``GAINS`` names the gain matrices in order, ``COLUMNS`` those that are observer
     gains (a 1-D value is a column), ``KIND`` the law's name in dictionaries.
+
+    ``tau`` is the input delay the law was designed for: its predictor (or its augmented
+    observer) and its learning lead use it, whatever delay the plant it runs on really has. A
+    law designed on the loop that runs carries the delay of its design; ``tau=None`` marks gains
+    designed on a delay-free model (the paper's route, and the published gains), which take the
+    nominal delay ``process.tau`` of the process they are used with. :meth:`with_tau` binds
+    such gains to a delay explicitly.
     """
 
     KIND: ClassVar[str] = ""
@@ -48,6 +55,7 @@ class Law(ABC):
     COLUMNS: ClassVar[tuple[str, ...]] = ()
     _registry: ClassVar[dict[str, type[Law]]] = {}
     source: str
+    tau: int | None
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -55,6 +63,8 @@ class Law(ABC):
             Law._registry[cls.KIND] = cls
 
     def _validate_gains(self) -> None:
+        if self.tau is not None:
+            object.__setattr__(self, "tau", as_int("tau", self.tau, minimum=0))
         for name in self.GAINS:
             object.__setattr__(self, name, gain_matrix(name, getattr(self, name), column=name in self.COLUMNS))
 
@@ -62,13 +72,26 @@ class Law(ABC):
         # Arrays make the dataclass equality ambiguous: compare gain by gain.
         if type(other) is not type(self):
             return NotImplemented
-        return all(np.array_equal(getattr(self, n), getattr(other, n)) for n in self.GAINS)
+        return self.tau == other.tau and all(np.array_equal(getattr(self, n), getattr(other, n))
+                                             for n in self.GAINS)
 
     __hash__ = object.__hash__
 
     @abstractmethod
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         """The shape each gain must have for ``process``."""
+
+    def design_tau(self, process: Any) -> int:
+        """The delay the law's controller is built for: its own ``tau``, or for gains designed on a
+        delay-free model (``tau=None``) the process's nominal delay."""
+        return process.tau if self.tau is None else self.tau
+
+    def with_tau(self, tau: int | None) -> Any:
+        """The same gains designed for (or used with) the delay ``tau``: the predictor, observer
+        and learning lead of that length (``None``: take the process's nominal delay)."""
+        import dataclasses
+
+        return dataclasses.replace(self, tau=tau)  # type: ignore[type-var]
 
     def check(self, process: Any) -> Law:
         """Raise :class:`DimensionError` unless every gain fits ``process``; returns the law."""
@@ -86,7 +109,7 @@ class Law(ABC):
 
     def to_dict(self) -> dict[str, Any]:
         """A plain, JSON-ready dictionary; :func:`law_from_dict` reads it back."""
-        return {"law": self.KIND, **self.gains_dict(), "source": self.source}
+        return {"law": self.KIND, **self.gains_dict(), "source": self.source, "tau": self.tau}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Law:
@@ -100,6 +123,7 @@ class Law(ABC):
             raise ValueError(f"data: missing gains {', '.join(missing)} for the {cls.KIND} law")
         kwargs: dict[str, Any] = {n: data[n] for n in cls.GAINS}
         kwargs["source"] = str(data.get("source", ""))
+        kwargs["tau"] = data.get("tau")     # absent in laws saved before the design delay was kept
         return cls(**kwargs)
 
 

@@ -34,7 +34,7 @@ import control as ct
 import numpy as np
 
 __all__ = ["Controller", "UncertainLoop", "natural_loop", "plant_time_loop", "predictor_controller",
-           "augmented_controller", "uncertainty_of", "observable_part",
+           "augmented_controller", "uncertainty_of", "observable_part", "controller_delay", "plant_delay",
            "learning_loop"]
 
 
@@ -112,11 +112,15 @@ def uncertainty_of(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return u.D, u.Fa, u.Fb
 
 
-def predictor_controller(process: Any, L: np.ndarray, W: np.ndarray, Kp: np.ndarray) -> Controller:
-    """Observer of x driven by the delayed input, tau-step predictor, ``u = W w + Kp x_p`` (ERRATA B2)."""
+def predictor_controller(process: Any, L: np.ndarray, W: np.ndarray, Kp: np.ndarray,
+                         tau: int | None = None) -> Controller:
+    """Observer of x driven by the delayed input, tau-step predictor, ``u = W w + Kp x_p`` (ERRATA B2).
+
+    ``tau``: the delay the controller is built for (default the process's nominal one)."""
     A, B, C = process.A, process.B, process.C
     n, m = B.shape
-    p, tau = C.shape[0], process.tau
+    p = C.shape[0]
+    tau = process.tau if tau is None else tau
     if tau == 0:
         # the command reaches the plant at once: the observer sees u(t) = W w + Kp xh
         return Controller(Ac=A - L @ C + B @ Kp, By=L, Bw=B @ W, Cc=Kp, Dy=np.zeros((m, p)), Dw=W)
@@ -131,12 +135,15 @@ def predictor_controller(process: Any, L: np.ndarray, W: np.ndarray, Kp: np.ndar
     return Controller(Ac=A - L @ C, By=By, Bw=np.zeros((n, W.shape[1])), Cc=Kp @ power, Dy=Dy, Dw=W)
 
 
-def augmented_controller(process: Any, L: np.ndarray, K1: np.ndarray, K2: np.ndarray) -> Controller:
-    """Observer of the augmented state ``[x; r]``, ``u = K1 (w - y) + K2 xh_a``: no predictor needed."""
-    Aa, Ba, Ca = _augmented(process)
+def augmented_controller(process: Any, L: np.ndarray, K1: np.ndarray, K2: np.ndarray,
+                         tau: int | None = None) -> Controller:
+    """Observer of the augmented state ``[x; r]``, ``u = K1 (w - y) + K2 xh_a``: no predictor needed.
+
+    ``tau``: the delay the observer's model has (default the process's nominal one)."""
+    tau = process.tau if tau is None else tau
+    Aa, Ba, Ca = _augmented(process, tau)
     m, p = K1.shape
     N = Aa.shape[0]
-    tau = process.tau
     By = np.zeros((N, p + tau * m))
     By[:, :p] = L - Ba @ K1
     Dy = np.zeros((m, p + tau * m))
@@ -144,11 +151,11 @@ def augmented_controller(process: Any, L: np.ndarray, K1: np.ndarray, K2: np.nda
     return Controller(Ac=Aa - L @ Ca + Ba @ K2, By=By, Bw=Ba @ K1, Cc=K2, Dy=Dy, Dw=K1)
 
 
-def _augmented(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _augmented(process: Any, tau: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The delayed plant's state ``[x; r]``: ``(A_a, B_a, C_a)`` (the plant itself at tau = 0)."""
     A, B, C = process.A, process.B, process.C
     n, m = B.shape
-    tau = process.tau
+    tau = process.tau if tau is None else tau
     N = n + tau * m
     if tau == 0:
         return A, B, C
@@ -161,8 +168,35 @@ def _augmented(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return Aa, Ba, np.hstack([C, np.zeros((C.shape[0], tau * m))])
 
 
-def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name: str = "xh") -> UncertainLoop:
-    """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t."""
+def controller_delay(process: Any, ctrl: Controller) -> int:
+    """The length of the input register a controller reads: the delay it was built for."""
+    m, p = process.n_inputs, process.n_outputs
+    return (ctrl.By.shape[1] - p) // m
+
+
+def plant_delay(process: Any, delay: int | None) -> int:
+    """The plant's true delay for a loop: ``delay``, or the process's nominal one."""
+    if delay is None:
+        return process.tau
+    from .._validation import as_int
+
+    d = as_int("delay", delay, minimum=0)
+    if d > process.alpha:
+        raise ValueError(f"delay: expected at most the trial length alpha = {process.alpha}, got {d}")
+    return d
+
+
+def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name: str = "xh",
+                 delay: int | None = None) -> UncertainLoop:
+    """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t.
+
+    ``delay``: the plant's true input delay (default the process's nominal one). Where it differs
+    from the delay the controller was built for, the register holds the last ``max`` of the two
+    commands: the plant reads ``u(t - delay)``, the controller the last commands it issued.
+    """
+    d = plant_delay(process, delay)
+    if d != controller_delay(process, ctrl):
+        return _mismatched_loop(process, ctrl, d, w_name=w_name, ctrl_name=ctrl_name)
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
@@ -206,6 +240,11 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
     p, tau = C.shape[0], process.tau
+    if controller_delay(process, ctrl) != tau:
+        raise ValueError(f"plant_time_loop: the controller is built for a delay of {controller_delay(process, ctrl)}"
+                         f" samples, the plant has {tau}: the set-point then reaches the plant shifted in time and"
+                         " the loop has no repetitive-process form at plant time; judge it by the lifted"
+                         " trial-to-trial map over a trial (ilc_control.analysis.delay)")
     nc = ctrl.Ac.shape[0]
     # the register of applied inputs is kept only for a controller that reads it (the predictor's);
     # for the augmented observer it would be tau m unobservable states that slow every LMI down
@@ -248,6 +287,53 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
     D0[:n] = D
     return UncertainLoop(A=Az, Bw=Bw, Bd=Bdz, C=Cz, D0=D0, F=Fz, G=Fb @ ctrl.Dw, Cv=Kv, Dv=ctrl.Dw,
                          dt=process.plant.dt, name=f"causal loop at plant time, tau={tau}", w_name=w_name)
+
+
+def _mismatched_loop(process: Any, ctrl: Controller, d: int, *, w_name: str, ctrl_name: str) -> UncertainLoop:
+    """:func:`natural_loop` for a plant whose delay ``d`` is not the controller's: state
+    ``[x; u(t-R) .. u(t-1); c]`` with ``R = max(d, tau_c)``."""
+    A, B, C, Bd = process.A, process.B, process.C, process.Bd
+    D, Fa, Fb = uncertainty_of(process)
+    n, m = B.shape
+    p = C.shape[0]
+    tc = controller_delay(process, ctrl)
+    R = max(d, tc)
+    N, nc = n + R * m, ctrl.Ac.shape[0]
+    Cm = np.zeros((p + tc * m, N))                  # y_m = [y; the controller's own last tc commands]
+    Cm[:p, :n] = C
+    Cm[p:, n + (R - tc) * m:] = np.eye(tc * m)
+    Uz, Uc, Uw = ctrl.Dy @ Cm, ctrl.Cc, ctrl.Dw     # u(t) = Uz z + Uc c + Uw w
+    if d == 0:                                      # the command acts at once
+        Vz, Vc, Vw = Uz, Uc, Uw
+    else:                                           # u(t - d): register block R - d
+        Vz, Vc, Vw = np.zeros((m, N)), np.zeros((m, nc)), np.zeros_like(Uw)
+        Vz[:, n + (R - d) * m:n + (R - d + 1) * m] = np.eye(m)
+    Az = np.zeros((N + nc, N + nc))
+    Az[:n, :n] = A
+    Az[:n, :N] += B @ Vz
+    Az[:n, N:] = B @ Vc
+    for j in range(R - 1):                          # shift the register ...
+        Az[n + j * m:n + (j + 1) * m, n + (j + 1) * m:n + (j + 2) * m] = np.eye(m)
+    if R:                                           # ... and append u(t)
+        Az[N - m:N, :N] = Uz
+        Az[N - m:N, N:] = Uc
+    Az[N:, :N] = ctrl.By @ Cm
+    Az[N:, N:] = ctrl.Ac
+    Bw = np.zeros((N + nc, Uw.shape[1]))
+    Bw[:n] = B @ Vw
+    if R:
+        Bw[N - m:N] = Uw
+    Bw[N:] = ctrl.Bw
+    Fz = np.hstack([Fb @ Vz, Fb @ Vc])
+    Fz[:, :n] += Fa
+    states = ([f"x[{i}]" for i in range(n)] + [f"u(t-{R - j})[{c}]" for j in range(R) for c in range(m)]
+              + [f"{ctrl_name}[{i}]" for i in range(nc)])
+    return UncertainLoop(A=Az, Bw=Bw, Bd=np.vstack([Bd, np.zeros((N - n + nc, Bd.shape[1]))]),
+                         C=np.hstack([C, np.zeros((p, N - n + nc))]),
+                         D0=np.vstack([D, np.zeros((N - n + nc, D.shape[1]))]), F=Fz, G=Fb @ Vw,
+                         Cv=np.hstack([Vz, Vc]), Dv=Vw, dt=process.plant.dt,
+                         name=f"causal closed loop, plant delay {d}, controller built for {tc}",
+                         states=tuple(states), w_name=w_name)
 
 
 def delay_free_uncertain(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,

@@ -18,7 +18,7 @@ from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_lo
                      predictor_controller)
 from .closedloop import time_varying_loop
 from .composite import Composite, observer_term
-from .indirect import MODELS
+from .indirect import MODELS, _with_delay
 from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
 
 __all__ = ["DirectLaw"]
@@ -41,6 +41,7 @@ class DirectLaw(Law):
     Kd2: Matrix
     Kd3: Matrix
     source: str = field(default="", compare=False, kw_only=True)
+    tau: int | None = field(default=None, kw_only=True)
 
     KIND: ClassVar[str] = "direct"
     GAINS: ClassVar[tuple[str, ...]] = ("Ld", "Kd1", "Kd2", "Kd3")
@@ -72,24 +73,28 @@ class DirectLaw(Law):
         c = Composite.of(process, process.radius)
         return c.closed_loop_A(self.Ktilde(process.C), self.Ltilde(process.C), kappa)
 
-    def closed_loop(self, process: Any, model: str = "causal") -> ct.StateSpace:
+    def closed_loop(self, process: Any, model: str = "causal", *, delay: int | None = None) -> ct.StateSpace:
         """The nominal loop within one trial ``k >= 1`` as a ``control.StateSpace``.
 
         Input ``w`` is the law's feed-forward part,
         ``u_k(t) - Kd1 x_p,k(t) + Kd2 e_k(t+tau) + Kd3 (...)``, so that
         ``u_k+1(t) = w(t) + Kd1 x_p,k+1(t)``. ``model="causal"``: the loop that runs, with the
-        true delay; ``"delay_free"``: the paper's model (61).
+        true delay (``delay``, default the process's nominal ``tau``; the controller is built for
+        :attr:`tau`); ``"delay_free"``: the paper's model (61).
         """
         choice("model", model, MODELS)
-        return self.uncertain_loop(process, model).statespace(0.0, with_input=True)
+        return self.uncertain_loop(process, model, delay=delay).statespace(0.0, with_input=True)
 
     def controller(self, process: Any) -> Controller:
         """The law within one trial as a controller: observer, predictor, ``u = w + Kd1 x_p``."""
         self.check(process)
-        return predictor_controller(process, self.Ld, np.eye(process.n_inputs), self.Kd1)
+        return predictor_controller(process, self.Ld, np.eye(process.n_inputs), self.Kd1, self.design_tau(process))
 
-    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural") -> UncertainLoop:
-        """The loop within one trial with its uncertainty (input: the feed-forward ``w``), for certificates."""
+    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural", *,
+                       delay: int | None = None) -> UncertainLoop:
+        """The loop within one trial with its uncertainty (input: the feed-forward ``w``), for certificates.
+
+        ``delay``: the plant's true delay (default the process's nominal ``tau``)."""
         choice("model", model, MODELS)
         choice("frame", frame, ("natural", "plant"))
         if model == "delay_free":
@@ -97,7 +102,9 @@ class DirectLaw(Law):
             return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C),
                                         np.eye(process.n_inputs), name="delay-free closed loop (61)")
         ctrl = self.controller(process)
-        return natural_loop(process, ctrl) if frame == "natural" else plant_time_loop(process, ctrl)
+        if frame == "natural":
+            return natural_loop(process, ctrl, delay=delay)
+        return plant_time_loop(_with_delay(process, delay), ctrl)
 
     @property
     def learning_gains(self) -> tuple[np.ndarray, np.ndarray]:

@@ -32,6 +32,14 @@ MODELS = ("causal", "delay_free")
 STRUCTURES = ("predictor", "augmented")
 
 
+def _with_delay(process: Any, delay: int | None) -> Any:
+    """The process with the plant's delay ``delay`` (itself for None or its own)."""
+    from .causal import plant_delay
+
+    d = plant_delay(process, delay)
+    return process if d == process.tau else replace(process, tau=d, tau_range=(d, d))
+
+
 @dataclass(frozen=True, eq=False)
 class InnerLaw(Law):
     """The inner loop of the indirect scheme: observer gain ``L`` and feedback ``K1, K2`` (Theorem 1).
@@ -51,6 +59,7 @@ class InnerLaw(Law):
     K2: Matrix
     source: str = field(default="", compare=False, kw_only=True)
     structure: str = field(default="predictor", kw_only=True)
+    tau: int | None = field(default=None, kw_only=True)
 
     KIND: ClassVar[str] = "inner"
     GAINS: ClassVar[tuple[str, ...]] = ("L", "K1", "K2")
@@ -78,7 +87,7 @@ class InnerLaw(Law):
 
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         n, m, p = process.n_states, process.n_inputs, process.n_outputs
-        N = n + process.tau * m if self.augmented else n    # the observer's state
+        N = n + self.design_tau(process) * m if self.augmented else n    # the observer's state
         return {"L": (N, p), "K1": (m, p), "K2": (m, N)}
 
     def _paper_model(self, what: str) -> None:
@@ -128,15 +137,16 @@ class InnerLaw(Law):
                      process.plant.dt, inputs=[f"d[{i}]" for i in range(loop.Bd.shape[1])],
                      outputs=[f"e_r[{i}]" for i in range(loop.C.shape[0])], name="causal inner loop, d -> e_r")
 
-    def closed_loop(self, process: Any, model: str = "causal") -> ct.StateSpace:
+    def closed_loop(self, process: Any, model: str = "causal", *, delay: int | None = None) -> ct.StateSpace:
         """The nominal inner loop as a ``control.StateSpace``, inputs ``[y_r; d]``, outputs ``[y; u]``.
 
-        ``model="causal"``: the loop that runs, with the true delay (states
+        ``model="causal"``: the loop that runs, on a plant with the delay ``delay`` (default the
+        process's nominal ``tau``) under the law's controller, built for :attr:`tau` (states
         ``[x; u(t-tau) .. u(t-1); xh]``, the set-point input read tau samples ahead);
         ``"delay_free"``: the paper's model (11).
         """
         choice("model", model, MODELS)
-        return self.uncertain_loop(process, model).statespace(0.0, with_input=True)
+        return self.uncertain_loop(process, model, delay=delay).statespace(0.0, with_input=True)
 
     def controller(self, process: Any) -> Controller:
         """The law as a controller of the delayed plant.
@@ -145,15 +155,19 @@ class InnerLaw(Law):
         augmented structure: observer of ``[x; r]``, ``u = K1 (w - y) + K2 xh_a``.
         """
         self.check(process)
+        tau = self.design_tau(process)
         if self.augmented:
-            return augmented_controller(process, self.L, self.K1, self.K2)
-        return predictor_controller(process, self.L, self.K1, self.K2 - self.K1 @ process.C)
+            return augmented_controller(process, self.L, self.K1, self.K2, tau)
+        return predictor_controller(process, self.L, self.K1, self.K2 - self.K1 @ process.C, tau)
 
-    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural") -> UncertainLoop:
+    def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural", *,
+                       delay: int | None = None) -> UncertainLoop:
         """The inner loop with its uncertainty, for certificates (see :mod:`ilc_control.laws.causal`).
 
         ``model="causal"``: the loop that runs, in the states that exist (``frame="natural"``)
         or at plant time (``frame="plant"``, input ``y_r(t)``); ``"delay_free"``: the paper's (11).
+        ``delay``: the plant's true delay (default the process's nominal ``tau``); the controller
+        is the law's, built for :attr:`tau`.
         """
         choice("model", model, MODELS)
         choice("frame", frame, ("natural", "plant"))
@@ -164,8 +178,8 @@ class InnerLaw(Law):
                                         name="delay-free closed loop (11)", w_name="y_r")
         ctrl = self.controller(process)
         if frame == "plant":
-            return plant_time_loop(process, ctrl, w_name="y_r")
-        return natural_loop(process, ctrl, w_name="w", ctrl_name="xh_a" if self.augmented else "xh")
+            return plant_time_loop(_with_delay(process, delay), ctrl, w_name="y_r")
+        return natural_loop(process, ctrl, w_name="w", ctrl_name="xh_a" if self.augmented else "xh", delay=delay)
 
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
         """The causal loop on the uncertain plant for one realisation ``kappa(t)``, as a ``ct.nlsys``.
@@ -214,7 +228,7 @@ class IndirectLaw(InnerLaw):
     @property
     def inner(self) -> InnerLaw:
         """The inner law alone (``L, K1, K2``)."""
-        return InnerLaw(self.L, self.K1, self.K2, source=self.source, structure=self.structure)
+        return InnerLaw(self.L, self.K1, self.K2, source=self.source, structure=self.structure, tau=self.tau)
 
     def repetitive_form(self, process: Any, kappa: float = 0.0, model: str = "delay_free") -> RepetitiveProcess:
         """The repetitive process (28) at a frozen ``Delta = kappa I``.

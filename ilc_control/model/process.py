@@ -13,7 +13,10 @@ from ..exceptions import DimensionError, ModelWarning
 from .plant import add_input_delay, plant_from_tf, require_discrete
 from .uncertainty import NormBoundedUncertainty
 
-__all__ = ["BatchProcess"]
+__all__ = ["BatchProcess", "DELAY_VARIES"]
+
+#: How a delay known only to a range may move: constant but unknown, from trial to trial, within a trial.
+DELAY_VARIES = ("constant", "trial", "sample")
 
 
 @dataclass(frozen=True, repr=False)
@@ -44,6 +47,14 @@ class BatchProcess:
         ``[-disturbance_bound, disturbance_bound]`` on every trial (the paper's Section 5: 10 and 5).
         A process that declares none refuses the named disturbances in a simulation; pass the
         signal itself (an array, or a :class:`~ilc_control.signals.Disturbance`) instead.
+    tau_range : (int, int) or None
+        The delays the plant may really have, ``tau_min <= tau <= tau_max`` (a dead time identified
+        to a range, or one that moves with the operating point). None (default): the delay is known,
+        ``(tau, tau)``. ``tau`` stays the nominal delay. Certificates (:func:`~ilc_control.certify`,
+        :func:`~ilc_control.delay_margin`) judge a law on every delay of the range.
+    delay_varies : {"constant", "trial", "sample"}
+        How the true delay may move in the range: constant but unknown (default), from trial to
+        trial, or within a trial.
 
     Examples
     --------
@@ -64,6 +75,8 @@ class BatchProcess:
     name: str = field(default="", compare=False)
     disturbance_amplitude: float | None = None
     disturbance_bound: float | None = None
+    tau_range: tuple[int, int] | None = None
+    delay_varies: str = "constant"
 
     def __post_init__(self):
         if isinstance(self.plant, ct.TransferFunction):
@@ -96,6 +109,7 @@ class BatchProcess:
         if self.tau > self.alpha:
             raise ValueError(f"tau: the delay ({self.tau} samples) is longer than the trial (alpha = {self.alpha}):"
                              " no command issued in a trial reaches the plant within it")
+        self._check_delay_range()
         ref = as_signal("reference", self.reference, self.alpha + 1, p)
         object.__setattr__(self, "reference", ref[0] if p == 1 else ref)
         CB = C @ B
@@ -121,6 +135,34 @@ class BatchProcess:
                     f"{type(self.uncertainty).__name__}")
             self.uncertainty.check_plant(n, m)
 
+    def _check_delay_range(self) -> None:
+        if self.delay_varies not in DELAY_VARIES:
+            raise ValueError(f"delay_varies: expected one of {', '.join(map(repr, DELAY_VARIES))}, got"
+                             f" {self.delay_varies!r}")
+        if self.tau_range is None:
+            return
+        rng = self.tau_range
+        if isinstance(rng, (str, bytes)) or not hasattr(rng, "__len__") or len(rng) != 2:
+            raise TypeError(f"tau_range: expected a pair (tau_min, tau_max) of integers, got {rng!r}")
+        lo, hi = as_int("tau_range[0]", rng[0], minimum=0), as_int("tau_range[1]", rng[1], minimum=0)
+        if not lo <= self.tau <= hi:
+            raise ValueError(f"tau_range: expected tau_min <= tau <= tau_max with the nominal tau = {self.tau},"
+                             f" got {(lo, hi)}; widen the range to contain tau, or set tau inside it")
+        if hi > self.alpha:
+            raise ValueError(f"tau_range: tau_max = {hi} is longer than the trial (alpha = {self.alpha})")
+        object.__setattr__(self, "tau_range", (lo, hi))
+
+    @property
+    def tau_interval(self) -> tuple[int, int]:
+        """``(tau_min, tau_max)``: the delays the plant may have (``(tau, tau)`` when it is known)."""
+        return (self.tau, self.tau) if self.tau_range is None else self.tau_range
+
+    @property
+    def delays(self) -> tuple[int, ...]:
+        """Every delay of the range, in samples."""
+        lo, hi = self.tau_interval
+        return tuple(range(lo, hi + 1))
+
     # Shorthands used throughout the package and in notebooks.
     @property
     def A(self) -> np.ndarray:
@@ -138,8 +180,11 @@ class BatchProcess:
         # the dataclass repr prints every matrix and the whole reference: pages in a notebook
         unc = "nominal" if self.uncertainty is None else f"radius={self.uncertainty.radius:g}"
         n, m, p = self.n_states, self.n_inputs, self.n_outputs
+        delay = f"tau={self.tau}"
+        if self.tau_range is not None and self.tau_range != (self.tau, self.tau):
+            delay += f" in {list(self.tau_range)} ({self.delay_varies})"
         return (f"BatchProcess({self.name or 'unnamed'!r}: {n} state{'s' * (n != 1)}, {m} input{'s' * (m != 1)},"
-                f" {p} output{'s' * (p != 1)}, tau={self.tau}, alpha={self.alpha}, {unc})")
+                f" {p} output{'s' * (p != 1)}, {delay}, alpha={self.alpha}, {unc})")
 
     @property
     def n_states(self) -> int:

@@ -15,7 +15,7 @@ from .pcg import no_draws
 from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "serial_kernels",
-           "default_threads",
+           "default_threads", "require_one_delay", "controller_process",
            "block_size"]
 
 
@@ -72,6 +72,41 @@ def _each(call: Callable[..., None], blocks: Iterable[Any], threads: int) -> Non
             job.result()
 
 
+def require_one_delay(law: Any, process: Any, what: str) -> None:
+    """Refuse a law designed for another delay than the process's nominal one, where ``what`` runs
+    the plant and the controller with one delay."""
+    tau = getattr(law, "tau", None)
+    if tau is not None and tau != process.tau:
+        from ..exceptions import DelayMismatchError
+
+        raise DelayMismatchError(
+            f"{what} runs the plant with the law's own delay; this law was designed for tau = {tau}, the process's"
+            f" nominal delay is {process.tau}. To see the law on a plant of another delay, run"
+            " ilc.Experiment(law, process, plant, contains_delay=True) with a plant of that delay"
+            " (ilc.add_input_delay(plant, d)), or judge it with ilc.certify / ilc.delay_margin; to use the gains at the process's delay, law.with_tau("
+            f"{process.tau})")
+
+
+def controller_process(process: Any, law: Any, what: str) -> Any:
+    """The process as the law's controller models it: with the delay the law was designed for.
+
+    A law designed for a delay outside ``process.tau_interval`` is refused: its plant is not one
+    the process says it may be."""
+    tau = law.design_tau(process)
+    lo, hi = process.tau_interval
+    if not lo <= tau <= hi:
+        from ..exceptions import DelayMismatchError
+
+        raise DelayMismatchError(f"{what}: the law was designed for tau = {tau}, outside the delays this process"
+                                 f" may have ({lo}..{hi}, tau_range); design the law for a delay in the range,"
+                                 " or widen the process's tau_range if the plant may have that delay")
+    if tau == process.tau:
+        return process
+    import dataclasses
+
+    return dataclasses.replace(process, tau=tau, tau_range=None)
+
+
 def predictor_matrices(A: np.ndarray, B: np.ndarray, tau: int) -> tuple[np.ndarray, np.ndarray]:
     """``A^tau`` and ``Phi[j] = A^(tau-1-j) B`` for the tau-step predictor."""
     n, m = B.shape
@@ -114,6 +149,8 @@ class Prepared:
 
     def __init__(self, law: str, process: Any, gains: Any, *, delay_free: bool = False,
                  feedback_trial0: bool = False) -> None:
+        # the kernels run the plant and the law's controller with one delay: the law's
+        require_one_delay(gains, process, "the compiled kernel")
         augmented = law == "indirect" and getattr(gains, "augmented", False)
         lead = process.tau if not delay_free else 0
         if augmented:

@@ -30,7 +30,7 @@ import control as ct
 import numpy as np
 
 from .._validation import as_int, as_positive_float
-from ..exceptions import DimensionError
+from ..exceptions import DelayMismatchError, DimensionError
 from .results import TrialResult
 from .runtime import Runtime
 
@@ -195,6 +195,13 @@ class Experiment:
         if not isinstance(contains_delay, bool):
             raise TypeError(f"contains_delay: expected True or False, got {contains_delay!r}")
         self.contains_delay = contains_delay
+        tau_law = self.runtime.law.design_tau(process)
+        if not contains_delay and tau_law != process.tau:
+            # without its own delay the plant gets the commands through a register of the law's length
+            raise DelayMismatchError(
+                f"contains_delay=False delays the commands by the law's own delay (tau = {tau_law}); the process's"
+                f" nominal delay is {process.tau}. Give the plant its delay (a rig's dead time, or"
+                f" ilc.add_input_delay(plant, {process.tau})) and pass contains_delay=True")
         if noise is not None and not callable(noise):
             noise = as_positive_float("noise", noise, allow_zero=True)
         self.noise = noise

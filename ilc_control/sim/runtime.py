@@ -24,7 +24,7 @@ import numpy as np
 from .._validation import as_matrix, choice
 from ..exceptions import DimensionError
 from ..laws import DirectLaw, IndirectLaw, as_law, law_from_dict
-from .engine import Prepared
+from .engine import Prepared, controller_process
 
 __all__ = ["Runtime", "process_fingerprint"]
 
@@ -96,7 +96,10 @@ class Runtime:
         if not isinstance(feedback_trial0, bool):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
-        prep = Prepared(self.kind, process, self.law, feedback_trial0=feedback_trial0)
+        # the controller is the law's, built for the delay it was designed for (the plant's own is the
+        # plant's business): its model of the process has the law's delay
+        prep = Prepared(self.kind, controller_process(process, self.law, "Runtime"), self.law,
+                        feedback_trial0=feedback_trial0)
         self.m, self.p, self.T = process.n_inputs, process.n_outputs, process.samples
         self.u_min, self.u_max = _bound("u_min", u_min, self.m), _bound("u_max", u_max, self.m)
         if self.u_min is not None and self.u_max is not None and np.any(self.u_min > self.u_max):
@@ -108,7 +111,7 @@ class Runtime:
         else:
             (self._A, self._B, self._C, _, _, _, self._L, self._Kd1, self._Kd2, self._Kd3, self._Atau,
              self._Phi, self._AtL, _, r) = h
-            self._lead, self._start, self._measured = process.tau, 0, False
+            self._lead, self._start, self._measured = self.law.design_tau(process), 0, False
         self._tau = self._Phi.shape[0]          # the predictor's horizon (0: none, augmented or tau = 0)
         self._r = np.array(r, dtype=float)      # (p, T)
         N = self._A.shape[0]

@@ -1,0 +1,217 @@
+"""A delay known only to a range: the law's loop on a plant whose delay is not the law's.
+
+A law carries the delay it was designed for (``law.tau``, or the process's nominal one for
+gains designed on a delay-free model); the plant may have any delay of ``process.tau_range``.
+For a plant delay ``d`` other than the law's ``tau_c`` the loop that runs is
+:func:`~ilc_control.laws.causal.natural_loop` with a register of ``max(d, tau_c)`` commands:
+the plant reads ``u(t - d)``, the controller's observer and predictor the commands it issued
+``tau_c`` samples ago. Within the trial that loop is certified by the same robust-stability LMI
+as at the law's own delay. Along the trial it has no repetitive-process form at plant time (the
+set-point reaches the plant ``tau_c - d`` samples early or late), so the certificate there is the
+exact finite-trial one: the lifted trial-to-trial error map ``e_k+1 = (I - G_d Lambda) e_k`` over
+the ``alpha + 1`` samples, ``G_d`` the set-point-to-output map of the loop that runs (built
+here from the loop's matrices, with the controller blind before ``t = 0`` and silent once its
+commands would reach a plant of its own delay after the trial, as the runtime is),
+``Lambda`` the PD update. For a delay constant over the trials the error converges iff
+``rho(I - G_d Lambda) < 1``; for a delay that changes from trial to trial a common norm,
+``||I - G_d Lambda||_2 < 1`` for every ``d`` (``V(e) = |e|^2`` decreases whatever the sequence),
+is sufficient. Both are for the nominal plant (``Delta = 0``): for a delay error together with a
+norm-bounded ``Delta`` no certificate along the trial is built, and the verdict is "not certified"
+with that reason, never a guess.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..laws import DirectLaw, IndirectLaw
+from ..laws.causal import natural_loop
+
+__all__ = ["lifted_error_map", "DelayVerdict", "DelayMargin", "delay_margin"]
+
+
+def _update_matrix(law: Any, T: int, p: int) -> np.ndarray:
+    """``Lambda``: ``v_k+1(j) = v_k(j) + K e_k(j) + K4 e_k(j + 1)``, the last sample ``K3 e_k(alpha)``
+    (no ``e_k(alpha + 1)``), for the stacked ``(T p)`` error."""
+    K, K4 = law.learning_gains
+    Lam = np.zeros((T * p, T * p))
+    for j in range(T):
+        if j + 1 < T:
+            Lam[j * p:(j + 1) * p, j * p:(j + 1) * p] = K
+            Lam[j * p:(j + 1) * p, (j + 1) * p:(j + 2) * p] = K4
+        else:
+            Lam[j * p:(j + 1) * p, j * p:(j + 1) * p] = K + K4
+    return Lam
+
+
+def setpoint_map(process: Any, law: Any, delay: int, Delta: Any = 0.0) -> np.ndarray:
+    """``G_d``: the learnt profile ``v(j)`` (the set-point ``y_r(j)``, or the direct law's feed-forward
+    read by the command issued at ``j - tau_c``) to the output ``y(t)``, ``t, j = 0..alpha``, stacked
+    ``(T p, T m_v)``, of the loop that runs on a plant of delay ``delay`` at a constant ``Delta``."""
+    tau_c = law.design_tau(process)
+    ctrl = law.controller(process)
+    loop = natural_loop(process, ctrl, delay=delay)
+    p = process.n_outputs
+    # before t = 0 the controller measures nothing (the runtime takes y = 0 there): its y channel off
+    blind = dataclasses.replace(ctrl, By=_without_y(ctrl.By, p), Dy=_without_y(ctrl.Dy, p))
+    early = natural_loop(process, blind, delay=delay)
+    # the last tau_c commands would reach a plant of the law's delay after the trial: the runtime
+    # issues zeros there, which a plant of a shorter delay still feels within the trial
+    silent = dataclasses.replace(ctrl, Cc=0 * ctrl.Cc, Dy=0 * ctrl.Dy, Dw=0 * ctrl.Dw)
+    late = natural_loop(process, silent, delay=delay)
+    A, A0, A1 = loop.A_at(Delta), early.A_at(Delta), late.A_at(Delta)
+    Bw, C = loop.Bw_at(Delta), loop.C
+    T, nv = process.samples, Bw.shape[1]
+    Z = np.zeros((A.shape[0], T * nv))          # one column per unit impulse of v(j), channel c
+    G = np.zeros((T * p, T * nv))
+    for s in range(-tau_c, T):
+        if s >= 0:
+            G[s * p:(s + 1) * p] = C @ Z
+        j = s + tau_c                           # the command issued at s reads v(s + tau_c)
+        Wj = np.zeros((nv, T * nv))
+        if j < T:
+            Wj[:, j * nv:(j + 1) * nv] = np.eye(nv)
+        Z = (A0 if s < 0 else A1 if s >= T - tau_c else A) @ Z + Bw @ Wj
+    return G
+
+
+def _without_y(M: np.ndarray, p: int) -> np.ndarray:
+    M = np.array(M, dtype=float)
+    M[:, :p] = 0.0
+    return M
+
+
+def lifted_error_map(process: Any, law: Any, delay: int | None = None, Delta: Any = 0.0) -> np.ndarray:
+    """The trial-to-trial error map ``e_k+1 = M e_k`` over one trial, ``M = I - G_d Lambda``, of a
+    learning law on a plant of delay ``delay`` (default the process's nominal one) at a constant
+    ``Delta`` (exact: the repetitive disturbance cancels from trial to trial).
+
+    Examples
+    --------
+    >>> import numpy as np, ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    >>> [bool(np.max(np.abs(np.linalg.eigvals(ilc.analysis.lifted_error_map(proc, law, d)))) < 1) for d in (4, 5)]
+    [True, False]
+    """
+    if not isinstance(law, (IndirectLaw, DirectLaw)):
+        raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
+    law.check(process)
+    d = process.tau if delay is None else delay
+    G = setpoint_map(process, law, d, Delta)
+    return np.eye(G.shape[0]) - G @ _update_matrix(law, process.samples, process.n_outputs)
+
+
+@dataclass(frozen=True)
+class DelayVerdict:
+    """One plant delay's verdict: ``certified`` within and (for a learning law) along the trial.
+
+    ``inner``: the robust-stability LMI of the loop within a trial; ``trial``: along the trial
+    (None for an inner law or ``part="inner"``); ``how``: which certificate; ``rho``: the largest
+    stability measure seen (spectral radius within the trial, and of the lifted map); ``witness``:
+    a Delta (``0`` for the nominal plant) whose measure is ``>= 1``, if one was found; ``reason``
+    where neither a certificate nor a witness could be had.
+    """
+
+    delay: int
+    certified: bool
+    inner: bool
+    trial: bool | None
+    how: str
+    rho: float
+    witness: np.ndarray | None = None
+    reason: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"delay": self.delay, "certified": self.certified, "inner": self.inner, "trial": self.trial,
+                "how": self.how, "rho": self.rho, "reason": self.reason,
+                "witness": None if self.witness is None else np.asarray(self.witness).tolist()}
+
+
+@dataclass(frozen=True)
+class DelayMargin:
+    """What :func:`delay_margin` found: the certified interval ``[lo, hi]`` around the law's delay,
+    and the nearest delay on each side that is not certified, with its verdict."""
+
+    law_tau: int
+    lo: int | None
+    hi: int | None
+    below: DelayVerdict | None
+    above: DelayVerdict | None
+    verdicts: dict[int, DelayVerdict] = field(default_factory=dict)
+
+    @property
+    def interval(self) -> tuple[int, int] | None:
+        return None if self.lo is None or self.hi is None else (self.lo, self.hi)
+
+    def __repr__(self) -> str:
+        if self.interval is None:
+            return f"DelayMargin(law designed for tau={self.law_tau}: NOT certified at its own delay)"
+        edge = [f"{v.delay}: {'destabilising witness' if v.witness is not None else 'not certified'}"
+                for v in (self.below, self.above) if v is not None]
+        return (f"DelayMargin(law designed for tau={self.law_tau}: certified for delays {self.lo}..{self.hi}"
+                + (f"; {', '.join(edge)}" if edge else "") + ")")
+
+
+def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies: str = "constant",
+                 part: str = "all", limit: int | None = None, seed: int = 0) -> DelayMargin:
+    """The largest interval of plant delays ``[lo, hi]`` containing the law's own over which the law
+    is certified, and the nearest delay on each side that is not (with a destabilising witness where
+    the search finds one).
+
+    Each delay tried costs one certificate (:func:`~ilc_control.certify` at that delay); the scan
+    stops at the first failure on each side, or at ``limit`` samples from the law's delay (default:
+    the whole trial). ``varies`` as the process's ``delay_varies``.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> ilc.delay_margin(proc, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0).interval
+    (4, 4)
+    """
+    from .robust import certify
+    from .._validation import as_int
+
+    base = getattr(law, "law", law)
+    tau_c = base.design_tau(process)
+    limit = process.alpha if limit is None else as_int("limit", limit, minimum=0)
+
+    def verdict(d: int) -> DelayVerdict:
+        proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
+        cert = certify(proc_d, base.with_tau(tau_c), radius=radius, part=part, seed=seed)
+        return cert.delays[d]
+
+    verdicts: dict[int, DelayVerdict] = {tau_c: verdict(tau_c)}
+    if not verdicts[tau_c].certified:
+        return DelayMargin(tau_c, None, None, None, None, verdicts)
+    lo = hi = tau_c
+    below = above = None
+    while lo > 0 and tau_c - lo < limit:
+        v = verdicts[lo - 1] = verdict(lo - 1)
+        if not v.certified:
+            below = v
+            break
+        lo -= 1
+    while hi < process.alpha and hi - tau_c < limit:
+        v = verdicts[hi + 1] = verdict(hi + 1)
+        if not v.certified:
+            above = v
+            break
+        hi += 1
+    if varies != "constant" and (lo, hi) != (tau_c, tau_c):
+        # a delay that moves from trial to trial needs one certificate over the whole interval:
+        # shrink it from the side of the worse bound until that certificate holds
+        while (lo, hi) != (tau_c, tau_c):
+            rng = dataclasses.replace(process, tau=tau_c, tau_range=(lo, hi), delay_varies=varies)
+            if certify(rng, base.with_tau(tau_c), radius=radius, part=part, seed=seed).certified:
+                break
+            if hi - tau_c >= tau_c - lo:
+                hi -= 1
+            else:
+                lo += 1
+    return DelayMargin(tau_c, lo, hi, below, above, verdicts)

@@ -1,0 +1,216 @@
+"""A delay known only to a range: the law's own delay, the loop on a plant of another delay, the
+certificates over a range, the delay margin and the delay estimated from data.
+
+The reference for every loop on a mismatched plant is the runtime controller driving a plant with
+its own input register (``Experiment(..., contains_delay=True)``): code that shares nothing with the
+loop matrices but the law's gains.
+"""
+
+import dataclasses
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.analysis import lifted_error_map
+from ilc_control.laws.causal import _mismatched_loop, natural_loop
+
+
+@pytest.fixture(scope="module")
+def proc4():
+    return ilc.cases.injection_molding(tau=4)
+
+
+def _errors(law, proc, d, trials=3, kind="indirect"):
+    """The errors of ``trials`` trials of ``law`` on the nominal plant behind a register of ``d`` samples."""
+    wide = dataclasses.replace(proc, tau_range=(min(d, proc.tau), max(d, proc.tau)))
+    ex = ilc.Experiment(law, wide, ilc.add_input_delay(proc.plant, d), contains_delay=True,
+                        feedback_trial0=kind == "direct")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        y = np.asarray(ex.run(trials).outputs)
+    return [np.asarray(proc.reference) - y[k] for k in range(trials)]
+
+
+# -- the law carries its delay ------------------------------------------------------------------
+
+def test_a_law_keeps_its_delay_through_its_dictionary():
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    back = ilc.law_from_dict(law.to_dict())
+    assert back.tau == 4 and back == law
+    assert back != law.with_tau(5)                  # another delay is another controller
+    assert "tau=4" in repr(law)
+    old = {k: v for k, v in law.to_dict().items() if k != "tau"}      # saved before the delay was kept
+    assert ilc.law_from_dict(old).tau is None
+    with pytest.raises(ValueError, match="tau"):
+        law.with_tau(-1)
+
+
+def test_designs_on_the_loop_that_runs_carry_their_delay(proc4):
+    inner = ilc.design_inner_loop(proc4, robust=False)
+    assert inner.law.tau == 4
+    # the paper's route, gains of the delay-free model, take the delay of the process they run on
+    assert ilc.design_inner_loop(proc4, robust=False, model="delay_free").law.tau is None
+
+
+def test_the_controller_is_built_for_the_laws_delay_not_the_processs(proc4):
+    law = ilc.cases.paper_gains(1, "indirect")
+    proc5 = dataclasses.replace(proc4, tau=5)
+    # unbound gains follow the process; bound ones keep their predictor
+    assert law.controller(proc5).By.shape[1] == 1 + 5
+    assert law.with_tau(4).controller(proc5).By.shape[1] == 1 + 4
+
+
+# -- the loop on a plant of another delay -------------------------------------------------------
+
+@pytest.mark.parametrize("case, kind", [(1, "indirect"), (2, "direct"), (3, "indirect")])
+def test_the_general_loop_is_the_matched_one_bitwise_at_the_laws_delay(case, kind):
+    for tau in (0, 4, 10):
+        proc = ilc.cases.injection_molding(tau=tau)
+        ctrl = ilc.cases.paper_gains(case, kind).controller(proc)
+        a, b = natural_loop(proc, ctrl), _mismatched_loop(proc, ctrl, tau, w_name="w", ctrl_name="xh")
+        for f in ("A", "Bw", "Bd", "C", "D0", "F", "G", "Cv", "Dv"):
+            assert np.array_equal(getattr(a, f), getattr(b, f)), (tau, f)
+
+
+@pytest.mark.parametrize("kind, case", [("indirect", 1), ("direct", 2)])
+def test_the_lifted_map_is_the_experiment_on_a_plant_of_each_delay(proc4, kind, case):
+    # e_k+1 = (I - G_d Lambda) e_k over the trial, for plant delays tau - 4 .. tau + 4: the runtime on a
+    # delayed plant gives the same errors (the delay-0 and delay-8 plants included)
+    law = ilc.cases.paper_gains(case, kind).with_tau(4)
+    for d in range(0, 9):
+        E = _errors(law, proc4, d, kind=kind)
+        M = lifted_error_map(dataclasses.replace(proc4, tau=d), law, d)
+        for k in range(2):
+            assert np.max(np.abs(M @ E[k] - E[k + 1])) <= 1e-10 * np.max(np.abs(E[k + 1])), (d, k)
+
+
+def test_the_loop_within_a_trial_grows_at_its_spectral_radius_on_the_experiment(proc4):
+    # trial 1 of Case 1 at d = 3 and 5: the error grows as rho^t of the mismatched loop within the trial
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    for d in (3, 5):
+        rho = np.max(np.abs(np.linalg.eigvals(law.uncertain_loop(proc4, delay=d).A)))
+        e = np.abs(_errors(law, proc4, d, trials=2)[1])
+        growth = (e[200] / e[150]) ** (1 / 50)
+        assert rho > 1.2 and growth == pytest.approx(rho, rel=0.02)
+
+
+def test_the_kernel_refuses_a_law_of_another_delay(proc4):
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(5)
+    with pytest.raises(ilc.DelayMismatchError, match="tau = 5.*Experiment"):
+        ilc.ILCLoop(proc4, law).run(2, realisations=1)
+
+
+def test_runtime_refuses_a_law_designed_outside_the_range(proc4):
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(7)
+    with pytest.raises(ilc.DelayMismatchError, match="outside the delays"):
+        ilc.Runtime(law, dataclasses.replace(proc4, tau_range=(3, 6)))
+    with pytest.raises(ilc.DelayMismatchError, match="contains_delay=True"):
+        ilc.Experiment(law.with_tau(5), dataclasses.replace(proc4, tau_range=(3, 6)), proc4.plant)
+
+
+@pytest.mark.parametrize("bad, err, words", [((5, 3), ValueError, "tau_min <= tau"), ((1, 2), ValueError, "contain tau"),
+                                             ((3,), TypeError, "pair"), ("36", TypeError, "pair"),
+                                             ((3, 400), ValueError, "longer than the trial")])
+def test_bad_delay_ranges(proc4, bad, err, words):
+    with pytest.raises(err, match=words):
+        dataclasses.replace(proc4, tau_range=bad)
+
+
+def test_bad_delay_variation(proc4):
+    with pytest.raises(ValueError, match="delay_varies.*'constant'"):
+        dataclasses.replace(proc4, delay_varies="often")
+    rng = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies="trial")
+    assert rng.delays == (3, 4, 5, 6) and "in [3, 6] (trial)" in repr(rng)
+
+
+# -- certificates over the range ----------------------------------------------------------------
+
+def test_the_paper_laws_are_certified_at_their_delay_and_not_over_the_range(proc4):
+    rng = dataclasses.replace(proc4, tau_range=(3, 6))
+    for case, kind in [(1, "indirect"), (1, "direct")]:
+        law = ilc.cases.paper_gains(case, kind).with_tau(4)
+        assert ilc.certify(proc4, law, radius=0).certified
+        cert = ilc.certify(rng, law, radius=0)
+        assert not cert.certified and cert.law_tau == 4
+        assert cert.delays[4].certified and not any(cert.delays[d].certified for d in (3, 5, 6))
+        assert cert.witness_delay in (3, 5) and cert.worst_rho > 1
+
+
+def test_certify_judges_the_deployed_predictor_not_a_rebuilt_one(proc4):
+    # before: certify(injection_molding(tau=5), law_designed_at_4) rebuilt a 5-step predictor
+    law = ilc.cases.paper_gains(1, "indirect")
+    proc5 = ilc.cases.injection_molding(tau=5)
+    assert ilc.certify(proc5, law, radius=0).certified               # gains used with a 5-step predictor
+    cert = ilc.certify(proc5, law.with_tau(4), radius=0)             # the 4-step one, deployed
+    assert not cert.certified and set(cert.delays) == {5}
+    # the witness is the nominal plant: its loop within the trial is unstable (the Experiment's growth)
+    assert cert.delays[5].witness is not None and not cert.delays[5].inner
+
+
+def test_delay_margin_of_the_paper_law(proc4):
+    m = ilc.delay_margin(proc4, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0)
+    assert m.interval == (4, 4) and m.below.delay == 3 and m.above.delay == 5
+    assert m.below.witness is not None and m.above.witness is not None
+
+
+def test_a_delay_changing_within_a_trial_is_refused_with_the_reason(proc4):
+    rng = dataclasses.replace(proc4, tau_range=(3, 5), delay_varies="sample")
+    with pytest.raises(NotImplementedError, match="common Lyapunov"):
+        ilc.certify(rng, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0)
+
+
+# -- the delay from data ------------------------------------------------------------------------
+
+def test_estimate_delay_is_exact_with_one_percent_noise(proc4):
+    # the issue's target: every delay 0..12 from one trial, white noise of 1 % of the output's peak,
+    # the interval holding the truth at 5 % (three input draws)
+    for seed in range(3):
+        u = np.random.default_rng(seed).standard_normal(proc4.samples)
+        for d in range(13):
+            y = ct.forced_response(ilc.add_input_delay(proc4.plant, d), U=u).outputs
+            y = y + 0.01 * np.max(np.abs(y)) * np.random.default_rng(100 + seed).standard_normal(y.size)
+            est = ilc.estimate_delay(u, y, proc4)
+            assert est.delay == d and est.interval[0] <= d <= est.interval[1], (seed, d, est)
+
+
+def test_estimate_delay_from_two_trials_cancels_a_repetitive_disturbance(proc4):
+    rng = np.random.default_rng(3)
+    d = 6
+    dist = 10 * np.sin(np.arange(proc4.samples))
+    runs = []
+    for _ in range(2):
+        u = rng.standard_normal(proc4.samples)
+        # the disturbance enters undelayed: give the delayed system a register on u only
+        y_u = ct.forced_response(ilc.add_input_delay(proc4.plant, d), U=u).outputs
+        y_d = ct.forced_response(ct.ss(proc4.A, proc4.Bd, proc4.C, 0, 1), U=dist).outputs
+        runs.append((u, y_u + y_d))
+    (u1, y1), (u0, y0) = runs
+    alone = ilc.estimate_delay(u1, y1, proc4)
+    both = ilc.estimate_delay(u1, y1, proc4, baseline=(u0, y0))
+    assert both.delay == d and both.interval == (d, d)
+    assert alone.interval[1] - alone.interval[0] >= both.interval[1] - both.interval[0]
+
+
+def test_estimate_delay_refuses_what_it_cannot_tell(proc4):
+    z = np.zeros(proc4.samples)
+    with pytest.raises(ilc.InsufficientDataError, match="does not excite"):
+        ilc.estimate_delay(z, z, proc4)
+    with pytest.raises(ilc.InsufficientDataError, match="too few"):
+        ilc.estimate_delay(np.ones(12), np.ones(12), proc4)
+    with pytest.raises(ilc.DimensionError, match="201 samples"):
+        ilc.estimate_delay(np.ones(201), np.ones(200), proc4)
+    with pytest.raises(ValueError, match="finite"):
+        ilc.estimate_delay(np.full(201, np.nan), np.ones(201), proc4)
+    with pytest.raises(ValueError, match="level"):
+        ilc.estimate_delay(np.ones(201), np.ones(201), proc4, level=0.2)
+
+
+def test_heavy_noise_widens_the_interval_rather_than_lying(proc4):
+    u = np.random.default_rng(1).standard_normal(proc4.samples)
+    y = ct.forced_response(ilc.add_input_delay(proc4.plant, 5), U=u).outputs
+    y = y + 0.5 * np.max(np.abs(y)) * np.random.default_rng(2).standard_normal(y.size)
+    est = ilc.estimate_delay(u, y, proc4)
+    assert est.interval[0] <= 5 <= est.interval[1] and est.interval[1] > est.interval[0]
