@@ -56,7 +56,7 @@ _LAZY = {
     "trial_convergence": "analysis.stability",
     "lyapunov_test": "analysis.lyapunov",
     "certify": "analysis.robust",
-    "delay_margin": "analysis.delay",
+    "delay_margin": "analysis.margin",
     "DelayMargin": "analysis.delay",
     "estimate_delay": "analysis.estimate",
     "DelayEstimate": "analysis.estimate",

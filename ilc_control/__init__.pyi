@@ -60,7 +60,7 @@ from .sim.results import TrialResult as TrialResult
 from .sweep.grid import Sweep as Sweep
 from .sweep.result import SweepResult as SweepResult
 from .analysis.delay import DelayMargin as DelayMargin
-from .analysis.delay import delay_margin as delay_margin
+from .analysis.margin import delay_margin as delay_margin
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay
 from .exceptions import (CertificateError as CertificateError, DelayMismatchError as DelayMismatchError,

@@ -31,7 +31,7 @@ import numpy as np
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import natural_loop
 
-__all__ = ["lifted_error_map", "DelayVerdict", "DelayMargin", "delay_margin"]
+__all__ = ["lifted_error_map", "lifted_radius", "DelayVerdict", "DelayMargin"]
 
 
 def _update_matrix(law: Any, T: int, p: int) -> np.ndarray:
@@ -95,8 +95,9 @@ def lifted_error_map(process: Any, law: Any, delay: int | None = None, Delta: An
     >>> import numpy as np, ilc_control as ilc
     >>> proc = ilc.cases.injection_molding(tau=4)
     >>> law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
-    >>> [bool(np.max(np.abs(np.linalg.eigvals(ilc.analysis.lifted_error_map(proc, law, d)))) < 1) for d in (4, 5)]
-    [True, False]
+    >>> M = ilc.analysis.lifted_error_map(proc, law, 5)
+    >>> M.shape, bool(M[0, 0] == 1)          # y(0) of a plant at rest: no profile reaches it
+    ((201, 201), True)
     """
     if not isinstance(law, (IndirectLaw, DirectLaw)):
         raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
@@ -104,6 +105,42 @@ def lifted_error_map(process: Any, law: Any, delay: int | None = None, Delta: An
     d = process.tau if delay is None else delay
     G = setpoint_map(process, law, d, Delta)
     return np.eye(G.shape[0]) - G @ _update_matrix(law, process.samples, process.n_outputs)
+
+
+def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any = 0.0) -> float:
+    """The spectral radius of the lifted error map on the samples the learning can reach.
+
+    An output sample that no learnt profile reaches (``y(0)`` of a plant at rest, and more on a plant
+    of a longer delay than the law's) keeps its error from trial to trial: an eigenvalue 1 of the full
+    map that says nothing about convergence. On the others the error obeys
+    ``e_S,k+1 = (I - G_S Lambda_SS) e_S,k + const``, and converges iff this radius is below 1.
+
+    Examples
+    --------
+    >>> import ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    >>> [ilc.analysis.lifted_radius(proc, law, d) < 1 for d in (4, 5)]
+    [True, False]
+    """
+    if not isinstance(law, (IndirectLaw, DirectLaw)):
+        raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
+    law.check(process)
+    d = process.tau if delay is None else delay
+    G = setpoint_map(process, law, d, Delta)
+    Lam = _update_matrix(law, process.samples, process.n_outputs)
+    reach = np.flatnonzero(np.any(G != 0, axis=1))
+    M = np.eye(reach.size) - G[np.ix_(reach, np.arange(G.shape[1]))] @ Lam[:, reach]
+    return float(np.max(np.abs(np.linalg.eigvals(M)))) if reach.size else 1.0
+
+
+def reachable_norm(process: Any, law: Any, d: int) -> float:
+    """``||I - G_S Lambda_SS||_2`` on the samples the learning reaches (see :func:`lifted_radius`): below 1
+    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial."""
+    G = setpoint_map(process, law, d)
+    Lam = _update_matrix(law, process.samples, process.n_outputs)
+    reach = np.flatnonzero(np.any(G != 0, axis=1))
+    return float(np.linalg.norm(np.eye(reach.size) - G[reach] @ Lam[:, reach], 2))
 
 
 @dataclass(frozen=True)
@@ -155,63 +192,3 @@ class DelayMargin:
                 for v in (self.below, self.above) if v is not None]
         return (f"DelayMargin(law designed for tau={self.law_tau}: certified for delays {self.lo}..{self.hi}"
                 + (f"; {', '.join(edge)}" if edge else "") + ")")
-
-
-def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies: str = "constant",
-                 part: str = "all", limit: int | None = None, seed: int = 0) -> DelayMargin:
-    """The largest interval of plant delays ``[lo, hi]`` containing the law's own over which the law
-    is certified, and the nearest delay on each side that is not (with a destabilising witness where
-    the search finds one).
-
-    Each delay tried costs one certificate (:func:`~ilc_control.certify` at that delay); the scan
-    stops at the first failure on each side, or at ``limit`` samples from the law's delay (default:
-    the whole trial). ``varies`` as the process's ``delay_varies``.
-
-    Examples
-    --------
-    >>> import ilc_control as ilc
-    >>> proc = ilc.cases.injection_molding(tau=4)
-    >>> ilc.delay_margin(proc, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0).interval
-    (4, 4)
-    """
-    from .robust import certify
-    from .._validation import as_int
-
-    base = getattr(law, "law", law)
-    tau_c = base.design_tau(process)
-    limit = process.alpha if limit is None else as_int("limit", limit, minimum=0)
-
-    def verdict(d: int) -> DelayVerdict:
-        proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
-        cert = certify(proc_d, base.with_tau(tau_c), radius=radius, part=part, seed=seed)
-        return cert.delays[d]
-
-    verdicts: dict[int, DelayVerdict] = {tau_c: verdict(tau_c)}
-    if not verdicts[tau_c].certified:
-        return DelayMargin(tau_c, None, None, None, None, verdicts)
-    lo = hi = tau_c
-    below = above = None
-    while lo > 0 and tau_c - lo < limit:
-        v = verdicts[lo - 1] = verdict(lo - 1)
-        if not v.certified:
-            below = v
-            break
-        lo -= 1
-    while hi < process.alpha and hi - tau_c < limit:
-        v = verdicts[hi + 1] = verdict(hi + 1)
-        if not v.certified:
-            above = v
-            break
-        hi += 1
-    if varies != "constant" and (lo, hi) != (tau_c, tau_c):
-        # a delay that moves from trial to trial needs one certificate over the whole interval:
-        # shrink it from the side of the worse bound until that certificate holds
-        while (lo, hi) != (tau_c, tau_c):
-            rng = dataclasses.replace(process, tau=tau_c, tau_range=(lo, hi), delay_varies=varies)
-            if certify(rng, base.with_tau(tau_c), radius=radius, part=part, seed=seed).certified:
-                break
-            if hi - tau_c >= tau_c - lo:
-                hi -= 1
-            else:
-                lo += 1
-    return DelayMargin(tau_c, lo, hi, below, above, verdicts)

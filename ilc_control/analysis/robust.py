@@ -36,7 +36,7 @@ from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
 from ..laws.repetitive import trial_process
 from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi
-from .delay import DelayVerdict, lifted_error_map
+from .delay import DelayVerdict, lifted_radius, reachable_norm
 
 __all__ = ["RobustCertificate", "certify", "destabilising_search"]
 
@@ -245,7 +245,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
             c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0)
             verdicts[d] = _verdict_of(c, d)
             certs.update({f"{k} (delay {d})": v for k, v in c.certificates.items()})
-            if c.certified:
+            if c.certified and c.margin is not None:
                 margins.append(c.margin)
             gammas.append(c.gamma)
         else:
@@ -259,9 +259,8 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
     if varies == "trial" and learning and len(process.delays) > 1 and all(v.certified for v in verdicts.values()):
         # each delay is certified for itself; a delay that switches between trials needs one
         # norm that every delay's lifted map contracts (|e|^2 decreases whatever the sequence)
-        norms = {d: float(np.linalg.norm(lifted_error_map(
-            dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant"), law, d), 2))
-            for d in process.delays}
+        norms = {d: reachable_norm(dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant"),
+                                    law, d) for d in process.delays}
         for d, nrm in norms.items():
             if r > 0 or nrm >= 1:
                 verdicts[d] = dataclasses.replace(
@@ -308,7 +307,7 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
         raise CertificateError(f"certify: the LMI certifies the loop within a trial at plant delay {d}, radius {r:g},"
                                f" but Delta = {bad_in.tolist()} gives a spectral radius of {rho_in:.6f} >= 1: the"
                                " certificate is wrong", status="contradiction")
-    rho_lift = float(np.max(np.abs(np.linalg.eigvals(lifted_error_map(process, law, d))))) if learning else 0.0
+    rho_lift = lifted_radius(process, law, d) if learning else 0.0
     worst = max(rho_in, rho_lift)
     bad = bad_in if bad_in is not None else (np.zeros((loop.D0.shape[1],) * 2) if rho_lift >= 1 else None)
     trial_ok: bool | None = None
