@@ -19,7 +19,7 @@ from .analysis.robust import RobustCertificate as RobustCertificate
 from .analysis.radii import certified_radius as certified_radius
 from .analysis.rate import Rate as Rate
 from .analysis.rate import certified_rate as certified_rate
-from .analysis.robust import certify as certify
+from .analysis.certificates import certify as certify
 from .analysis.radii import destabilising_radius as destabilising_radius
 from .analysis.radii import stabilisability_radius as stabilisability_radius
 from .analysis.stability import finite_trial_convergence as finite_trial_convergence
@@ -59,7 +59,7 @@ from .sim.loop import ILCLoop as ILCLoop
 from .sim.results import TrialResult as TrialResult
 from .sweep.grid import Sweep as Sweep
 from .sweep.result import SweepResult as SweepResult
-from .analysis.delay import DelayMargin as DelayMargin
+from .analysis.margin import DelayMargin as DelayMargin
 from .analysis.margin import delay_margin as delay_margin
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay

@@ -2,12 +2,13 @@
 the trial of the paper's delay-free model (spectral, frequency, Lyapunov (30)), the finite-trial
 (lifted) view, and the H-infinity norm of the designs' checks."""
 
-from .delay import DelayMargin, DelayVerdict, lifted_error_map, lifted_radius
-from .margin import delay_margin
+from .delay import DelayVerdict, lifted_error_map, lifted_radius
+from .margin import DelayMargin, delay_margin
 from .estimate import DelayEstimate, estimate_delay
 from .hinf import hinf_norm
 from .lyapunov import lyapunov_test
-from .robust import RobustCertificate, certify
+from .robust import RobustCertificate
+from .certificates import certify
 from .radii import certified_radius, destabilising_radius, stabilisability_radius
 from .rate import Rate, certified_rate
 from .stability import (PointAnalysis, StabilityReport, TrialConvergence, analyse_xi, finite_trial_convergence,

@@ -1,4 +1,4 @@
-"""The LMIs of the certificates for the loop that runs (see :mod:`ilc_control.analysis.robust`)."""
+"""The LMIs of the certificates for the loop that runs (see :mod:`ilc_control.analysis.robust` and :mod:`ilc_control.analysis.certificates`)."""
 
 from __future__ import annotations
 

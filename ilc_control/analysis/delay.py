@@ -23,7 +23,7 @@ with that reason, never a guess.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,7 +31,7 @@ import numpy as np
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import natural_loop
 
-__all__ = ["lifted_error_map", "lifted_radius", "DelayVerdict", "DelayMargin"]
+__all__ = ["lifted_error_map", "lifted_radius", "reachable_norm", "setpoint_map", "DelayVerdict"]
 
 
 def _update_matrix(law: Any, T: int, p: int) -> np.ndarray:
@@ -99,12 +99,8 @@ def lifted_error_map(process: Any, law: Any, delay: int | None = None, Delta: An
     >>> M.shape, bool(M[0, 0] == 1)          # y(0) of a plant at rest: no profile reaches it
     ((201, 201), True)
     """
-    if not isinstance(law, (IndirectLaw, DirectLaw)):
-        raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
-    law.check(process)
-    d = process.tau if delay is None else delay
-    G = setpoint_map(process, law, d, Delta)
-    return np.eye(G.shape[0]) - G @ _update_matrix(law, process.samples, process.n_outputs)
+    G, Lam = _lifted_parts(process, law, delay, Delta)
+    return np.eye(G.shape[0]) - G @ Lam
 
 
 def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any = 0.0) -> float:
@@ -123,24 +119,31 @@ def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any =
     >>> [ilc.analysis.lifted_radius(proc, law, d) < 1 for d in (4, 5)]
     [True, False]
     """
+    M = _reachable_map(process, law, delay, Delta)
+    return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 1.0
+
+
+def reachable_norm(process: Any, law: Any, delay: int | None = None) -> float:
+    """``||I - G_S Lambda_SS||_2`` on the samples the learning reaches (see :func:`lifted_radius`): below 1
+    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial."""
+    M = _reachable_map(process, law, delay)
+    return float(np.linalg.norm(M, 2)) if M.size else 1.0
+
+
+def _reachable_map(process: Any, law: Any, delay: int | None, Delta: Any = 0.0) -> np.ndarray:
+    """``I - G_S Lambda_SS``: the lifted map on the output samples some learnt profile reaches."""
+    G, Lam = _lifted_parts(process, law, delay, Delta)
+    reach = np.flatnonzero(np.any(G != 0, axis=1))
+    return np.eye(reach.size) - G[reach] @ Lam[:, reach]
+
+
+def _lifted_parts(process: Any, law: Any, delay: int | None, Delta: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(G_d, Lambda)`` of a learning law on a plant of delay ``delay`` (default the process's)."""
     if not isinstance(law, (IndirectLaw, DirectLaw)):
         raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
     law.check(process)
     d = process.tau if delay is None else delay
-    G = setpoint_map(process, law, d, Delta)
-    Lam = _update_matrix(law, process.samples, process.n_outputs)
-    reach = np.flatnonzero(np.any(G != 0, axis=1))
-    M = np.eye(reach.size) - G[np.ix_(reach, np.arange(G.shape[1]))] @ Lam[:, reach]
-    return float(np.max(np.abs(np.linalg.eigvals(M)))) if reach.size else 1.0
-
-
-def reachable_norm(process: Any, law: Any, d: int) -> float:
-    """``||I - G_S Lambda_SS||_2`` on the samples the learning reaches (see :func:`lifted_radius`): below 1
-    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial."""
-    G = setpoint_map(process, law, d)
-    Lam = _update_matrix(law, process.samples, process.n_outputs)
-    reach = np.flatnonzero(np.any(G != 0, axis=1))
-    return float(np.linalg.norm(np.eye(reach.size) - G[reach] @ Lam[:, reach], 2))
+    return setpoint_map(process, law, d, Delta), _update_matrix(law, process.samples, process.n_outputs)
 
 
 @dataclass(frozen=True)
@@ -167,28 +170,3 @@ class DelayVerdict:
         return {"delay": self.delay, "certified": self.certified, "inner": self.inner, "trial": self.trial,
                 "how": self.how, "rho": self.rho, "reason": self.reason,
                 "witness": None if self.witness is None else np.asarray(self.witness).tolist()}
-
-
-@dataclass(frozen=True)
-class DelayMargin:
-    """What :func:`delay_margin` found: the certified interval ``[lo, hi]`` around the law's delay,
-    and the nearest delay on each side that is not certified, with its verdict."""
-
-    law_tau: int
-    lo: int | None
-    hi: int | None
-    below: DelayVerdict | None
-    above: DelayVerdict | None
-    verdicts: dict[int, DelayVerdict] = field(default_factory=dict)
-
-    @property
-    def interval(self) -> tuple[int, int] | None:
-        return None if self.lo is None or self.hi is None else (self.lo, self.hi)
-
-    def __repr__(self) -> str:
-        if self.interval is None:
-            return f"DelayMargin(law designed for tau={self.law_tau}: NOT certified at its own delay)"
-        edge = [f"{v.delay}: {'destabilising witness' if v.witness is not None else 'not certified'}"
-                for v in (self.below, self.above) if v is not None]
-        return (f"DelayMargin(law designed for tau={self.law_tau}: certified for delays {self.lo}..{self.hi}"
-                + (f"; {', '.join(edge)}" if edge else "") + ")")

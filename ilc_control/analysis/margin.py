@@ -3,13 +3,39 @@
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
 from typing import Any
 
 from .._validation import as_int
-from .delay import DelayMargin, DelayVerdict
-from .robust import certify
+from .certificates import certify
+from .delay import DelayVerdict
 
-__all__ = ["delay_margin"]
+__all__ = ["DelayMargin", "delay_margin"]
+
+
+@dataclass(frozen=True)
+class DelayMargin:
+    """What :func:`delay_margin` found: the certified interval ``[lo, hi]`` around the law's delay,
+    and the nearest delay on each side that is not certified, with its verdict."""
+
+    law_tau: int
+    lo: int | None
+    hi: int | None
+    below: DelayVerdict | None
+    above: DelayVerdict | None
+    verdicts: dict[int, DelayVerdict] = field(default_factory=dict)
+
+    @property
+    def interval(self) -> tuple[int, int] | None:
+        return None if self.lo is None or self.hi is None else (self.lo, self.hi)
+
+    def __repr__(self) -> str:
+        if self.interval is None:
+            return f"DelayMargin(law designed for tau={self.law_tau}: NOT certified at its own delay)"
+        edge = [f"{v.delay}: {'destabilising witness' if v.witness is not None else 'not certified'}"
+                for v in (self.below, self.above) if v is not None]
+        return (f"DelayMargin(law designed for tau={self.law_tau}: certified for delays {self.lo}..{self.hi}"
+                + (f"; {', '.join(edge)}" if edge else "") + ")")
 
 
 def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies: str = "constant",

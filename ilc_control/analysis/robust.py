@@ -16,12 +16,11 @@ Three LMIs, each solved by :mod:`ilc_control.lmi` and re-checked in numpy:
 Beside the LMIs, a search for a constant destabilising ``Delta`` on the ball (the paper's vertices
 ``+-r I``, random directions, then a local climb of the spectral radius) gives the worst spectral
 radius found. A certificate and a destabilising ``Delta`` at the same radius would contradict each
-other: :func:`certify` raises :class:`~ilc_control.exceptions.CertificateError` if it ever sees both.
+other: :func:`~ilc_control.certify` raises :class:`~ilc_control.exceptions.CertificateError` if it ever sees both.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -36,9 +35,9 @@ from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
 from ..laws.repetitive import trial_process
 from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi
-from .delay import DelayVerdict, lifted_radius, reachable_norm
+from .delay import DelayVerdict
 
-__all__ = ["RobustCertificate", "certify", "destabilising_search"]
+__all__ = ["RobustCertificate", "destabilising_search"]
 
 PARTS = ("all", "inner")
 #: the largest radius certify accepts
@@ -174,161 +173,6 @@ def _trial(process: Any, law: Any, model: str) -> tuple:
 
 def _learning(law: Any, part: str) -> bool:
     return part == "all" and isinstance(law, (IndirectLaw, DirectLaw))
-
-
-def certify(process: Any, gains: Any, *, radius: float | None = None, model: str = "causal", part: str = "all",
-            search: bool = True, seed: int = 0) -> RobustCertificate:
-    """Certify a law on the loop that runs (default) or on the paper's delay-free model.
-
-    Parameters
-    ----------
-    process : BatchProcess
-    gains : InnerLaw, IndirectLaw or DirectLaw, or a design result carrying one
-    radius : float, optional
-        ``||Delta|| <= radius`` (default: the radius a design was made for, else the process's own).
-    model : {"causal", "delay_free"}
-        The loop with the true delay, observer and predictor (default), or the paper's (11)/(61).
-    part : {"all", "inner"}
-        ``"inner"`` judges the loop within a trial alone (the inner loop of an indirect law).
-    search : bool
-        Also search for a destabilising constant Delta.
-
-    Returns
-    -------
-    RobustCertificate
-
-    Examples
-    --------
-    >>> import ilc_control as ilc
-    >>> proc = ilc.cases.injection_molding(tau=10)
-    >>> cert = ilc.certify(proc, ilc.cases.paper_gains(3, "indirect"))
-    >>> cert.certified, cert.destabilising is not None, cert.worst_rho > 1
-    (False, True, True)
-    """
-    t0 = time.perf_counter()
-    law, r = _prepare(process, gains, radius, model, part)
-    seed = as_seed("seed", seed)
-    if not isinstance(search, bool):
-        raise TypeError(f"search: expected True or False, got {search!r}")
-    if model == "delay_free":
-        return _certify_one(process, law, r, model, part, search, seed, t0)
-    tau_c = law.design_tau(process)
-    if process.delays == (tau_c,) and law.tau in (None, process.tau):
-        cert = _certify_one(process, law, r, model, part, search, seed, t0)
-        return dataclasses.replace(cert, law_tau=tau_c, delays={tau_c: _verdict_of(cert, tau_c)})
-    return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
-
-
-def _verdict_of(cert: RobustCertificate, delay: int) -> DelayVerdict:
-    return DelayVerdict(delay=delay, certified=cert.certified, inner=cert.inner, trial=cert.trial,
-                        how="robust stability LMI; 2D LMI along the trial" if cert.trial is not None
-                        else "robust stability LMI", rho=cert.worst_rho, witness=cert.destabilising)
-
-
-def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, seed: int,
-                    t0: float) -> RobustCertificate:
-    """Every plant delay of ``process.delays`` under the law's own controller (see :mod:`.delay`)."""
-    tau_c = law.tau
-    varies = process.delay_varies
-    if varies == "sample" and len(process.delays) > 1:
-        raise NotImplementedError(
-            "certify: a delay that changes within a trial (delay_varies='sample') needs a common Lyapunov function"
-            " of the switched loop on the register-augmented state, which is not built yet; certify with"
-            " delay_varies='constant' or 'trial' (each delay constant within a trial)")
-    verdicts: dict[int, DelayVerdict] = {}
-    certs: dict[str, Certificate] = {}
-    margins: list[float] = []
-    gammas: list[float | None] = []
-    for d in process.delays:
-        proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
-        if d == tau_c:
-            c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0)
-            verdicts[d] = _verdict_of(c, d)
-            certs.update({f"{k} (delay {d})": v for k, v in c.certificates.items()})
-            if c.certified and c.margin is not None:
-                margins.append(c.margin)
-            gammas.append(c.gamma)
-        else:
-            v, vc, margin = _mismatched(proc_d, law, r, part, search, seed)
-            verdicts[d] = v
-            certs.update({f"{k} (delay {d})": x for k, x in vc.items()})
-            if margin is not None:
-                margins.append(margin)
-            gammas.append(None)
-    learning = _learning(law, part)
-    if varies == "trial" and learning and len(process.delays) > 1 and all(v.certified for v in verdicts.values()):
-        # each delay is certified for itself; a delay that switches between trials needs one
-        # norm that every delay's lifted map contracts (|e|^2 decreases whatever the sequence)
-        norms = {d: reachable_norm(dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant"),
-                                    law, d) for d in process.delays}
-        for d, nrm in norms.items():
-            if r > 0 or nrm >= 1:
-                verdicts[d] = dataclasses.replace(
-                    verdicts[d], certified=False, trial=False,
-                    reason=("a delay changing from trial to trial at radius > 0: no common certificate along"
-                            " the trial is built" if r > 0 else
-                            f"||I - G_d Lambda||_2 = {nrm:.4f} >= 1: no common norm for switching delays"))
-    certified = all(v.certified for v in verdicts.values())
-    witness = next(((d, v) for d, v in sorted(verdicts.items(), key=lambda kv: abs(kv[0] - tau_c))
-                    if v.witness is not None), None)
-    trials = [v.trial for v in verdicts.values()]
-    return RobustCertificate(
-        certified=certified, radius=r, model="causal", part=part,
-        margin=min(margins) if certified and margins else None,
-        gamma=(max(g for g in gammas if g is not None) if certified and all(g is not None for g in gammas)
-               else None),
-        inner=all(v.inner for v in verdicts.values()),
-        trial=None if all(t is None for t in trials) else all(bool(t) for t in trials),
-        worst_rho=max(v.rho for v in verdicts.values()),
-        destabilising=None if witness is None else witness[1].witness, certificates=certs,
-        elapsed=time.perf_counter() - t0, law_tau=tau_c, delays=verdicts,
-        witness_delay=None if witness is None else witness[0])
-
-
-def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
-                seed: int) -> tuple[DelayVerdict, dict[str, Certificate], float | None]:
-    """A plant delay (``process.tau``) that is not the law's: within the trial the robust-stability LMI
-    of the loop that runs; along the trial the lifted map at ``Delta = 0`` (see :mod:`.delay`)."""
-    d = process.tau
-    loop = law.uncertain_loop(process, "causal", "natural")
-    certs: dict[str, Certificate] = {}
-    sol = _solve(robust_stability_lmi(loop, r))
-    inner_ok = sol is not None
-    if inner_ok:
-        certs["robust stability"] = sol.certificate
-    learning = _learning(law, part)
-    rho_in, bad_in = _radius(loop.A), None
-    if rho_in >= 1:
-        bad_in = np.zeros((loop.D0.shape[1],) * 2)      # the nominal plant itself
-    elif search:
-        rho_in, Delta = destabilising_search(lambda D: _radius(loop.A_at(D)), loop.D0.shape[1], r, seed=seed)
-        bad_in = Delta if rho_in >= 1 else None
-    if inner_ok and bad_in is not None:
-        raise CertificateError(f"certify: the LMI certifies the loop within a trial at plant delay {d}, radius {r:g},"
-                               f" but Delta = {bad_in.tolist()} gives a spectral radius of {rho_in:.6f} >= 1: the"
-                               " certificate is wrong", status="contradiction")
-    rho_lift = lifted_radius(process, law, d) if learning else 0.0
-    worst = max(rho_in, rho_lift)
-    bad = bad_in if bad_in is not None else (np.zeros((loop.D0.shape[1],) * 2) if rho_lift >= 1 else None)
-    trial_ok: bool | None = None
-    reason = ""
-    how = "robust stability LMI"
-    if learning:
-        how += "; lifted map along the trial (Delta = 0)"
-        if rho_lift >= 1:
-            trial_ok = False
-        elif r > 0:
-            trial_ok = False
-            reason = (f"along the trial the lifted map converges for the nominal plant (rho = {rho_lift:.4f}), but no"
-                      " certificate along the trial is built for a delay error together with Delta")
-        else:
-            trial_ok = True
-    if not inner_ok and bad is None:
-        reason = reason or "the robust-stability LMI has no solution and no destabilising Delta was found"
-    certified = bool(inner_ok and trial_ok is not False)
-    margin = sol.certificate.margin if certified and sol is not None else None
-    return (DelayVerdict(delay=d, certified=certified, inner=inner_ok, trial=trial_ok, how=how, rho=worst,
-                         witness=bad, reason=reason), certs, margin)
 
 
 def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search: bool, seed: int,

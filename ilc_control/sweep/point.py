@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..analysis import radii, robust
+from ..analysis import certificates, radii
 from ..design import design_direct_ilc, design_indirect_ilc, design_inner_loop
 from ..exceptions import (DimensionError, DivergenceWarning, InaccurateSolutionWarning, InfeasibleDesignError,
                           ModelWarning, NumericalFailureError)
@@ -96,7 +96,7 @@ def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
                 rec.update(status="refused", message=f"{type(exc).__name__}: {exc}")
                 return rec
             rec.update(status="designed", message="", gamma=_finite(design.gamma) if design.gamma is not None else None)
-            cert = robust.certify(proc, design, radius=point.radius)
+            cert = certificates.certify(proc, design, radius=point.radius)
             rec.update(certified=bool(cert.certified), certified_gamma=None if cert.gamma is None else _finite(cert.gamma),
                        worst_rho=None if cert.worst_rho is None else _finite(cert.worst_rho),
                        destabilised=cert.destabilising is not None)
