@@ -97,10 +97,102 @@ def test_the_loop_within_a_trial_grows_at_its_spectral_radius_on_the_experiment(
         assert rho > 1.2 and growth == pytest.approx(rho, rel=0.02)
 
 
-def test_the_kernel_refuses_a_law_of_another_delay(proc4):
-    law = ilc.cases.paper_gains(1, "indirect").with_tau(5)
-    with pytest.raises(ilc.DelayMismatchError, match="tau = 5.*Experiment"):
-        ilc.ILCLoop(proc4, law).run(2, realisations=1)
+class ScheduledDelayPlant:
+    """The nominal plant behind a register whose delay follows a schedule ``(trials, samples)``: at its
+    sample ``t`` it applies the command issued at ``t - d(t)`` (``d(0)`` before the trial). Written
+    for this test alone: it shares nothing with the kernels."""
+
+    def __init__(self, proc, schedule, lead):
+        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (proc.A, proc.B, proc.C))
+        self.schedule, self.lead, self.trial = np.asarray(schedule), lead, -1
+        self.ninputs, self.noutputs = self.B.shape[1], self.C.shape[0]
+
+    def reset(self):
+        self.trial += 1
+        self.x, self.t, self.issued = np.zeros(self.A.shape[0]), -self.lead, {}
+        return self.C @ self.x
+
+    def step(self, u):
+        self.issued[self.t] = np.asarray(u, dtype=float)
+        d = self.schedule[min(self.trial, len(self.schedule) - 1), max(self.t, 0)]
+        v = self.issued.get(self.t - d, np.zeros(self.B.shape[1]))
+        self.x = self.A @ self.x + self.B @ v
+        self.t += 1
+        return self.C @ self.x
+
+
+def _kernel_and_experiment(proc, law, kind, delay, schedule, trials=4):
+    loop = (ilc.ILCLoop(proc, law) if kind == "indirect" else ilc.DirectILCLoop(proc, law, feedback_trial0=True))
+    wide = dataclasses.replace(proc, tau_range=(0, 8))
+    plant = ScheduledDelayPlant(proc, schedule, law.tau)
+    ex = ilc.Experiment(law, wide, plant, contains_delay=True, feedback_trial0=kind == "direct")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        serial = np.asarray(loop.run(trials, delay=delay).outputs)
+        block = np.asarray(loop.run(trials, delay=delay, realisations=40, threads=1).outputs)[0]
+        exp = np.asarray(ex.run(trials).outputs)
+    scale = np.maximum(np.max(np.abs(exp), axis=-1, keepdims=True), 1.0)
+    return float(np.max(np.abs(serial - exp) / scale)), float(np.max(np.abs(block - exp) / scale))
+
+
+@pytest.mark.parametrize("kind, case", [("indirect", 1), ("direct", 2)])
+def test_the_kernel_runs_a_plant_of_its_own_delay_as_the_experiment_does(proc4, kind, case):
+    # the three forms of the issue: a constant delay, one per trial, one per trial and sample; the serial
+    # and the block kernels against the runtime on a plant with its own (scheduled) register
+    law = ilc.cases.paper_gains(case, kind).with_tau(4)
+    T, K = proc4.samples, 4
+    rng = np.random.default_rng(7)
+    forms = [(d, np.full((1, T), d)) for d in (0, 2, 3, 5, 8)]
+    per_trial = np.array([4, 6, 3, 5])
+    forms.append((per_trial, np.repeat(per_trial[:, None], T, axis=1)))
+    per_sample = rng.integers(3, 7, size=(K, T))
+    forms.append((per_sample, per_sample))
+    for delay, schedule in forms:
+        assert max(_kernel_and_experiment(proc4, law, kind, delay, schedule, K)) <= 1e-10
+
+
+def test_the_kernel_records_the_input_that_reaches_the_plant(proc4):
+    # u(t - d) on a plant of delay d; the experiment records the commands through the law's register,
+    # u(t - 4): the same commands shifted by d - 4 (zeros where none was issued, or the last four, which the
+    # runtime issues as zeros)
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    T = proc4.samples
+    for d in (2, 6):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ilc.DivergenceWarning)
+            got = np.asarray(ilc.ILCLoop(proc4, law).run(3, delay=d).inputs)
+            ex = ilc.Experiment(law, dataclasses.replace(proc4, tau_range=(2, 6)), ilc.add_input_delay(proc4.plant, d),
+                                contains_delay=True)
+            sent = np.asarray(ex.run(3).inputs)
+        shift = d - 4
+        want = np.zeros_like(sent)
+        for t in range(T):
+            if 0 <= t - shift < T:
+                want[:, t] = sent[:, t - shift]
+        scale = np.maximum(np.max(np.abs(sent), axis=-1, keepdims=True), 1.0)
+        assert np.max(np.abs(got - want) / scale) <= 1e-10, d
+
+
+def test_a_law_of_another_delay_runs_on_the_processs_delay(proc4):
+    # the 4-step law on the delay-5 process: the kernel runs it there (as certify judges it), equal to
+    # an explicit delay=5 and to the experiment on a delay-5 plant
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    proc5 = dataclasses.replace(proc4, tau=5, tau_range=(4, 5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        a = ilc.ILCLoop(proc5, law).run(3).rms
+        b = ilc.ILCLoop(proc4, law).run(3, delay=5).rms
+    assert np.array_equal(a, b) and a[2] > 1e10 * a[0]
+
+
+def test_bad_delays_for_a_run(proc4):
+    loop = ilc.ILCLoop(proc4, ilc.cases.paper_gains(1, "indirect").with_tau(4))
+    for bad, err, words in [(-1, ValueError, "from 0"), (1.5, TypeError, "whole numbers"), ([4, 4], ValueError, "per trial"),
+                            (np.zeros((3, 5), int), ValueError, "per trial and sample"), (201, ValueError, "from 0")]:
+        with pytest.raises(err, match=words):
+            loop.run(3, delay=bad)
+    with pytest.raises(ilc.DelayMismatchError, match="delay-free"):
+        loop.run(3, delay=5, model="delay_free")
 
 
 def test_runtime_refuses_a_law_designed_outside_the_range(proc4):

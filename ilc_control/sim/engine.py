@@ -15,7 +15,7 @@ from .pcg import no_draws
 from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "serial_kernels",
-           "default_threads", "require_one_delay", "controller_process",
+           "default_threads", "require_one_delay", "controller_process", "delays_for",
            "block_size"]
 
 
@@ -165,6 +165,11 @@ class Prepared:
         self.channels: tuple[int, ...]
         tau = 0 if delay_free or augmented else process.tau
         Atau, Phi = predictor_matrices(A, B, tau)
+        #: the plant's delay in the kernel's frame, per trial and sample (K or 1, T or 1): the law's own
+        #: unless a run says otherwise (delays_for)
+        self.delays = np.full((1, 1), tau, dtype=np.int64)
+        self.own_delay = tau
+        self.structure_fixed = bool(delay_free or augmented)
         if law == "indirect":
             L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
             G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
@@ -179,7 +184,40 @@ class Prepared:
             self.channels = (self.p, self.m)
 
 
-def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = "all", threads: int = 1) -> tuple:
+def delays_for(prep: Prepared, delay: Any, trials: int, samples: int) -> np.ndarray:
+    """The plant's true delay for a run of ``prep``: an int (constant), one per trial ``(trials,)``, or
+    one per trial and sample ``(trials, samples)``, as the kernels' ``(K or 1, T or 1)`` int64 array.
+    None: the law's own delay."""
+    from ..exceptions import DelayMismatchError
+
+    if delay is None:
+        return prep.delays
+    if prep.structure_fixed:
+        raise DelayMismatchError("delay: this run has no input register apart from the plant (the paper's"
+                                 " delay-free model, or a law of the augmented structure, whose kernel holds the"
+                                 " register in the plant's state); run it with Experiment on a delayed plant")
+    arr = np.asarray(delay)
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        if not (np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))):
+            raise TypeError(f"delay: expected whole numbers of samples, got {delay!r}")
+    arr = arr.astype(np.int64)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if arr.shape[0] != trials:
+            raise ValueError(f"delay: expected one delay per trial ({trials}), got {arr.shape[0]}")
+        arr = arr.reshape(-1, 1)
+    elif arr.ndim != 2 or arr.shape != (trials, samples):
+        raise ValueError(f"delay: expected an int, {trials} delays (one per trial) or a ({trials}, {samples})"
+                         f" array (one per trial and sample), got shape {arr.shape}")
+    if np.any(arr < 0) or np.any(arr > samples - 1):
+        raise ValueError(f"delay: expected delays from 0 to the trial length {samples - 1}, got"
+                         f" {int(arr.min())}..{int(arr.max())}")
+    return np.ascontiguousarray(arr)
+
+
+def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = "all", threads: int = 1,
+               delays: np.ndarray | None = None) -> tuple:
     """Run M realisations of ``prep``, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
     (``draw()`` returns the block's ``(kappa, dist, gen, genf)``, see :mod:`ilc_control.sim.draws`),
     on up to ``threads`` threads (the kernels release the GIL; the numbers do not depend on it).
@@ -189,6 +227,7 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     """
     code = KEEP[keep]
     law, head, T = prep.law, prep.head, prep.T
+    dl = prep.delays if delays is None else delays
     dims = (prep.n, prep.m, prep.p)
     rms = np.empty((M, trials))
     signals = _signals(M, trials, keep, prep.channels, T)
@@ -202,12 +241,12 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
 
     def call(i0, kappa, dist, gen, genf):
         if serial:
-            kernel(*head, _c(kappa), _c(dist), trials, code, i0, *signals, rms, serial_work(law, *dims, T))
+            kernel(*head, dl, _c(kappa), _c(dist), trials, code, i0, *signals, rms, serial_work(law, *dims, T))
             return
         # a block's realisations: those of its arrays, or when the kernel draws, a whole block
         # (the last one: what is left)
         rows = min(block, M - i0) if gen[0] or gen[1] else max(kappa.shape[0], dist.shape[0])
-        kernel(*head, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
+        kernel(*head, dl, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
                block_work(law, *dims, prep.nd, T, rows))
 
     _each(call, blocks, threads)

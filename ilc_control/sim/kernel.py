@@ -40,7 +40,8 @@ realisations; an axis of length 1 means "the same for every realisation / trial"
 kernels may instead draw kappa and the disturbance's random part themselves, as numpy would
 (:mod:`ilc_control.sim.pcg`; the draw spec ``gen, genf``), keeping kappa in ``kappa_out``
 ``(M, K or 1, T)`` when it has rows. Signals kept are written to ``(K kept, channels, T, M)``
-arrays at realisation offset ``i0``; inputs are stored as they reach the plant, ``u(t - tau)``.
+arrays at realisation offset ``i0``; inputs as they reach the plant, ``u(t - d(t))`` (``delays``: the
+plant's own delay ``(K or 1, T or 1)``, the law's ``tau`` unless a run says otherwise).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def block_work(law: str, n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tu
         return (S, Yw, np.zeros((m, Mb)), np.zeros((nd, Mb)), hist, np.zeros((T, p, Mb)), e_prev, kap,
                 np.zeros(Mb), dd, sq, bad, dead, state)
     return (S, Yw, hist, np.zeros((T, m, Mb)), np.zeros((T, n, Mb)), np.zeros((T, n, Mb)), e_prev,
-            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), sq, bad, dead, state)
+            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), np.zeros((m, Mb)), sq, bad, dead, state)
 
 
 # --- one line of the recursion for a block of realisations: out[a, :] (+)= sum_b M[a, b] v[b, :] ---
@@ -117,9 +118,8 @@ def _advance_predictor(A, B, AtL, xp, u, innov, xpn):
 
 
 @kernel_jit()
-def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
-    # One sample of the uncertain plant and of the observer for the block; x, xh in place.
-    # innov = y - C xh is left for the predictor.
+def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, vo, y, d, xn, xhn, innov):
+    # One sample of the plant (input v) and the observer (vo: v unless the plant's delay is another).
     Mb = x.shape[1]
     _matvec(C, xh, innov, False)
     for c in range(y.shape[0]):
@@ -140,10 +140,26 @@ def _step(A, B, C, Bd, dA1, dB1, L, kap, x, xh, v, y, d, xn, xhn, innov):
                 for i in range(Mb):
                     xn[a, i] += kap[i] * c * v[b, i]
     _matvec(A, xh, xhn, False)
-    _matvec(B, v, xhn, True)
+    _matvec(B, vo, xhn, True)
     _matvec(L, innov, xhn, True)
     _copy(xn, x)
     _copy(xhn, xh)
+
+
+@kernel_jit()
+def _plant_only(A, B, x, v, xn):
+    # before the trial, on a plant of a shorter delay than the law's (no disturbance, kappa 0)
+    _matvec(A, x, xn, False)
+    _matvec(B, v, xn, True)
+    _copy(xn, x)
+
+
+@kernel_jit()
+def _arrival(delays, k, t, lead):
+    # the hist index of the command reaching the plant at t (delay d(k, t)); outside 0..T-1 none does
+    row = min(k, delays.shape[0] - 1)
+    d = delays[row, min(max(t, 0), delays.shape[1] - 1)]
+    return t - d + lead
 
 
 @kernel_jit()
@@ -228,7 +244,7 @@ def _kill(dead, keep, K, i0, out):
 
 @kernel_jit(nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                    r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+                    r, delays, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored
     # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure
     # (the kernel's plant has the delay), -lead for an augmented plant whose state holds the input
@@ -284,16 +300,21 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
                     _matvec(K2, xp, u, True)
                 else:
                     _matvec(G, xp, u, True)
+            # the command the plant receives now (its delay d(k, t)); the observer's model reads u(t - tau)
+            jp = _arrival(delays, k, t, lead)
+            vp = hist[jp] if 0 <= jp < T else vzero
             if t >= start:
                 j = t - tau + lead
                 vt = hist[j] if j < T else vzero
                 if t >= 0:
-                    _store(keep, k, K, t, i0, hist[t], u_out)
-                    _step(A, B, C, Bd, dA1, dB1, L, kap[t], x, xh, vt, y, dd[t], xn, xhn, innov)
+                    _store(keep, k, K, t, i0, vp if start == 0 else hist[t], u_out)
+                    _step(A, B, C, Bd, dA1, dB1, L, kap[t], x, xh, vp, vt, y, dd[t], xn, xhn, innov)
                 else:
                     # before the trial: the plant at rest, no disturbance; the uncertainty acts on
                     # x and u(t - tau), both still zero, so kappa does not matter
-                    _step(A, B, C, Bd, dA1, dB1, L, kzero, x, xh, vt, y, dzero, xn, xhn, innov)
+                    _step(A, B, C, Bd, dA1, dB1, L, kzero, x, xh, vp, vt, y, dzero, xn, xhn, innov)
+            elif jp >= 0:
+                _plant_only(A, B, x, vp, xn)
             if tau > 0 and t + lead + 1 < T:
                 _advance_predictor(A, B, AtL, xp, hist[t + lead], innov, xpn)
                 if t < 0:
@@ -308,13 +329,13 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
 
 @kernel_jit(nogil=True)
 def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
-                  r, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, rms_out, work):
+                  r, delays, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, rms_out, work):
     # work: block_work("direct", ...)
     p, T = r.shape
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, sq, bad, dead, state = work
+    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, vzero, sq, bad, dead, state = work
     Mb = sq.shape[0]
     x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
     y, innov = Yw[0], Yw[1]
@@ -356,9 +377,13 @@ def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feed
                     # trial 0 with the law's feedback term only, u_0(t) = Kd1 x_p,0(t), instead of the
                     # open loop u_0 = 0 (which an unstable uncertain plant does not survive)
                     _matvec(Kd1, xp, u, False)
+            jp = _arrival(delays, k, t, tau)
+            vp = hist[jp] if 0 <= jp < T else vzero
             if t >= 0:
-                _store(keep, k, K, t, i0, hist[t], u_out)
-                _step(A, B, C, Bd, dA1, dB1, Ld, kap[t], x, xh, hist[t], y, dd[t], xn, xhn, innov)
+                _store(keep, k, K, t, i0, vp, u_out)
+                _step(A, B, C, Bd, dA1, dB1, Ld, kap[t], x, xh, vp, hist[t], y, dd[t], xn, xhn, innov)
+            elif jp >= 0:
+                _plant_only(A, B, x, vp, xn)
             if tau > 0 and t + tau + 1 < T:
                 _advance_predictor(A, B, AtL, xp, hist[t + tau], innov, xpn)
                 if t < 0:

@@ -20,7 +20,7 @@ from ..exceptions import DimensionError
 from ..laws import MODELS, DirectLaw, IndirectLaw, as_law
 from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturbance, make_disturbance
 from .draws import Draws
-from .engine import Prepared, block_size, default_threads, run_blocks, serial_kernels
+from .engine import Prepared, block_size, controller_process, default_threads, delays_for, run_blocks, serial_kernels
 from .kernel import KEEP
 from .results import TrialResult, kept_count
 
@@ -104,7 +104,7 @@ class _Loop(ABC):
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
             seed: int | np.random.Generator | None = None, model: str = "causal",
-            keep: str = "all", threads: int | None = None) -> TrialResult:
+            keep: str = "all", threads: int | None = None, delay: Any = None) -> TrialResult:
         """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
 
         Parameters
@@ -137,6 +137,11 @@ class _Loop(ABC):
             Threads that run blocks of realisations side by side (default: every core this
             process may use; a run of one block uses one). The numbers do not depend on it.
             Give 1 where processes already share the cores (a process pool, a dask worker).
+        delay : int, sequence of int or array_like, optional
+            The plant's true input delay, apart from the law's (whose controller is built for
+            ``law.tau``): an int (constant), one per trial ``(trials,)``, or one per trial and sample
+            ``(trials, alpha + 1)`` (the plant at ``t`` receives the command issued at ``t - d(t)``).
+            Default: the process's nominal ``tau``.
 
         Returns
         -------
@@ -169,9 +174,12 @@ class _Loop(ABC):
         check_memory(f"run(trials={trials}, realisations={M}, keep={keep!r})",
                      _memory(proc, M, trials, keep, fresh, _drawn(draws, M, block * threads)),
                      "run fewer realisations per call (and combine the RMS of several calls), or keep='rms'")
+        prep = self._prepared(model == "delay_free")
+        if delay is None and model == "causal" and self.law.design_tau(proc) != proc.tau:
+            delay = proc.tau            # a law of another delay than the plant's nominal one
+        delays = delays_for(prep, delay, trials, proc.samples)
         draws.allocate()
-        rms, y, u, s = run_blocks(self._prepared(model == "delay_free"), draws, M, trials, keep=keep,
-                                  threads=threads)
+        rms, y, u, s = run_blocks(prep, draws, M, trials, keep=keep, threads=threads, delays=delays)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap = draws.kappa_kept
         if kap is not None:
@@ -225,7 +233,8 @@ class ILCLoop(_Loop):
     _law_type = IndirectLaw
 
     def _prepare(self, delay_free):
-        return Prepared("indirect", self.process, self.law, delay_free=delay_free)
+        return Prepared("indirect", controller_process(self.process, self.law, "ILCLoop"), self.law,
+                        delay_free=delay_free)
 
 
 class DirectILCLoop(_Loop):
@@ -254,5 +263,5 @@ class DirectILCLoop(_Loop):
         self.feedback_trial0 = feedback_trial0
 
     def _prepare(self, delay_free):
-        return Prepared("direct", self.process, self.law, delay_free=delay_free,
-                        feedback_trial0=self.feedback_trial0)
+        return Prepared("direct", controller_process(self.process, self.law, "DirectILCLoop"), self.law,
+                        delay_free=delay_free, feedback_trial0=self.feedback_trial0)

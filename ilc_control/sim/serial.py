@@ -42,7 +42,7 @@ def serial_work(law: str, n: int, m: int, p: int, T: int) -> tuple:
     if law == "indirect":
         return S, Yw, np.zeros((1, m)), sq, np.zeros((T, m)), np.zeros((T, p)), np.zeros((T, p))
     return (S, Yw, sq, np.zeros((T, m)), np.zeros((T, m)), np.zeros((T, n)), np.zeros((T, n)),
-            np.zeros((T, p)), np.zeros((T, p)))
+            np.zeros((T, p)), np.zeros((T, p)), np.zeros((1, m)))
 
 
 @kernel_jit()
@@ -85,9 +85,10 @@ def _mv(Mat, V, j, O, o, add):
 # inlined, as every helper that runs every sample: it has 17 arguments, and their passing was a
 # quarter of a single run (1.95 -> 1.5 ms, with reference counting).
 @kernel_jit(forceinline=True)
-def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Yw):
+def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j, Vo, jo, Yw):
     # kernel._step for one realisation, operation for operation: innov = y - C xh;
-    # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B v + L innov; v = V[j].
+    # x <- A x + B v + Bd d + kap dA1 x + kap dB1 v; xh <- A xh + B vo + L innov; v = V[j], vo = Vo[jo]
+    # (the same row but on a plant whose delay is not the law's).
     # Before the trial (with_d False) d is 0, as the block kernel's zero disturbance. The products
     # are written out rather than calls of _mv, so that each row's sum stays in a register: with
     # the calls (inlined, the same bits) a single run measured 6-7 % slower (0.46 -> 0.49 ms).
@@ -114,14 +115,37 @@ def _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, with_d, S, V, j
         h = 0.0
         for b in range(n):
             h += A[a, b] * S[XH, b]
-        for b in range(V.shape[1]):
-            h += B[a, b] * V[j, b]
+        for b in range(Vo.shape[1]):
+            h += B[a, b] * Vo[jo, b]
         for b in range(Yw.shape[1]):
             h += L[a, b] * Yw[INNOV, b]
         S[TMP, a] = h
     for a in range(n):
         S[X, a] = S[XN, a]
         S[XH, a] = S[TMP, a]
+
+
+@kernel_jit(forceinline=True)
+def _plant_only(A, B, S, V, j):
+    # kernel._plant_only for one realisation: x <- A x + B V[j] (before the trial, on a plant of a
+    # shorter delay than the law's)
+    n = S.shape[1]
+    for a in range(n):
+        s = 0.0
+        for b in range(n):
+            s += A[a, b] * S[X, b]
+        for b in range(V.shape[1]):
+            s += B[a, b] * V[j, b]
+        S[XN, a] = s
+    for a in range(n):
+        S[X, a] = S[XN, a]
+
+
+@kernel_jit(forceinline=True)
+def _arrival(delays, k, t, lead):
+    # kernel._arrival: the hist index of the command reaching the plant at t
+    row = min(k, delays.shape[0] - 1)
+    return t - delays[row, min(max(t, 0), delays.shape[1] - 1)] + lead
 
 
 @kernel_jit()
@@ -191,7 +215,7 @@ def _after_overflow(keep, K, k_dead, col, out):
 
 @kernel_jit(nogil=True)
 def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
-                     r, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+                     r, delays, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # The same loop as kernel._indirect_block (see its comments), one realisation after another.
     # work: serial_work("indirect", ...) (zeros)
     Mb = max(kappa.shape[0], dist.shape[0])
@@ -247,15 +271,22 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL
                         _mv(K2, S, xp_, hist, jc, yes)
                     else:
                         _mv(G, S, xp_, hist, jc, yes)
+                jp = _arrival(delays, k, t, lead)
+                P, jpv = (hist, jp) if 0 <= jp < T else (Z, 0 * jp)
                 if t >= start:
                     j = t - tau + lead
                     if t >= 0:
-                        _keep(keep, k, K, t, col, hist, t, u_out)
+                        if start == 0:
+                            _keep(keep, k, K, t, col, P, jpv, u_out)
+                        else:
+                            _keep(keep, k, K, t, col, hist, t, u_out)
                     # before the trial (augmented plant): at rest, no disturbance, kappa irrelevant
                     ts = max(t, 0)
                     kap = kappa[ki, kk, ts] if t >= 0 else 0.0
                     V, jv = (hist, j) if j < T else (Z, 0 * j)
-                    _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, t >= 0, S, V, jv, Yw)
+                    _plant_step(A, B, Bd, dA1, dB1, L, C, kap, dist, di, dk, ts, t >= 0, S, P, jpv, V, jv, Yw)
+                elif jp >= 0:
+                    _plant_only(A, B, S, P, jpv)
                 if tau > 0 and t + lead + 1 < T:
                     _advance(A, B, AtL, S, hist, t + lead, Yw)
                     if t < 0:
@@ -271,7 +302,7 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL
 
 @kernel_jit(nogil=True)
 def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
-                   r, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
+                   r, delays, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
     # The same loop as kernel._direct_block (see its comments), one realisation after another.
     # work: serial_work("direct", ...) (zeros)
     Mb = max(kappa.shape[0], dist.shape[0])
@@ -279,7 +310,7 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, sq, hist, u_prev, xp_now, xp_prev, e_now, e_prev = work
+    S, Yw, sq, hist, u_prev, xp_now, xp_prev, e_now, e_prev, Z = work
     x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
     for i in range(Mb):
         ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
@@ -319,9 +350,14 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
                             hist[j, a] = s
                     elif feedback0:
                         _mv(Kd1, S, xp_, hist, j, no)
+                jp = _arrival(delays, k, t, tau)
+                P, jpv = (hist, jp) if 0 <= jp < T else (Z, 0 * jp)
                 if t >= 0:
-                    _keep(keep, k, K, t, col, hist, t, u_out)
-                    _plant_step(A, B, Bd, dA1, dB1, Ld, C, kappa[ki, kk, t], dist, di, dk, t, yes, S, hist, t, Yw)
+                    _keep(keep, k, K, t, col, P, jpv, u_out)
+                    _plant_step(A, B, Bd, dA1, dB1, Ld, C, kappa[ki, kk, t], dist, di, dk, t, yes, S, P, jpv, hist, t,
+                                Yw)
+                elif jp >= 0:
+                    _plant_only(A, B, S, P, jpv)
                 if tau > 0 and t + tau + 1 < T:
                     _advance(A, B, AtL, S, hist, t + tau, Yw)
                     if t < 0:
