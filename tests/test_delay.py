@@ -248,10 +248,28 @@ def test_delay_margin_of_the_paper_law(proc4):
     assert m.below.witness is not None and m.above.witness is not None
 
 
-def test_a_delay_changing_within_a_trial_is_refused_with_the_reason(proc4):
+def test_a_delay_changing_within_a_trial(proc4):
+    # one Lyapunov function common to the loops of every delay (one register of max(tau_max, tau) commands)
     rng = dataclasses.replace(proc4, tau_range=(3, 5), delay_varies="sample")
-    with pytest.raises(NotImplementedError, match="common Lyapunov"):
-        ilc.certify(rng, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0)
+    direct = ilc.cases.paper_gains(2, "direct").with_tau(4)
+    cert = ilc.certify(rng, direct, radius=0, part="inner")
+    assert cert.certified and cert.certificates["switched robust stability"].holds
+    # along the trial nothing is certified for a delay that moves within it: said, not guessed
+    full = ilc.certify(rng, direct, radius=0)
+    assert not full.certified and "within a trial" in full.delays[4].reason
+    indirect = ilc.certify(rng, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0, part="inner")
+    assert not indirect.certified and indirect.witness_delay == 3 and "[3]" in indirect.delays[3].reason
+    # the kernel on random delay sequences in 3..5 agrees: the certified loop stays as bounded as at its
+    # own delay, the other grows as its witness says
+    seq = np.random.default_rng(5).integers(3, 6, size=(1, proc4.samples))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        d_own = ilc.DirectILCLoop(proc4, direct, feedback_trial0=True).run(1, disturbance="repetitive").rms[0]
+        d_seq = ilc.DirectILCLoop(proc4, direct, feedback_trial0=True).run(1, disturbance="repetitive",
+                                                                          delay=seq).rms[0]
+        i_seq = ilc.ILCLoop(proc4, ilc.cases.paper_gains(1, "indirect").with_tau(4)).run(
+            1, disturbance="repetitive", delay=seq).rms[0]
+    assert d_seq < 3 * d_own and i_seq > 1e6
 
 
 # -- the delay from data ------------------------------------------------------------------------

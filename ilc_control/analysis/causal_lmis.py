@@ -11,7 +11,7 @@ from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -92,6 +92,31 @@ def robust_stability_lmi(loop: UncertainLoop, radius: float, *, hinf: bool | str
     prog.positive("Q > 0", lambda v, o: v.P)
     prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
     prog.bound(f"Q <= {P_BOUND:g} I", lambda v, o: v.P, P_BOUND)
+    return prog
+
+
+def switched_stability_lmi(loops: list[UncertainLoop], radius: float) -> LMIProgram:
+    """Quadratic stability of a loop that switches among ``loops`` (one state space) at every sample, for
+    every ``||Delta|| <= radius``: one ``P`` common to all, an S-procedure multiplier ``eps_i`` for each,
+    each loop's LMI of :func:`robust_stability_lmi` (``V = z'Pz`` decreases whatever the sequence)."""
+    N = loops[0].A.shape[0]
+    prog = LMIProgram(f"switched robust stability over {len(loops)} loops")
+    prog.symmetric("P", N)
+    for i, loop in enumerate(loops):
+        A, D0, F = loop.A, radius * loop.D0, loop.F
+        q = D0.shape[1]
+        prog.scalar(f"eps{i}")
+
+        def lmi(v, o, A=A, D0=D0, F=F, q=q, i=i):
+            eps = getattr(v, f"eps{i}")
+            PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
+            return o.sym([[o.mm(o.c(A.T), PA) - v.P + eps * o.c(F.T @ F), o.mm(o.c(A.T), PD)],
+                          [o.mm(o.c(D0.T), PD) - eps * o.eye(q)]], name=f"robust stability, loop {i}")
+
+        prog.lmi(f"robust stability, loop {i}", lmi)
+        prog.positive(f"eps{i} > 0", lambda v, o, i=i: getattr(v, f"eps{i}") * o.eye(1))
+    prog.positive("P > 0", lambda v, o: v.P)
+    prog.bound("P <= I", lambda v, o: v.P, 1.0)
     return prog
 
 

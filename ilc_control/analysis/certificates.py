@@ -10,6 +10,7 @@ registers within the trial, and along the trial the exact finite-trial test of :
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import time
 from typing import Any
 
@@ -18,7 +19,8 @@ import numpy as np
 from .._validation import as_seed
 from ..exceptions import CertificateError
 from ..lmi.program import Certificate
-from .causal_lmis import _radius, _solve, robust_stability_lmi
+from ..laws.causal import natural_loop
+from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
 from .delay import DelayVerdict, lifted_radius, reachable_norm
 from .robust import RobustCertificate, _certify_one, _learning, _prepare, destabilising_search
 
@@ -80,10 +82,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
     tau_c = law.tau
     varies = process.delay_varies
     if varies == "sample" and len(process.delays) > 1:
-        raise NotImplementedError(
-            "certify: a delay that changes within a trial (delay_varies='sample') needs a common Lyapunov function"
-            " of the switched loop on the register-augmented state, which is not built yet; certify with"
-            " delay_varies='constant' or 'trial' (each delay constant within a trial)")
+        return _certify_switching(process, law, r, part, search, seed, t0)
     verdicts: dict[int, DelayVerdict] = {}
     certs: dict[str, Certificate] = {}
     margins: list[float] = []
@@ -178,3 +177,51 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
     margin = sol.certificate.margin if certified and sol is not None else None
     return (DelayVerdict(delay=d, certified=certified, inner=inner_ok, trial=trial_ok, how=how, rho=worst,
                          witness=bad, reason=reason), certs, margin)
+
+
+def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool, seed: int,
+                       t0: float) -> RobustCertificate:
+    """A delay that may change at every sample within the range: the loops of every delay on one register
+    of ``max(tau_max, tau_c)`` commands, certified within the trial by one Lyapunov function common to
+    all (:func:`~.causal_lmis.switched_stability_lmi`). A witness is a periodic delay sequence (up to
+    three samples long) whose loop over one period has a spectral radius ``>= 1``. Along the trial no
+    certificate is built for a delay that moves within the trial: a learning law is then not certified,
+    with that reason, whatever the verdict within the trial."""
+    delays = process.delays
+    R = max(delays[-1], law.tau)
+    ctrl = law.controller(process)
+    loops = {d: natural_loop(process, ctrl, delay=d, register=R) for d in delays}
+    sol = _solve(switched_stability_lmi(list(loops.values()), r))
+    inner_ok = sol is not None
+    worst, seq = 0.0, None
+    for n in (1, 2, 3):                         # every delay sequence of period n, at Delta = 0
+        for word in itertools.product(delays, repeat=n):
+            M = np.eye(loops[delays[0]].A.shape[0])
+            for d in word:
+                M = loops[d].A @ M
+            rho = _radius(M) ** (1.0 / n)
+            if rho > worst * (1 + 1e-9):          # the shortest sequence of a given radius
+                worst, seq = rho, word
+    bad = seq if worst >= 1 else None
+    if inner_ok and bad is not None:
+        raise CertificateError(f"certify: the switched LMI certifies every delay sequence in {delays[0]}..{delays[-1]}"
+                               f" but the periodic sequence {list(bad)} has a spectral radius {worst:.6f} >= 1: the"
+                               " certificate is wrong", status="contradiction")
+    learning = _learning(law, part)
+    certs = {"switched robust stability": sol.certificate} if inner_ok else {}
+    reason = ("" if not learning else "no certificate along the trial is built for a delay that moves within a"
+              " trial; certify with part='inner' for the loop within the trial")
+    if bad is not None:
+        reason = f"the periodic delay sequence {list(bad)} destabilises the loop within the trial (rho {worst:.4f})"
+    certified = bool(inner_ok and not learning)
+    verdicts = {d: DelayVerdict(delay=d, certified=certified, inner=inner_ok, trial=False if learning else None,
+                                how="switched robust-stability LMI (common Lyapunov function)", rho=worst,
+                                witness=np.zeros((loops[d].D0.shape[1],) * 2) if bad is not None and d in bad
+                                else None, reason=reason) for d in delays}
+    return RobustCertificate(
+        certified=certified, radius=r, model="causal", part=part,
+        margin=sol.certificate.margin if certified and sol is not None else None, gamma=None, inner=inner_ok,
+        trial=False if learning else None, worst_rho=worst,
+        destabilising=None if bad is None else np.zeros((loops[delays[0]].D0.shape[1],) * 2), certificates=certs,
+        elapsed=time.perf_counter() - t0, law_tau=law.tau, delays=verdicts,
+        witness_delay=None if bad is None else int(bad[0]))

@@ -187,16 +187,18 @@ def plant_delay(process: Any, delay: int | None) -> int:
 
 
 def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name: str = "xh",
-                 delay: int | None = None) -> UncertainLoop:
+                 delay: int | None = None, register: int | None = None) -> UncertainLoop:
     """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t.
 
     ``delay``: the plant's true input delay (default the process's nominal one). Where it differs
     from the delay the controller was built for, the register holds the last ``max`` of the two
     commands: the plant reads ``u(t - delay)``, the controller the last commands it issued.
+    ``register``: a longer register (the same for every delay of a range, so that the loops of a delay
+    that switches share one state).
     """
     d = plant_delay(process, delay)
-    if d != controller_delay(process, ctrl):
-        return _mismatched_loop(process, ctrl, d, w_name=w_name, ctrl_name=ctrl_name)
+    if d != controller_delay(process, ctrl) or register is not None:
+        return _mismatched_loop(process, ctrl, d, w_name=w_name, ctrl_name=ctrl_name, register=register)
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
@@ -289,15 +291,16 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
                          dt=process.plant.dt, name=f"causal loop at plant time, tau={tau}", w_name=w_name)
 
 
-def _mismatched_loop(process: Any, ctrl: Controller, d: int, *, w_name: str, ctrl_name: str) -> UncertainLoop:
+def _mismatched_loop(process: Any, ctrl: Controller, d: int, *, w_name: str, ctrl_name: str,
+                     register: int | None = None) -> UncertainLoop:
     """:func:`natural_loop` for a plant whose delay ``d`` is not the controller's: state
-    ``[x; u(t-R) .. u(t-1); c]`` with ``R = max(d, tau_c)``."""
+    ``[x; u(t-R) .. u(t-1); c]`` with ``R = max(d, tau_c)`` (or ``register``, if longer)."""
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
     p = C.shape[0]
     tc = controller_delay(process, ctrl)
-    R = max(d, tc)
+    R = max(d, tc, register or 0)
     N, nc = n + R * m, ctrl.Ac.shape[0]
     Cm = np.zeros((p + tc * m, N))                  # y_m = [y; the controller's own last tc commands]
     Cm[:p, :n] = C
