@@ -113,8 +113,11 @@ def switched_stability_lmi(loops: list[UncertainLoop], radius: float) -> LMIProg
             return o.sym([[o.mm(o.c(A.T), PA) - v.P + eps * o.c(F.T @ F), o.mm(o.c(A.T), PD)],
                           [o.mm(o.c(D0.T), PD) - eps * o.eye(q)]], name=f"robust stability, loop {i}")
 
+        def positive(v, o, i=i):
+            return getattr(v, f"eps{i}") * o.eye(1)
+
         prog.lmi(f"robust stability, loop {i}", lmi)
-        prog.positive(f"eps{i} > 0", lambda v, o, i=i: getattr(v, f"eps{i}") * o.eye(1))
+        prog.positive(f"eps{i} > 0", positive)
     prog.positive("P > 0", lambda v, o: v.P)
     prog.bound("P <= I", lambda v, o: v.P, 1.0)
     return prog

@@ -25,13 +25,14 @@ Both have ``x(t+1) = A x + B v + D Delta (Fa x + Fb v) + Bd d``, ``v = u(t - tau
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-import dataclasses
-
 import control as ct
 import numpy as np
+
+from .._validation import as_int
 
 __all__ = ["Controller", "UncertainLoop", "natural_loop", "plant_time_loop", "predictor_controller",
            "augmented_controller", "uncertainty_of", "observable_part", "controller_delay", "plant_delay",
@@ -178,8 +179,6 @@ def plant_delay(process: Any, delay: int | None) -> int:
     """The plant's true delay for a loop: ``delay``, or the process's nominal one."""
     if delay is None:
         return process.tau
-    from .._validation import as_int
-
     d = as_int("delay", delay, minimum=0)
     if d > process.alpha:
         raise ValueError(f"delay: expected at most the trial length alpha = {process.alpha}, got {d}")
@@ -190,11 +189,9 @@ def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name
                  delay: int | None = None, register: int | None = None) -> UncertainLoop:
     """The loop in the states that exist, ``[x; r; c]``; input ``w(t)`` read by the command issued at t.
 
-    ``delay``: the plant's true input delay (default the process's nominal one). Where it differs
-    from the delay the controller was built for, the register holds the last ``max`` of the two
-    commands: the plant reads ``u(t - delay)``, the controller the last commands it issued.
-    ``register``: a longer register (the same for every delay of a range, so that the loops of a delay
-    that switches share one state).
+    ``delay``: the plant's true input delay (default the process's nominal one); where it is not the
+    controller's, the register holds the last ``max`` of the two (or ``register``: one length for every
+    delay of a range, so that the loops of a switching delay share one state) commands.
     """
     d = plant_delay(process, delay)
     if d != controller_delay(process, ctrl) or register is not None:
