@@ -23,7 +23,7 @@ def test_exit_code_and_files(run):
     code, out, r = run
     assert code == 0
     assert (out / "report.md").stat().st_size > 2000
-    assert len(r["figures"]) == 16
+    assert len(r["figures"]) == 17
     for f in r["figures"]:
         assert (out / f["file"]).stat().st_size > 5000, f["file"]
         assert f["caption"]
@@ -68,6 +68,25 @@ def test_verdicts_follow_from_the_numbers(run):
     for mode in ("none", "repeated", "fresh", "fixed+0.5", "fixed-0.5"):
         fake["simulations"][f"case2/indirect/paper/tau4/{mode}/causal"].update(final_rms_mean=0.01, bounded=True)
     assert {c["id"]: c["verdict"] for c in claims.evaluate(fake)}["case2_asymptotic"] == "holds"
+
+
+def test_the_laws_under_a_delay_error(run):
+    # the issue's independent re-implementation (plant behind a register, trial 30): Case 1's paper
+    # law designed at tau 4 reaches 4.6e37 at d = 3, 9.4e-13 at d = 4, 1.5e30 at d = 5
+    _, _, r = run
+    table = r["delay_errors"]
+    assert table["trials"] == 30 and table["offsets"] == list(range(-3, 5))
+    row = table["rows"]["case1/indirect/paper/tau4"]
+    assert row["3"]["rms_final"] > 1e30 and row["5"]["rms_final"] > 1e25
+    assert row["4"]["rms_final"] < 1e-9 and row["4"]["tolerates"] is True
+    assert row["4"]["rms_trial0"] == pytest.approx(248, rel=5e-3)
+    by_id = {c["id"]: c["verdict"] for c in r["claims"]}
+    assert by_id["delay_error"] == "does not hold"
+    fake = copy.deepcopy(r)
+    for x in fake["delay_errors"]["rows"].values():
+        for cell in x.values():
+            cell["tolerates"] = True
+    assert {c["id"]: c["verdict"] for c in claims.evaluate(fake)}["delay_error"] == "holds"
 
 
 def test_the_loop_that_runs_is_judged(run):

@@ -173,6 +173,26 @@ def case3_tau10_certified(r: dict) -> dict:
             "verdict": _verdict(labels, lambda good, bad: "with the " + " and ".join(good))}
 
 
+def delay_error(r: dict) -> dict:
+    table = r.get("delay_errors")
+    if not table:
+        return {"measured": "not computed", "verdict": "does not hold"}
+    labels, parts = {}, []
+    for key, row in table["rows"].items():
+        tau = int(key.rsplit("tau", 1)[1])
+        for d in (tau - 1, tau + 1):
+            labels[f"{key} at delay {d}"] = bool(row[str(d)]["tolerates"])
+        if "/paper/" in key:
+            worst = [row[str(d)]["rms_final"] for d in (tau - 1, tau + 1)]
+            parts.append(f"{key.replace('/paper', '')}: RMS after {table['trials']} trials {_fmt(worst[0], 2)} /"
+                         f" {_fmt(row[str(tau)]['rms_final'], 2)} / {_fmt(worst[1], 2)} at delay tau - 1 / tau /"
+                         " tau + 1")
+    n_ok = sum(labels.values())
+    return {"measured": (f"{n_ok} of {len(labels)} (law, delay tau +- 1) pairs tolerated; the paper's gains: "
+                         + "; ".join(parts)),
+            "verdict": _verdict(labels, lambda good, bad: f"for {len(good)} of {len(good) + len(bad)} (law, delay) pairs")}
+
+
 #: (id, the claim, what the paper reports, criterion, judge)
 CLAIMS = [
     ("case1_three_vs_six",
@@ -204,6 +224,10 @@ CLAIMS = [
     ("published_certified", "The published gains satisfy the theorems they were designed with",
      "implied", "stable along the trial: nominally (Case 1), over the uncertainty set kappa in [-0.5, 0.5]"
      " (Cases 2-3)", published_certified),
+    ("delay_error", "The laws tolerate a delay that is one sample off the one they were designed for",
+     "not addressed", "on the nominal plant without disturbance, a predictor of the design delay, the true delay"
+     " tau - 1 or tau + 1: RMS after the trials at most 5 % of trial 0's and no trial above trial 0 (every law,"
+     " the paper's and the corrected gains, tau = 4 and 10)", delay_error),
 ]
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from ..plot import plot_rms, plot_trials
@@ -169,6 +170,31 @@ def _radius_map(w, rmap):
            f" the augmented design to tau = {aug[-1][0]}), below the full-information bound.")
 
 
+def _delay_errors(w, table):
+    """RMS after the trials against the plant's true delay, the paper's laws."""
+    fig = Figure(figsize=(12, 4), layout="constrained")
+    for ax, tau in zip(fig.subplots(1, 2), (4, 10)):
+        for case in (1, 2, 3):
+            for kind, mark in (("indirect", "o-"), ("direct", "s--")):
+                row = table["rows"][f"case{case}/{kind}/paper/tau{tau}"]
+                ds = sorted(int(d) for d in row)
+                ax.plot(ds, [row[str(d)]["rms_final"] if row[str(d)]["rms_final"] is not None else np.nan
+                             for d in ds], mark, label=f"Case {case}, {kind}")
+        ax.axvline(tau, color="k", ls=":", lw=1)
+        ax.axhline(row[str(tau)]["rms_trial0"], color="r", ls=":", lw=1, label="RMS of trial 0")
+        ax.set(yscale="log", xlabel="the plant's true input delay (samples)",
+               ylabel=f"RMS after {table['trials']} trials (pressure units)",
+               title=f"Paper's gains with a {tau}-step predictor (dotted: tau = {tau})")
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize="small", ncol=2)
+    w.save(fig, "fig18_delay_error.png",
+           "A delay one sample off destroys every law: RMS after the trials against the plant's true delay, on the"
+           " nominal plant without disturbance.")
+
+
 def start_figures(sims: dict, out: Path, settings: Any, step: Callable) -> _Writer:
     """Write the figures of the simulations; :func:`finish_figures` adds the radius map's."""
     w = _Writer(sims, out, settings, step)
@@ -179,10 +205,12 @@ def start_figures(sims: dict, out: Path, settings: Any, step: Callable) -> _Writ
     return w
 
 
-def finish_figures(w: _Writer, radius_map: dict | None) -> list[dict]:
-    """The radius map's figure, then ``[{"file", "caption"}]`` of every figure written."""
+def finish_figures(w: _Writer, radius_map: dict | None, delay_table: dict | None = None) -> list[dict]:
+    """The radius map's figure (and the delay errors'), then ``[{"file", "caption"}]`` of every figure written."""
     if radius_map:
         _radius_map(w, radius_map)
+    if delay_table:
+        _delay_errors(w, delay_table)
     return sorted(w.written, key=lambda f: f["file"])       # the report lists them in number order
 
 

@@ -27,6 +27,7 @@ from ..sim.metrics import trials_to
 from . import cases, claims
 from ..exceptions import DivergenceWarning
 from .certified import MAP_TAUS, bound_tasks, certified_tasks, longest_first, radius_map_tasks, run_tasks
+from .delay_errors import DELAY_TRIALS, delay_errors
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
 
@@ -160,7 +161,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     proc = cases.injection_molding(tau=4)
     table_steps = 2 + (4 if quick else 12) * 3 + len(MAP_TAUS[bool(quick)][0])
     # 18 design steps, one per simulation, the table's and the map's, the figures
-    bar = tqdm(total=18 + len(simulation_specs()) + table_steps + (16 if figures else 0), desc="reproduce",
+    bar = tqdm(total=19 + len(simulation_specs()) + table_steps + (17 if figures else 0), desc="reproduce",
                disable=not progress, unit="step")
     timings = {}
 
@@ -207,13 +208,14 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             "simulations": summaries,
             "certified": cert_table(run_tasks(cert_tasks, step, submitted)),
             "radius_map": map_table(run_tasks(map_tasks, step, submitted)),
+            "delay_errors": step("the laws on plants of other delays", lambda: delay_errors(objects, max(settings.trials, DELAY_TRIALS))),
         }
         clean = _finite(results)
         # verdicts from the very numbers written to results.json (non-finite -> null)
         clean["claims"] = claims.evaluate(clean)
         if drawing is not None:
             from .figures import finish_figures
-            clean["figures"] = finish_figures(drawing, clean["radius_map"])
+            clean["figures"] = finish_figures(drawing, clean["radius_map"], clean["delay_errors"])
         clean["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
         clean["elapsed_s"] = round(time.perf_counter() - t0, 3)
         (out / "results.json").write_text(json.dumps(clean, indent=1, allow_nan=False))
