@@ -87,6 +87,22 @@ def test_the_lifted_map_is_the_experiment_on_a_plant_of_each_delay(proc4, kind, 
             assert np.max(np.abs(M @ E[k] - E[k + 1])) <= 1e-10 * np.max(np.abs(E[k + 1])), (d, k)
 
 
+def test_a_law_whose_delay_is_neither_the_models_nor_the_plants(proc4):
+    # a law built for 5 on the model of nominal delay 4, on plants of 3, 5 and 6: at d = 5 the plant and
+    # the controller agree on a delay that is not the process's (this once built a wrongly sized loop)
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(5)
+    wide = dataclasses.replace(proc4, tau_range=(3, 6))
+    for d in (3, 5, 6):
+        ex = ilc.Experiment(law, wide, ilc.add_input_delay(proc4.plant, d), contains_delay=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ilc.DivergenceWarning)
+            y = np.asarray(ex.run(3).outputs)
+        E = [np.asarray(proc4.reference) - y[k] for k in range(3)]
+        M = lifted_error_map(proc4, law, d)
+        for k in range(2):
+            assert np.max(np.abs(M @ E[k] - E[k + 1])) <= 1e-10 * np.max(np.abs(E[k + 1])), (d, k)
+
+
 def test_the_loop_within_a_trial_grows_at_its_spectral_radius_on_the_experiment(proc4):
     # trial 1 of Case 1 at d = 3 and 5: the error grows as rho^t of the mismatched loop within the trial
     law = ilc.cases.paper_gains(1, "indirect").with_tau(4)

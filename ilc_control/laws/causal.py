@@ -1,9 +1,9 @@
 """The loop that runs, with the true input delay and the uncertainty, as matrices for certificates.
 
-Every law is a plant (with its tau-sample input delay and the uncertainty (4)) in feedback
-with a :class:`Controller`: a linear system that measures ``y_m = [y; r]`` (the output and
-the input register ``r = [u(t-tau); ..; u(t-1)]``, which a digital controller knows: it
-issued those commands) and the set-point input ``w``, and issues the command ``u(t)``.
+Every law is a plant (with its tau-sample input delay and the uncertainty (4)) in feedback with a
+:class:`Controller`: a linear system that measures ``y_m = [y; r]`` (the output and the input register
+``r = [u(t-tau); ..; u(t-1)]``, which a digital controller knows: it issued those commands) and the
+set-point input ``w``, and issues the command ``u(t)``.
 
 Two exact realisations of the same loop, with ``[dA dB] = D Delta [Fa Fb]`` for a full
 ``Delta`` (time-varying, ``||Delta|| <= radius``), are built from it:
@@ -194,7 +194,8 @@ def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name
     delay of a range, so that the loops of a switching delay share one state) commands.
     """
     d = plant_delay(process, delay)
-    if d != controller_delay(process, ctrl) or register is not None:
+    # the form below has the process's own register: agreeing on another delay takes the general one
+    if d != controller_delay(process, ctrl) or d != process.tau or register is not None:
         return _mismatched_loop(process, ctrl, d, w_name=w_name, ctrl_name=ctrl_name, register=register)
     A, B, C, Bd = process.A, process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
