@@ -1,9 +1,8 @@
 """The loop that runs, with the true input delay and the uncertainty, as matrices for certificates.
 
-Every law is a plant (with its tau-sample input delay and the uncertainty (4)) in feedback with a
-:class:`Controller`: a linear system that measures ``y_m = [y; r]`` (the output and the input register
-``r = [u(t-tau); ..; u(t-1)]``, which a digital controller knows: it issued those commands) and the
-set-point input ``w``, and issues the command ``u(t)``.
+Every law is a plant (its tau-sample input delay, the uncertainty (4)) in feedback with a :class:`Controller`,
+which measures ``y_m = [y; r]`` (the output and the register ``r = [u(t-tau); ..; u(t-1)]`` of the commands
+it issued) and the set-point input ``w``, and issues the command ``u(t)``.
 
 Two exact realisations of the same loop, with ``[dA dB] = D Delta [Fa Fb]`` for a full
 ``Delta`` (time-varying, ``||Delta|| <= radius``), are built from it:
