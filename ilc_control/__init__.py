@@ -70,6 +70,8 @@ _LAZY = {
     "design_inner_loop": "design.inner",
     "design_indirect_ilc": "design.indirect",
     "design_direct_ilc": "design.direct",
+    "design_over_delays": "design.delay_range",
+    "RangeDesign": "design.delay_range",
     "tradeoff": "design.tradeoff",
     "Tradeoff": "design.tradeoff",
     "codesign_indirect": "design.codesign",

@@ -60,6 +60,8 @@ from .sim.results import TrialResult as TrialResult
 from .sweep.grid import Sweep as Sweep
 from .sweep.result import SweepResult as SweepResult
 from .analysis.margin import DelayMargin as DelayMargin
+from .design.delay_range import RangeDesign as RangeDesign
+from .design.delay_range import design_over_delays as design_over_delays
 from .analysis.margin import delay_margin as delay_margin
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay

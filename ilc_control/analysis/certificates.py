@@ -64,7 +64,8 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     if model == "delay_free":
         return _certify_one(process, law, r, model, part, search, seed, t0)
     tau_c = law.design_tau(process)
-    if process.delays == (tau_c,):
+    filtered = getattr(law, "filtered", False)      # no 2D form: along the trial the lifted map
+    if process.delays == (tau_c,) and not filtered:
         cert = _certify_one(process, law, r, model, part, search, seed, t0)
         return dataclasses.replace(cert, law_tau=tau_c, delays={tau_c: _verdict_of(cert, tau_c)})
     return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
@@ -89,7 +90,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
     gammas: list[float | None] = []
     for d in process.delays:
         proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
-        if d == tau_c:
+        if d == tau_c and not getattr(law, "filtered", False):
             c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0)
             verdicts[d] = _verdict_of(c, d)
             certs.update({f"{k} (delay {d})": v for k, v in c.certificates.items()})
@@ -135,8 +136,9 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
 
 def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
                 seed: int) -> tuple[DelayVerdict, dict[str, Certificate], float | None]:
-    """A plant delay (``process.tau``) that is not the law's: within the trial the robust-stability LMI
-    of the loop that runs; along the trial the lifted map at ``Delta = 0`` (see :mod:`.delay`)."""
+    """A plant delay (``process.tau``) that is not the law's, or a law with a learning filter: within the
+    trial the robust-stability LMI of the loop that runs; along the trial the lifted map at ``Delta = 0``
+    (see :mod:`.delay`)."""
     d = process.tau
     loop = law.uncertain_loop(process, "causal", "natural")
     certs: dict[str, Certificate] = {}
@@ -168,7 +170,8 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
         elif r > 0:
             trial_ok = False
             reason = (f"along the trial the lifted map converges for the nominal plant (rho = {rho_lift:.4f}), but no"
-                      " certificate along the trial is built for a delay error together with Delta")
+                      " certificate along the trial is built for a delay error or a learning filter together"
+                      " with Delta")
         else:
             trial_ok = True
     if not inner_ok and bad is None:

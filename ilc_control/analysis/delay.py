@@ -31,21 +31,39 @@ import numpy as np
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import natural_loop
 
-__all__ = ["lifted_error_map", "lifted_radius", "reachable_norm", "setpoint_map", "DelayVerdict"]
+__all__ = ["lifted_error_map", "learning_map", "filter_matrix", "lifted_radius", "reachable_norm", "setpoint_map",
+           "DelayVerdict"]
 
 
 def _update_matrix(law: Any, T: int, p: int) -> np.ndarray:
-    """``Lambda``: ``v_k+1(j) = v_k(j) + K e_k(j) + K4 e_k(j + 1)``, the last sample ``K3 e_k(alpha)``
-    (no ``e_k(alpha + 1)``), for the stacked ``(T p)`` error."""
-    K, K4 = law.learning_gains
-    Lam = np.zeros((T * p, T * p))
+    """``Lambda``: ``v_k+1(j) = v_k(j) + K e_k(j + l) + K4 e_k(j + l + 1)`` (``l`` the law's learning lead,
+    0 for the paper's (23)), both indices held at the last sample ``alpha`` (where the derivative
+    vanishes: ``e_k(alpha + 1)`` does not exist), for the stacked ``(T p)`` error."""
+    if isinstance(law, IndirectLaw):
+        K, K4, lead = law.K, law.K4, law.error_lead
+    else:
+        (K, K4), lead = law.learning_gains, 0
+    nv = K.shape[0]
+    Lam = np.zeros((T * nv, T * p))
     for j in range(T):
-        if j + 1 < T:
-            Lam[j * p:(j + 1) * p, j * p:(j + 1) * p] = K
-            Lam[j * p:(j + 1) * p, (j + 1) * p:(j + 2) * p] = K4
-        else:
-            Lam[j * p:(j + 1) * p, j * p:(j + 1) * p] = K + K4
+        a, b = min(j + lead, T - 1), min(j + lead + 1, T - 1)
+        Lam[j * nv:(j + 1) * nv, a * p:(a + 1) * p] += K
+        Lam[j * nv:(j + 1) * nv, b * p:(b + 1) * p] += K4
     return Lam
+
+
+def filter_matrix(law: Any, T: int, p: int) -> np.ndarray:
+    """``Q = F^T F`` of the law's learning filter over the stacked ``(T p)`` profile: ``F`` the first-order
+    low-pass ``z(t) = q z(t - 1) + (1 - q) v(t)`` from rest, each channel alone (the identity without a
+    filter). ``||Q||_2 < 1`` for any pole in (0, 1): ``|F(e^jw)| <= 1``."""
+    q = float(getattr(law, "filter_pole", 0.0))
+    if q == 0.0:
+        return np.eye(T * p)
+    h = (1.0 - q) * q ** np.arange(T)
+    F = np.zeros((T, T))
+    for j in range(T):
+        F[j:, j] = h[:T - j]
+    return np.kron(F.T @ F, np.eye(p))
 
 
 def setpoint_map(process: Any, law: Any, delay: int, Delta: Any = 0.0) -> np.ndarray:
@@ -100,7 +118,31 @@ def lifted_error_map(process: Any, law: Any, delay: int | None = None, Delta: An
     ((201, 201), True)
     """
     G, Lam = _lifted_parts(process, law, delay, Delta)
+    if getattr(law, "filtered", False):
+        raise ValueError("lifted_error_map: a law with a learning filter has no error recursion of its own"
+                         " (e_k+1 depends on the profile, not on e_k alone); use learning_map, the map of the"
+                         " learnt profile")
     return np.eye(G.shape[0]) - G @ Lam
+
+
+def learning_map(process: Any, law: Any, delay: int | None = None, Delta: Any = 0.0) -> np.ndarray:
+    """The trial-to-trial map of the learnt profile, ``v_k+1 = M v_k + Q Lambda (r - c_d)``,
+    ``M = Q (I - Lambda G_d)``, over one trial on a plant of delay ``delay`` at a constant ``Delta``
+    (``Q`` the law's learning filter, the identity for the paper's law). Constant delay: the profile,
+    and with it the error, converges iff ``rho(M) < 1``; ``||M||_2 < 1`` for every delay of a range:
+    it contracts whatever the delay of each trial.
+
+    Examples
+    --------
+    >>> import dataclasses, ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=4)
+    >>> law = dataclasses.replace(ilc.cases.paper_gains(1, "indirect").with_tau(4), filter_pole=0.5)
+    >>> ilc.analysis.learning_map(proc, law, 4).shape
+    (201, 201)
+    """
+    G, Lam = _lifted_parts(process, law, delay, Delta)
+    Q = filter_matrix(law, process.samples, Lam.shape[0] // process.samples)
+    return Q @ (np.eye(Lam.shape[0]) - Lam @ G)
 
 
 def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any = 0.0) -> float:
@@ -125,13 +167,17 @@ def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any =
 
 def reachable_norm(process: Any, law: Any, delay: int | None = None) -> float:
     """``||I - G_S Lambda_SS||_2`` on the samples the learning reaches (see :func:`lifted_radius`): below 1
-    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial."""
+    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial. For a law with a
+    learning filter: ``||Q (I - Lambda G_d)||_2`` of the profile (:func:`learning_map`)."""
     M = _reachable_map(process, law, delay)
     return float(np.linalg.norm(M, 2)) if M.size else 1.0
 
 
 def _reachable_map(process: Any, law: Any, delay: int | None, Delta: Any = 0.0) -> np.ndarray:
-    """``I - G_S Lambda_SS``: the lifted map on the output samples some learnt profile reaches."""
+    """``I - G_S Lambda_SS``: the lifted map on the output samples some learnt profile reaches (for a law
+    with a learning filter the whole profile map: the filter mixes the samples)."""
+    if getattr(law, "filtered", False):
+        return learning_map(process, law, delay, Delta)
     G, Lam = _lifted_parts(process, law, delay, Delta)
     reach = np.flatnonzero(np.any(G != 0, axis=1))
     return np.eye(reach.size) - G[reach] @ Lam[:, reach]

@@ -174,8 +174,8 @@ class Prepared:
             L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
             G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
             measured, start = bool(delay_free or augmented), -lead if augmented else 0
-            self.head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, Atau @ L, measured, lead,
-                         start, r)
+            self.head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, int(gains.error_lead), float(gains.filter_pole),
+                         Atau, Phi, Atau @ L, measured, lead, start, r)
             self.channels = (self.p, self.m, self.p)
         else:
             Ld = _c(gains.Ld)

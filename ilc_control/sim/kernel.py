@@ -12,27 +12,23 @@ The loop simulated is the causal one of ERRATA B2-B3:
 With ``tau = 0`` and ``measured=True`` the indirect kernel is the paper's delay-free
 model (11) instead: the K1 term acts on the measured output ``y(t)``.
 
-Why compiled: a trial is a 200-step recursion whose coefficients change every step
-(the uncertainty is time-varying), so it cannot be vectorised along time, and a
-Python loop per step costs ~1000x more than the arithmetic it does.
+Why compiled: a trial is a 200-step recursion whose coefficients change every step (the uncertainty is
+time-varying): it cannot be vectorised along time, and a Python loop per step costs ~1000x more.
 
 Layout (measured, see benchmarks/bench_kernel.py): the realisations are the *innermost* axis
 of every state array, ``x[state, realisation]``, so each line of the recursion is a loop over
-a block of independent realisations that the compiler vectorises; a coefficient that is zero
-(the delay registers of an augmented plant, the uncertainty outside ``D``) skips its loop.
-The predictor is advanced recursively,
+a block of independent realisations that the compiler vectorises; a coefficient that is zero (the delay
+registers of an augmented plant, the uncertainty outside ``D``) skips its loop. The predictor is advanced recursively,
 ``x_p(t+1) = A x_p(t) + B u(t) + A^tau L (y(t) - C xh(t))`` (exact: it follows from the
 definition and the observer), and recomputed from its definition every tau samples so that
 rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
 RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
-The block kernels release the GIL: blocks of one run are independent and run on threads.
-Every kernel runs without numba's runtime (``_nrt=False``): no reference counting of the arrays
+The block kernels release the GIL (blocks of one run are independent and run on threads). Every kernel runs without numba's runtime (``_nrt=False``): no reference counting of the arrays
 its expressions and calls touch (atomic instructions; measured at half of a single run's time),
 so it cannot allocate, and its work arrays are made in Python (:func:`block_work`), which also
 spares the compile of numba's ``np.zeros``/``np.full``.
-No fast-math: the lines are loops over independent realisations, which vectorise without
-reordering any sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial`,
-which do the same operations in the same order, then give the same numbers.
+No fast-math: the lines are loops over independent realisations, which vectorise without reordering any
+sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial` give the same numbers.
 
 The Python side (what is passed, in which blocks) is :mod:`ilc_control.sim.engine`. Arrays passed
 in: kappa ``(Mb or 1, K or 1, T)``, disturbance ``(Mb or 1, K or 1, nd, T)`` for the block of Mb
@@ -49,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel_jit
+from .learnfilter import _zero_phase_block
 from .pcg import KAPPA_DRAWN_ONCE, KAPPA_DRAWN_PER_TRIAL, _draw_disturbance, _draw_kappa, _start_states
 
 __all__ = ["KEEP", "BLOCK", "OVERFLOW", "block_work"]
@@ -243,7 +240,7 @@ def _kill(dead, keep, K, i0, out):
 
 
 @kernel_jit(nogil=True)
-def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
+def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, Atau, Phi, AtL, measured, lead, start,
                     r, delays, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # work: block_work("indirect", ...). The command issued at t reads y_r(t + lead) and is stored
     # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure
@@ -260,16 +257,19 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL,
     y, innov = Yw[0], Yw[1]
     for k in range(K):
         if k > 0:
-            # PD set-point update (23); no derivative at the last sample, where
+            # PD set-point update (23) on e_k(t + elead); no derivative at the last sample, where
             # e_k(alpha + 1) does not exist (y_r(alpha) cannot reach the outputs anyway).
             for t in range(T):
-                tn = t + 1 if t + 1 < T else t
+                ta = min(t + elead, T - 1)
+                tn = min(t + elead + 1, T - 1)
                 for a in range(p):
                     for b in range(p):
                         c3 = K3[a, b]
                         c4 = K4[a, b]
                         for i in range(Mb):
-                            yr[t, a, i] += c3 * e_prev[t, b, i] + c4 * (e_prev[tn, b, i] - e_prev[t, b, i])
+                            yr[t, a, i] += c3 * e_prev[ta, b, i] + c4 * (e_prev[tn, b, i] - e_prev[ta, b, i])
+            if qpole > 0.0:
+                _zero_phase_block(yr, qpole)
         _gather(kappa, dist, k, kap, dd, gen, genf, state, kappa_out, i0)
         x[:, :] = 0.0
         xh[:, :] = 0.0

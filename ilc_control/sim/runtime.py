@@ -20,6 +20,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.signal import lfilter
 
 from .._validation import as_matrix, choice
 from ..exceptions import DimensionError
@@ -107,7 +108,8 @@ class Runtime:
         h = prep.head
         if self.kind == "indirect":
             (self._A, self._B, self._C, _, _, _, self._L, self._K1, self._K2, self._G, self._K3, self._K4,
-             self._Atau, self._Phi, self._AtL, self._measured, self._lead, self._start, r) = h
+             self._elead, self._qpole, self._Atau, self._Phi, self._AtL, self._measured, self._lead, self._start,
+             r) = h
         else:
             (self._A, self._B, self._C, _, _, _, self._L, self._Kd1, self._Kd2, self._Kd3, self._Atau,
              self._Phi, self._AtL, _, r) = h
@@ -327,10 +329,17 @@ class Runtime:
         return self._hist[jc].copy() if issuing else np.zeros(self.m)
 
     def _learn_indirect(self) -> None:
-        # y_r <- y_r + K3 e(t) + K4 (e(t + 1) - e(t)), e of the trial just ended
-        e = self._e
-        en = np.vstack([e[1:], e[-1:]])
-        self._yr = self._yr + e @ self._K3.T + (en - e) @ self._K4.T
+        # y_r <- Q (y_r + K3 e(t + l) + K4 (e(t + l + 1) - e(t + l))), e of the trial just ended, both
+        # indices held at the last sample; Q the zero-phase learning filter (none for the paper's law)
+        T = self._e.shape[0]
+        ta = np.minimum(np.arange(T) + self._elead, T - 1)
+        e, en = self._e[ta], self._e[np.minimum(ta + 1, T - 1)]
+        yr = self._yr + e @ self._K3.T + (en - e) @ self._K4.T
+        if self._qpole > 0.0:
+            q = self._qpole
+            yr = lfilter([1.0 - q], [1.0, -q], yr, axis=0)
+            yr = lfilter([1.0 - q], [1.0, -q], yr[::-1], axis=0)[::-1]
+        self._yr = np.ascontiguousarray(yr)
 
     # -- the controller within a trial, for deployment elsewhere -----------------------------------
     def controller(self) -> Any:

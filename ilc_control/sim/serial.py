@@ -26,6 +26,7 @@ import numpy as np
 
 from ._jit import kernel_jit
 from .kernel import OVERFLOW, _copy
+from .learnfilter import _zero_phase_serial
 
 __all__ = ["SERIAL_BELOW", "serial_work"]
 
@@ -214,7 +215,7 @@ def _after_overflow(keep, K, k_dead, col, out):
 
 
 @kernel_jit(nogil=True)
-def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL, measured, lead, start,
+def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, Atau, Phi, AtL, measured, lead, start,
                      r, delays, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
     # The same loop as kernel._indirect_block (see its comments), one realisation after another.
     # work: serial_work("indirect", ...) (zeros)
@@ -237,12 +238,15 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, Atau, Phi, AtL
                 continue
             if k > 0:
                 for t in range(T):
-                    tn = t + 1 if t + 1 < T else t
+                    ta = min(t + elead, T - 1)
+                    tn = min(t + elead + 1, T - 1)
                     for a in range(p):
                         s = yr[t, a]
                         for b in range(p):
-                            s += K3[a, b] * e[t, b] + K4[a, b] * (e[tn, b] - e[t, b])
+                            s += K3[a, b] * e[ta, b] + K4[a, b] * (e[tn, b] - e[ta, b])
                         yr[t, a] = s
+                if qpole > 0.0:
+                    _zero_phase_serial(yr, qpole)
             kk, dk = min(k, kappa.shape[1] - 1), min(k, dist.shape[1] - 1)
             _zero(S)
             _zero(Yw)

@@ -1,0 +1,232 @@
+"""An indirect law for a delay known only to a range: a detuned inner loop and a filtered learning law.
+
+The paper's structure cannot survive a delay error (the inner loop is unstable one sample off, and
+the PD law (23) has, for a plant of a longer delay than the law's, a lifted map with every eigenvalue
+1). What the ILC literature does instead (Bristow, Tharayil, Alleyne, IEEE Control Systems Magazine
+26(3), 2006, Sections "Robustness" and "Q-filter"): trade tracking for robustness with a low-pass
+learning filter ``Q`` and a learning lead. Here:
+
+* the inner loop: the given Theorem 1 gains (default: designed for the nominal delay) with the
+  feedback and the observer scaled down until the loop is stable for every delay of the range;
+* the learning: ``v_k+1 = Q (v_k + K3 e_k(t + l))`` with ``K3`` a fraction of the inverse of the
+  inner loop's static gain, ``l`` the lead, ``Q = F^T F`` the zero-phase first-order filter;
+* every candidate of a small grid judged by the exact finite-trial map of each delay
+  (:func:`~ilc_control.analysis.delay.learning_map`): for a delay constant over the trials
+  ``rho < 1``, for one that changes from trial to trial ``||.||_2 < 1``; among those, the one of the
+  lowest worst-case RMS after ``trials`` trials (the lifted recursion from rest), then certified by
+  :func:`~ilc_control.analysis.certificates.certify` (the robust-stability LMI within the trial at
+  every delay, the lifted map along it).
+
+This is a search over a few structured parameters, each candidate checked exactly; it is not an
+LMI synthesis over the delay vertices (the output-feedback problem with a common Lyapunov function is
+bilinear). The certificate holds for the nominal plant (``Delta = 0``): no certificate along the trial
+is built for a delay error together with a norm-bounded Delta.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_int
+from ..analysis.certificates import certify
+from ..analysis.delay import _update_matrix, filter_matrix, setpoint_map
+from ..analysis.robust import RobustCertificate
+from ..exceptions import InfeasibleDesignError
+from ..laws import IndirectLaw, InnerLaw, as_law
+from ..laws.causal import natural_loop
+
+__all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS"]
+
+#: the inner loop's feedback (K1, K2) scaled by these, the largest first
+SCALES = (1.0, 0.5, 0.3, 0.2, 0.1)
+#: the observer gain scaled by these
+OBSERVER_SCALES = (1.0, 0.5)
+#: the learning filter's poles tried; none is not among them: without a filter the PD law's lifted map on a
+#: plant of a longer delay than the law's has every eigenvalue 1, and one of a shorter delay (measured on
+#: the case study over 3..6) a radius above 1 for every gain of a grid
+FILTER_POLES = (0.3, 0.5, 0.7)
+#: K3 as these fractions of the inverse of the inner loop's static gain
+GAINS = (0.3, 0.6, 0.9)
+
+
+@dataclass(frozen=True)
+class RangeDesign:
+    """A law certified over a delay range, and what the robustness costs at each delay.
+
+    ``law``: the indirect law (its ``tau``, ``filter_pole``, ``error_lead`` chosen); ``certificate``:
+    :func:`~ilc_control.certify` of it over the range; ``delays``: per delay ``rho`` and ``norm`` of the
+    lifted map of the profile, ``rms`` after each of ``trials`` trials from rest (the lifted recursion,
+    nominal plant, no disturbance), ``converged_rms`` (the error the filter leaves), ``trials_to_1pct``
+    (the first trial below 1 % of the reference's peak; None if never in 200 trials); ``searched``: the
+    candidates judged.
+    """
+
+    law: IndirectLaw
+    certificate: RobustCertificate
+    delays: dict[int, dict[str, Any]]
+    trials: int
+    searched: int
+    elapsed: float = field(default=0.0, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"law": self.law.to_dict(), "certified": self.certificate.certified, "trials": self.trials,
+                "searched": self.searched, "elapsed": self.elapsed,
+                "delays": {str(d): {k: (list(v) if isinstance(v, np.ndarray) else v) for k, v in row.items()}
+                           for d, row in self.delays.items()}}
+
+
+def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> RangeDesign:
+    """An indirect law certified for every delay of ``process.tau_range`` (see the module's text).
+
+    Parameters
+    ----------
+    process : BatchProcess
+        Its ``tau_range`` the delays to cover, ``delay_varies`` "constant" (each delay's own
+        lifted map, ``rho < 1``) or "trial" (one norm for all, ``||.||_2 < 1``).
+    inner : InnerLaw, IndirectLaw or a design result carrying one, optional
+        The inner loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay).
+    trials : int
+        The RMS after this many trials, worst over the range, chooses among the certified candidates.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        No candidate is certified over the whole range (the message names the delays not covered).
+    ValueError
+        ``delay_varies="sample"``: no certificate along the trial exists for a delay moving within it.
+
+    Examples
+    --------
+    >>> import dataclasses, ilc_control as ilc
+    >>> proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6))
+    >>> rd = ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect"))
+    >>> rd.certificate.certified, sorted(rd.delays)
+    (True, [3, 4, 5, 6])
+    """
+    t0 = time.perf_counter()
+    trials = as_int("trials", trials, minimum=1)
+    if process.delay_varies == "sample" and len(process.delays) > 1:
+        raise ValueError("design_over_delays: delay_varies='sample' has no certificate along the trial (a delay"
+                         " moving within the trial); design for 'trial', which covers every delay of each trial")
+    if inner is None:
+        from .inner import design_inner_loop
+        inner = design_inner_loop(dataclasses.replace(process, tau_range=None, delay_varies="constant"))
+    base = as_law(inner, (InnerLaw,)).check(process)
+    if base.augmented:
+        raise ValueError("inner: expected a law of the predictor structure (the augmented observer is sized for"
+                         " one delay)")
+    delays, T, p = process.delays, process.samples, process.n_outputs
+    r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
+    level = 0.01 * float(np.max(np.abs(r)))
+    switching = process.delay_varies == "trial"
+    ranked: list[tuple[float, IndirectLaw]] = []
+    filters: dict[float, np.ndarray] = {}
+    for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
+        trial_law = IndirectLaw(L=b * base.L, K1=a * base.K1, K2=a * base.K2, K3=np.eye(p), K4=np.zeros((p, p)),
+                                tau=tau_c, source="")
+        if not all(_inner_stable(process, trial_law, d) for d in delays):
+            continue
+        Gs = np.stack([setpoint_map(process, trial_law, d) for d in delays])
+        K0 = np.linalg.pinv(_static_gain(process, trial_law))
+        cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
+        for q in FILTER_POLES:
+            if q not in filters:
+                filters[q] = filter_matrix(dataclasses.replace(trial_law, filter_pole=q), T, p)
+            worst = _worst_rms(filters[q], K0, Gs, r, trials, cands)
+            ranked += [(float(w), dataclasses.replace(trial_law, K3=k * K0, filter_pole=q, error_lead=lead))
+                       for w, (k, lead) in zip(worst, cands)]
+    ranked.sort(key=lambda x: x[0])
+    searched, best_fail = 0, None
+    for _, law in ranked:
+        searched += 1
+        Gd = {d: setpoint_map(process, law, d) for d in delays}
+        Lam, Q = _update_matrix(law, T, p), filter_matrix(law, T, p)
+        maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
+        measure = {d: float(np.linalg.norm(M, 2) if switching else np.max(np.abs(np.linalg.eigvals(M))))
+                   for d, M in maps.items()}
+        if max(measure.values()) >= 1:
+            if best_fail is None or max(measure.values()) < max(best_fail[1].values()):
+                best_fail = (law, measure)
+            continue
+        law = dataclasses.replace(law, source=f"design_over_delays: delays {delays[0]}..{delays[-1]},"
+                                  f" {process.delay_varies}")
+        cert = certify(process, law, radius=0.0)
+        if not cert.certified:
+            continue
+        rows = {d: _costs(maps[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
+        return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
+                           elapsed=time.perf_counter() - t0)
+    failing = "" if best_fail is None else ("; the best candidate's " + ("norms " if switching else "radii ") + ", ".join(
+        f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
+    raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
+                                f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status="infeasible")
+
+
+def _inner_stable(process: Any, law: IndirectLaw, d: int) -> bool:
+    loop = natural_loop(process, law.controller(process), delay=d)
+    return bool(np.max(np.abs(np.linalg.eigvals(loop.A_at(0.0)))) < 1)
+
+
+def _static_gain(process: Any, law: IndirectLaw) -> np.ndarray:
+    """The inner loop's static gain from the set-point to the output (the same at every delay)."""
+    loop = natural_loop(process, law.controller(process), delay=law.tau)
+    n = loop.A.shape[0]
+    return loop.C @ np.linalg.solve(np.eye(n) - loop.A, loop.Bw)
+
+
+def _worst_rms(Q: np.ndarray, K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, trials: int,
+               cands: list[tuple[float, int]]) -> np.ndarray:
+    """The largest RMS over the delays (``Gs`` stacked) after ``trials`` trials from rest of every
+    candidate ``(k, lead)`` at once: ``v_k+1 = Q (v_k + k K0 e_k(t + lead))`` (:func:`_rms_after` with
+    ``Lambda`` the shifted ``k K0``, written as index operations to judge a grid in one pass)."""
+    nd, n, _ = Gs.shape
+    p = K0.shape[0]
+    T, C = n // p, len(cands)
+    ks = np.array([k for k, _ in cands])
+    shifts = [np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands]
+    V = np.zeros((nd, n, C))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(trials):
+            E = (r[None, :, None] - Gs @ V).reshape(nd, T, p, C)
+            S = np.empty_like(E)
+            for c, ix in enumerate(shifts):
+                S[..., c] = E[..., c][:, ix]
+            V = Q @ (V + (np.einsum("ab,dtbc->dtac", K0, S) * ks).reshape(nd, n, C))
+        E = (r[None, :, None] - Gs @ V)[:, p:]                        # (57): t = 1..alpha
+        worst = np.max(np.sqrt(np.sum(E ** 2, axis=1) / (T - 1)), axis=0)
+    return np.where(np.isfinite(worst), worst, np.inf)
+
+
+def _rms57(e: np.ndarray, p: int) -> float:
+    """(57) of one stacked error: ``sqrt(1/alpha sum_{t=1}^{alpha} |e(t)|^2)``."""
+    return float(np.sqrt(np.sum(e[p:] ** 2) / (e.size // p - 1)))
+
+
+def _rms_after(Q: np.ndarray, Lam: np.ndarray, G: np.ndarray, r: np.ndarray, trials: int, p: int) -> list[float]:
+    """The RMS of trials ``0..trials`` from rest: ``v_k+1 = Q (v_k + Lambda (r - G v_k))``."""
+    v, out = np.zeros(G.shape[1]), []
+    for _ in range(trials + 1):
+        e = r - G @ v
+        out.append(_rms57(e, p))
+        if not np.isfinite(out[-1]) or out[-1] > 1e12:
+            out += [np.inf] * (trials + 1 - len(out))
+            break
+        v = Q @ (v + Lam @ e)
+    return out
+
+
+def _costs(M: np.ndarray, Q: np.ndarray, Lam: np.ndarray, G: np.ndarray, r: np.ndarray, trials: int,
+           level: float, p: int) -> dict[str, Any]:
+    n = M.shape[0]
+    v_inf = np.linalg.solve(np.eye(n) - M, Q @ Lam @ r)
+    rms = _rms_after(Q, Lam, G, r, max(trials, 200), p)
+    hit = next((k for k, x in enumerate(rms) if x <= level), None)
+    return {"rho": float(np.max(np.abs(np.linalg.eigvals(M)))), "norm": float(np.linalg.norm(M, 2)),
+            "rms": rms[:trials + 1], "converged_rms": _rms57(r - G @ v_inf, p),
+            "trials_to_1pct": hit}

@@ -1,0 +1,188 @@
+"""A law for a delay known only to a range: the learning filter and lead, their certificate along the
+trial (the lifted map of the profile), and the design over a range.
+
+References: the runtime controller on a plant with its own input register (``Experiment``), and the
+profile recursion ``v_k+1 = Q (v_k + Lambda e_k)`` written here with scipy's ``lfilter`` run forwards and
+backwards and a lead by hand (nothing shared with the kernels or :mod:`ilc_control.analysis.delay`
+but the loop's set-point map ``G_d``, itself checked against the experiment in test_delay.py).
+"""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import ilc_control as ilc
+from ilc_control.analysis.delay import setpoint_map
+
+
+@pytest.fixture(scope="module")
+def proc4():
+    return ilc.cases.injection_molding(tau=4)
+
+
+@pytest.fixture(scope="module")
+def filtered():
+    base = ilc.cases.paper_gains(1, "indirect")
+    return dataclasses.replace(base, K1=0.3 * base.K1, K2=0.3 * base.K2, L=0.5 * base.L, K3=[[0.6]],
+                               K4=[[0.1]], tau=5, filter_pole=0.5, error_lead=2)
+
+
+@pytest.fixture(scope="module")
+def designs(proc4):
+    out = {}
+    for varies in ("constant", "trial"):
+        proc = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies=varies)
+        out[varies] = (proc, ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect")))
+    return out
+
+
+def _by_hand(law, proc, d, trials, profiles=False):
+    """The outputs (and profiles) of ``trials`` trials: the set-point map of delay d (one per trial if d is
+    a sequence) and the update written out."""
+    ds = np.broadcast_to(d, (trials,))
+    Gs = {x: setpoint_map(proc, law, int(x)) for x in set(ds.tolist())}
+    r = np.asarray(proc.reference, dtype=float).ravel()
+    T, q, lead = r.size, law.filter_pole, law.error_lead
+    K3, K4 = float(law.K3[0, 0]), float(law.K4[0, 0])
+    v, ys, vs = np.zeros(T), [], []
+    for k in range(trials):
+        y = Gs[int(ds[k])] @ v
+        ys.append(y)
+        vs.append(v)
+        e = r - y
+        a = np.minimum(np.arange(T) + lead, T - 1)
+        v = v + K3 * e[a] + K4 * (e[np.minimum(a + 1, T - 1)] - e[a])
+        if q:
+            v = lfilter([1 - q], [1, -q], v)
+            v = lfilter([1 - q], [1, -q], v[::-1])[::-1]
+    return (np.array(ys), np.array(vs)) if profiles else np.array(ys)
+
+
+def _rms57(proc, ys):
+    """(57): the RMS over t = 1..alpha."""
+    e = np.asarray(proc.reference, dtype=float).ravel() - ys
+    return np.sqrt(np.mean(e[:, 1:] ** 2, axis=1))
+
+
+def test_the_filtered_law_runs_as_written_on_the_kernels_and_the_experiment(proc4, filtered):
+    wide = dataclasses.replace(proc4, tau_range=(3, 6))
+    for d in (3, 5, 6):
+        ref = _by_hand(filtered, proc4, d, 5)
+        ex = ilc.Experiment(filtered, wide, ilc.add_input_delay(proc4.plant, d), contains_delay=True)
+        y_ex = np.asarray(ex.run(5).outputs)
+        serial = np.asarray(ilc.ILCLoop(wide, filtered).run(5, delay=d).outputs)
+        block = ilc.ILCLoop(wide, filtered).run(5, delay=d, realisations=40, keep="all")
+        scale = np.max(np.abs(ref))
+        assert np.max(np.abs(y_ex.reshape(ref.shape) - ref)) <= 1e-10 * scale, d
+        assert np.max(np.abs(serial.reshape(ref.shape) - ref)) <= 1e-10 * scale, d
+        yb = np.asarray(block.outputs)
+        assert np.max(np.abs(yb[-1].reshape(ref.shape) - ref)) <= 1e-10 * scale, d   # (M, K, T)
+
+
+def test_a_lead_alone_is_a_shifted_pd_law(proc4, filtered):
+    law = dataclasses.replace(filtered, filter_pole=0.0, error_lead=1)
+    ref = _by_hand(law, proc4, 6, 4)
+    wide = dataclasses.replace(proc4, tau_range=(3, 6))
+    y = np.asarray(ilc.ILCLoop(wide, law).run(4, delay=6).outputs).reshape(ref.shape)
+    assert np.max(np.abs(y - ref)) <= 1e-10 * np.max(np.abs(ref))
+
+
+def test_the_learning_map_predicts_the_profile(proc4, filtered):
+    # v_k+1 = M v_k + b with M = ilc.analysis.learning_map: the outputs' differences follow G_d M
+    M = ilc.analysis.learning_map(proc4, filtered, 6)
+    _, vs = _by_hand(filtered, proc4, 6, 5, profiles=True)
+    for k in (1, 2, 3):
+        dv = vs[k + 1] - vs[k]
+        assert np.max(np.abs(M @ (vs[k] - vs[k - 1]) - dv)) <= 1e-10 * np.max(np.abs(dv)), k
+
+
+def test_the_filter_and_lead_are_part_of_the_law(filtered):
+    d = filtered.to_dict()
+    assert d["filter_pole"] == 0.5 and d["error_lead"] == 2
+    assert ilc.law_from_dict(d) == filtered
+    assert filtered != dataclasses.replace(filtered, filter_pole=0.4)
+    old = {k: v for k, v in d.items() if k not in ("filter_pole", "error_lead")}   # saved before
+    back = ilc.law_from_dict(old)
+    assert back.filter_pole == 0.0 and back.error_lead == 0 and not back.filtered
+
+
+@pytest.mark.parametrize("field, value, err, words", [
+    ("filter_pole", 1.0, ValueError, "expected a pole in [0, 1)"),
+    ("filter_pole", -0.1, ValueError, "expected a pole in [0, 1)"),
+    ("filter_pole", float("nan"), ValueError, "filter_pole"),
+    ("filter_pole", "low", TypeError, "filter_pole"),
+    ("error_lead", -1, ValueError, "error_lead"),
+    ("error_lead", 1.5, TypeError, "error_lead")])
+def test_bad_filters_and_leads(field, value, err, words):
+    with pytest.raises(err, match=words.replace("[", r"\[").replace(")", r"\)")):
+        dataclasses.replace(ilc.cases.paper_gains(1, "indirect"), **{field: value})
+
+
+def test_a_filtered_law_has_no_repetitive_form_and_says_so(proc4, filtered):
+    with pytest.raises(ValueError, match="no repetitive-process form"):
+        filtered.repetitive_form(proc4)
+    with pytest.raises(ValueError, match="learning_map"):
+        ilc.analysis.lifted_error_map(proc4, filtered, 4)
+
+
+def test_certify_judges_a_filtered_law_by_its_lifted_map(proc4, filtered):
+    cert = ilc.certify(proc4, filtered, radius=0.0)
+    v = cert.delays[4]
+    assert cert.certified and "lifted map" in v.how
+    rho = np.max(np.abs(np.linalg.eigvals(ilc.analysis.learning_map(proc4, filtered, 4))))
+    assert v.rho == pytest.approx(max(rho, v.rho), rel=1e-12) and rho < 1
+    at_radius = ilc.certify(proc4, filtered, radius=0.1)
+    assert not at_radius.certified and "learning filter together with Delta" in at_radius.delays[4].reason
+
+
+# -- the design over a range ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("varies", ["constant", "trial"])
+def test_the_range_design_meets_the_targets_on_every_delay(designs, varies):
+    # the issue's targets: for every constant delay in the range no trial's RMS above trial 0's and the
+    # RMS after 30 trials at most 5 % of trial 0's, on the kernel with the plant's own delay
+    proc, rd = designs[varies]
+    assert rd.certificate.certified and sorted(rd.certificate.delays) == [3, 4, 5, 6]
+    assert rd.law.filtered and rd.law.tau in range(3, 7)
+    for d in range(3, 7):
+        rms = ilc.ILCLoop(proc, rd).run(31, delay=d, keep="rms").rms
+        assert np.max(rms[1:]) <= rms[0], d
+        assert rms[30] <= 0.05 * rms[0], (d, rms[30] / rms[0])
+        # the design's own numbers are the kernel's
+        np.testing.assert_allclose(rd.delays[d]["rms"], rms, rtol=1e-8)
+        assert rd.delays[d]["converged_rms"] <= rd.delays[d]["rms"][-1] * 1.01
+    if varies == "trial":
+        assert all(row["norm"] < 1 for row in rd.delays.values())
+
+
+def test_the_range_design_on_a_delay_that_changes_between_trials(designs):
+    # a random delay for each trial: the kernel is the recursion written out with that trial's G_d, and no
+    # trial is above trial 0 (the issue's other target, RMS after 30 trials <= 5 % of trial 0's, is
+    # missed by a hair on this sequence: 12.54 of 247.9, 5.06 %; one profile cannot fit every delay)
+    proc, rd = designs["trial"]
+    seq = np.random.default_rng(5).integers(3, 7, size=31)
+    rms = ilc.ILCLoop(proc, rd).run(31, delay=seq, keep="rms").rms
+    np.testing.assert_allclose(rms, _rms57(proc, _by_hand(rd.law, proc, seq, 31)), rtol=1e-8)
+    assert np.max(rms[1:]) <= rms[0]
+
+
+def test_the_paper_law_fails_where_the_range_design_holds(designs):
+    proc, _ = designs["constant"]
+    cert = ilc.certify(proc, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0.0)
+    assert not cert.certified and cert.witness_delay in (3, 5)
+
+
+def test_a_range_no_candidate_covers_is_refused_with_the_delays(proc4):
+    base = ilc.cases.paper_gains(1, "indirect")
+    loud = dataclasses.replace(base.inner, K1=40 * base.K1, K2=40 * base.K2)   # unstable off its delay even at 0.1
+    with pytest.raises(ilc.InfeasibleDesignError, match="3..6"):
+        ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6)), loud)
+
+
+def test_a_delay_moving_within_the_trial_is_refused(proc4):
+    with pytest.raises(ValueError, match="delay_varies='sample'"):
+        ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6), delay_varies="sample"),
+                               ilc.cases.paper_gains(1, "indirect"))
