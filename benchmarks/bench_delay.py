@@ -1,0 +1,83 @@
+"""A delay known only to a range: what the certificates, the margin and the range design cost.
+
+Run by hand: ``python benchmarks/bench_delay.py [--repeat 3]``. On the paper's plant at tau 4 with
+``tau_range=(3, 6)`` and at tau 10 with ``(8, 12)`` it times, best of ``--repeat``:
+
+* ``certify`` of the paper's Case 1 indirect law at its own delay, and over the range (ratio; the
+  issue's target: at most 5x for 4 delays);
+* ``delay_margin`` over tau - 3 .. tau + 4 (ratio to one certify; target at most 10x);
+* ``design_over_delays`` against today's design at one delay (``design_indirect_ilc`` with
+  ``objective="rate"`` on Theorem 1's inner loop; target at most 10x);
+* as the unit every other benchmark of the project uses, python-control simulating the same inner
+  loop over one trial (``ct.forced_response`` of ``law.closed_loop(process)``), measured in the run.
+
+It then runs the range design on the kernel at every constant delay of the range and on a random
+delay per trial, and prints the RMS after 30 trials relative to trial 0 (the issue's target: at most
+5 %, no trial above trial 0).
+"""
+
+import argparse
+import dataclasses
+import time
+import warnings
+
+import control as ct
+import numpy as np
+
+import ilc_control as ilc
+
+
+def best(fn, repeat):
+    times, value = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        value = fn()
+        times.append(time.perf_counter() - t0)
+    return value, min(times)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+    for tau, rng in ((4, (3, 6)), (10, (8, 12))):
+        proc = ilc.cases.injection_molding(tau=tau)
+        wide = dataclasses.replace(proc, tau_range=rng)
+        law = ilc.cases.paper_gains(1, "indirect").with_tau(tau)
+        cl = law.closed_loop(proc)
+        _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples), U=np.ones((cl.ninputs,
+                                                                                              proc.samples))),
+                       args.repeat)
+        one, t_one = best(lambda: ilc.certify(proc, law, radius=0.0), args.repeat)
+        over, t_over = best(lambda: ilc.certify(wide, law, radius=0.0), args.repeat)
+        margin, t_margin = best(lambda: ilc.delay_margin(proc, law, radius=0.0), args.repeat)
+        inner = ilc.design_inner_loop(proc)
+        _, t_design = best(lambda: ilc.design_indirect_ilc(proc, inner, objective="rate"), args.repeat)
+        rd, t_range = best(lambda: ilc.design_over_delays(wide, inner), args.repeat)
+        n = len(wide.delays)
+        print(f"tau {tau}, range {rng[0]}..{rng[1]} ({n} delays); python-control, one trial of the inner loop:"
+              f" {t_ct * 1e3:.2f} ms")
+        print(f"  certify at its delay  {t_one:7.3f} s  ({t_one / t_ct:6.0f}x python-control)  certified {one.certified}")
+        print(f"  certify over range    {t_over:7.3f} s  {t_over / t_one:5.2f}x one certify (target <= 5x)"
+              f"  certified {over.certified}, witness delay {over.witness_delay}")
+        print(f"  delay_margin          {t_margin:7.3f} s  {t_margin / t_one:5.2f}x one certify (target <= 10x)"
+              f"  margin {margin.interval}")
+        print(f"  design at one delay   {t_design:7.3f} s  (Theorem 1 inner given, objective 'rate')")
+        print(f"  design over the range {t_range:7.3f} s  {t_range / t_design:5.2f}x (target <= 10x);"
+              f" {rd.searched} candidate(s) certified, filter pole {rd.law.filter_pole}, lead {rd.law.error_lead},"
+              f" design delay {rd.law.tau}, certified {rd.certificate.certified}")
+        loop = ilc.ILCLoop(wide, rd)
+        for d in wide.delays:
+            rms = loop.run(31, delay=d, keep="rms").rms
+            print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
+                  f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0,"
+                  f" trials to 1 % of the reference peak: {rd.delays[d]['trials_to_1pct']}")
+        seq = np.random.default_rng(5).integers(rng[0], rng[1] + 1, size=31)
+        rms = loop.run(31, delay=seq, keep="rms").rms
+        print(f"    a random delay per trial: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of"
+              f" trial 0, max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
+
+
+if __name__ == "__main__":
+    main()
