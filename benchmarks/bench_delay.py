@@ -52,7 +52,7 @@ def main():
         one, t_one = best(lambda: ilc.certify(proc, law, radius=0.0), args.repeat)
         over, t_over = best(lambda: ilc.certify(wide, law, radius=0.0), args.repeat)
         margin, t_margin = best(lambda: ilc.delay_margin(proc, law, radius=0.0), args.repeat)
-        inner = ilc.design_inner_loop(proc)
+        inner = ilc.design_inner_loop(proc, radius=0.0)     # the range design is for the nominal plant
         _, t_design = best(lambda: ilc.design_indirect_ilc(proc, inner, objective="rate"), args.repeat)
         rd, t_range = best(lambda: ilc.design_over_delays(wide, inner), args.repeat)
         n = len(wide.delays)

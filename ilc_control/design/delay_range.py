@@ -90,7 +90,8 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
         Its ``tau_range`` the delays to cover, ``delay_varies`` "constant" (each delay's own
         lifted map, ``rho < 1``) or "trial" (one norm for all, ``||.||_2 < 1``).
     inner : InnerLaw, IndirectLaw or a design result carrying one, optional
-        The inner loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay).
+        The inner loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
+        radius 0).
     trials : int
         The RMS after this many trials, worst over the range, chooses among the certified candidates.
 
@@ -116,7 +117,8 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
                          " moving within the trial); design for 'trial', which covers every delay of each trial")
     if inner is None:
         from .inner import design_inner_loop
-        inner = design_inner_loop(dataclasses.replace(process, tau_range=None, delay_varies="constant"))
+        # at radius 0: the certificate over the range is for the nominal plant
+        inner = design_inner_loop(dataclasses.replace(process, tau_range=None, delay_varies="constant"), radius=0.0)
     base = as_law(inner, (InnerLaw,)).check(process)
     if base.augmented:
         raise ValueError("inner: expected a law of the predictor structure (the augmented observer is sized for"
