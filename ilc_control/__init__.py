@@ -49,8 +49,8 @@ _LAZY = {
     "ILCLoop": "sim.loop",
     "DirectILCLoop": "sim.loop",
     "TrialResult": "sim.results",
-    "Runtime": "sim.runtime",
-    "Experiment": "sim.experiment",
+    "Runtime": "deploy.runtime",
+    "Experiment": "deploy.experiment",
     "stability_along_trial": "analysis.stability",
     "finite_trial_convergence": "analysis.stability",
     "trial_convergence": "analysis.stability",
@@ -95,6 +95,7 @@ _SUBMODULES = {
     "lmi": "lmi",
     "analysis": "analysis",
     "design": "design",
+    "deploy": "deploy",
     "sweep": "sweep",
     "paper": "paper",
 }

@@ -4,6 +4,7 @@ from . import analysis as analysis
 
 from .paper import cases as cases
 from . import design as design
+from . import deploy as deploy
 from . import laws as laws
 from . import lmi as lmi
 from .sim import metrics as metrics
@@ -46,8 +47,8 @@ from .laws.indirect import IndirectLaw as IndirectLaw
 from .laws.indirect import InnerLaw as InnerLaw
 from .model.plant import add_input_delay as add_input_delay
 from .model.plant import plant_from_tf as plant_from_tf
-from .sim.experiment import Experiment as Experiment
-from .sim.runtime import Runtime as Runtime
+from .deploy.experiment import Experiment as Experiment
+from .deploy.runtime import Runtime as Runtime
 from .model.process import BatchProcess as BatchProcess
 from .model.signals import Disturbance as Disturbance
 from .model.uncertainty import NormBoundedUncertainty as NormBoundedUncertainty

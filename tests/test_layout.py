@@ -23,6 +23,7 @@ LAYERS = [
     {"lmi"},
     {"analysis"},
     {"design"},
+    {"deploy"},
     {"sweep"},
     {"paper"},
     {"__main__", "__init__"},

@@ -86,7 +86,8 @@ def _shifted(x: np.ndarray, k: int) -> np.ndarray:
 
 
 def estimate_delay(u: Any, y: Any, process: Any = None, *, baseline: tuple[Any, Any] | None = None,
-                   candidates: Any = None, order: int | None = None, level: float = 0.05) -> DelayEstimate:
+                   candidates: Any = None, order: int | None = None, level: float = 0.05,
+                   cross_check: bool = True) -> DelayEstimate:
     """The input delay of a SISO plant from one trial's records (plant at rest at the start).
 
     Parameters
@@ -104,6 +105,11 @@ def estimate_delay(u: Any, y: Any, process: Any = None, *, baseline: tuple[Any, 
         The ARX order (default the process's, else 2).
     level : {0.05, 0.01, 0.1}
         The test level of the interval.
+    cross_check : bool
+        Widen the interval to hold the correlation estimate where it disagrees (default). False for
+        records taken in closed loop: the feedback correlates the input with the output at every lag,
+        so the correlation does not point at the delay, while the least-squares fit of the ARX model
+        still identifies it (the direct method of closed-loop identification, Ljung 1999, Section 13.4).
 
     Raises
     ------
@@ -120,6 +126,8 @@ def estimate_delay(u: Any, y: Any, process: Any = None, *, baseline: tuple[Any, 
     >>> ilc.estimate_delay(u, y, proc).delay
     7
     """
+    if not isinstance(cross_check, bool):
+        raise TypeError(f"cross_check: expected True or False, got {cross_check!r}")
     u = _record("u", u, None)
     y = _record("y", y, u.size)
     if baseline is not None:
@@ -154,7 +162,7 @@ def estimate_delay(u: Any, y: Any, process: Any = None, *, baseline: tuple[Any, 
         sv = np.linalg.svd(X, compute_uv=False)
         if sv[-1] <= 1e-10 * sv[0]:
             raise InsufficientDataError(f"u, y: the regression for delay {d} is rank deficient (the input does"
-                                        " not excite an order-{n} model); record a richer input")
+                                        f" not excite an order-{n} model); record a richer input")
         theta, *_ = np.linalg.lstsq(X, y, rcond=None)
         r = y - X @ theta
         rss[d] = float(r @ r)
@@ -168,5 +176,5 @@ def estimate_delay(u: Any, y: Any, process: Any = None, *, baseline: tuple[Any, 
     best = max(ok)
     xc = [abs(float(np.dot(_shifted(u, d + 1), np.diff(y, prepend=0.0)))) for d in cands]
     corr = cands[int(np.argmax(xc))]
-    lo, hi = min(ok + [corr]), max(ok + [corr])
+    lo, hi = (min(ok + [corr]), max(ok + [corr])) if cross_check else (min(ok), max(ok))
     return DelayEstimate(delay=best, interval=(lo, hi), correlation_delay=corr, rss=rss)

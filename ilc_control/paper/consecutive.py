@@ -170,7 +170,7 @@ class ReactorCase:
         """An :class:`~ilc_control.Experiment` of ``law`` on the nonlinear reactor: started at
         ``cA = 1, cB = 0``, temperatures kept within the model's limits, and ``options`` (``noise``,
         ``seed``, ``store``, ...) passed on."""
-        from ..sim.experiment import Experiment
+        from ..deploy.experiment import Experiment
 
         return Experiment(law, self.process, self.plant, x0=list(_X0), u_offset=self.T_nominal,
                           y_offset=self.nominal[:, 0][None, :], u_min=T_MIN - self.T_nominal,

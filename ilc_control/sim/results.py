@@ -63,6 +63,9 @@ class TrialResult:
         fresh kappa was not kept (``keep`` other than ``"all"``).
     keep : {"all", "last", "rms"}
         What the run stored.
+    status : str
+        ``"ok"``, or for an experiment whose delay watch flagged a trial what it found
+        (``"delay flagged: ..."``, ``"stopped by the delay watch: ..."``).
     """
 
     time: np.ndarray
@@ -81,6 +84,7 @@ class TrialResult:
     rms: np.ndarray
     multiple: bool = False
     keep: str = "all"
+    status: str = "ok"
 
     @classmethod
     def from_kernel(cls, *, process: Any, rms: np.ndarray, y: np.ndarray | None, u: np.ndarray | None,

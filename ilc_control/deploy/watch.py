@@ -6,7 +6,7 @@ commands the error has grown by tens of orders of magnitude. The watch looks ins
 ``every`` samples it fits :func:`~ilc_control.estimate_delay` to the commands issued so far (from
 ``t = -tau``, those issued before the trial included) and the outputs measured, and flags the trial
 when the delays consistent with the data (the likelihood-ratio interval, at level 0.01) exclude the
-law's own. The plant is at rest when the trial starts, so one trial's records identify the delay
+law's own and the law's delay fits the data markedly worse than the best (``WATCH_EVIDENCE``). The plant is at rest when the trial starts, so one trial's records identify the delay
 (ARX least squares, the structure selection of Ljung, System Identification, 1999).
 """
 
@@ -20,12 +20,19 @@ import numpy as np
 from ..analysis.estimate import DelayEstimate, estimate_delay
 from ..exceptions import InsufficientDataError
 
-__all__ = ["DelayFlag", "DelayWatch", "WATCH_EVERY", "WATCH_LEVEL"]
+__all__ = ["DelayFlag", "DelayWatch", "WATCH_EVERY", "WATCH_LEVEL", "WATCH_EVIDENCE"]
 
 #: samples between two looks at the data
-WATCH_EVERY = 10
+WATCH_EVERY = 5
 #: the level of the likelihood-ratio interval: a false alarm costs a stopped experiment
 WATCH_LEVEL = 0.01
+#: and the evidence asked for besides: the law's delay leaves at least this many times the residual of
+#: the best. In closed loop with measurement noise the ARX fit is biased (its equation error is not
+#: white) and the interval alone is overconfident: on the case study with the law's own delay (Cases
+#: 1-3, kappa -0.5 / 0 / 0.5, noise 0 / 1 % / 5 % of the reference level, 10 trials each) the interval
+#: excluded the true delay in 18 of 27 runs, at a residual ratio of at most 1.58; one sample off, the
+#: ratio was 2.2-3e3 at the first look of the first trial with commands (1e26 and more without noise)
+WATCH_EVIDENCE = 3.0
 
 
 @dataclass(frozen=True)
@@ -76,8 +83,12 @@ class DelayWatch:
             return None
         U, Y = np.array(self._u)[:, 0], np.array(self._y)[:, 0]
         try:
-            est = estimate_delay(U, Y - Y[0], self.process, candidates=range(0, self.top + 1), level=WATCH_LEVEL)
+            # closed-loop records: the least-squares interval alone (the correlation check does not hold)
+            est = estimate_delay(U, Y - Y[0], self.process, candidates=range(0, self.top + 1), level=WATCH_LEVEL,
+                                 cross_check=False)
         except InsufficientDataError:       # not excited yet (trial 0 of a set-point law): look again later
             return None
         lo, hi = est.interval
-        return est if not lo <= self.tau_c <= hi else None
+        best = min(est.rss.values())
+        strong = est.rss[self.tau_c] >= WATCH_EVIDENCE * best if best > 0 else est.rss[self.tau_c] > 0
+        return est if strong and not lo <= self.tau_c <= hi else None

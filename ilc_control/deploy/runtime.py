@@ -25,7 +25,7 @@ from scipy.signal import lfilter
 from .._validation import as_matrix, choice
 from ..exceptions import DimensionError
 from ..laws import DirectLaw, IndirectLaw, as_law, law_from_dict
-from .engine import Prepared, controller_process
+from ..sim.engine import Prepared, controller_process
 
 __all__ = ["Runtime", "process_fingerprint"]
 

@@ -26,105 +26,23 @@ from collections import deque
 from pathlib import Path
 from typing import Any, Callable
 
-import control as ct
 import numpy as np
 
-from .._validation import as_int, as_positive_float
-from ..exceptions import DelayMismatchError, DimensionError
-from .results import TrialResult
+import warnings
+
+from .._validation import as_int, as_positive_float, choice
+from ..exceptions import DelayMismatchError, DimensionError, ModelWarning
+from ..sim.results import TrialResult
+from .plants import as_plant
 from .runtime import Runtime
+from .watch import DelayFlag, DelayWatch
+
+#: what the delay watch does on a flag
+WATCH_ACTIONS = ("warn", "stop")
 
 __all__ = ["Experiment", "as_plant"]
 
 STORE_SCHEMA = 1
-
-
-# -- plants --------------------------------------------------------------------------------------
-
-class _LinearPlant:
-    """A strictly proper discrete ``StateSpace`` behind ``reset``/``step``."""
-
-    def __init__(self, sys: ct.StateSpace, x0: Any) -> None:
-        if np.any(np.asarray(sys.D) != 0):
-            raise ValueError("plant: expected a strictly proper system (D = 0): the law measures y(t) before it"
-                             " issues u(t)")
-        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C))
-        self.x0 = np.zeros(self.A.shape[0]) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
-        if self.x0.shape != (self.A.shape[0],):
-            raise DimensionError(f"x0: expected {self.A.shape[0]} initial states, got shape {np.shape(x0)}")
-        self.ninputs, self.noutputs = self.B.shape[1], self.C.shape[0]
-
-    def reset(self) -> np.ndarray:
-        self.x = self.x0.copy()
-        return self.C @ self.x
-
-    def step(self, u: np.ndarray) -> np.ndarray:
-        self.x = self.A @ self.x + self.B @ u
-        return self.C @ self.x
-
-
-class _NonlinearPlant:
-    """A python-control ``NonlinearIOSystem``: discrete (its update), or continuous (held input,
-    integrated over one sample)."""
-
-    def __init__(self, sys: Any, dt: float, x0: Any, params: dict | None) -> None:
-        self.sys, self.dt, self.params = sys, dt, params or {}
-        self.continuous = sys.isctime()
-        n = sys.nstates
-        self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
-        if self.x0.shape != (n,):
-            raise DimensionError(f"x0: expected {n} initial states, got shape {np.shape(x0)}")
-        self.ninputs, self.noutputs = sys.ninputs, sys.noutputs
-
-    def _y(self) -> np.ndarray:
-        # strictly proper: the output of sample k does not depend on its input (zero is passed)
-        return np.asarray(self.sys.output(self.k * self.dt, self.x, np.zeros(self.ninputs), self.params),
-                          dtype=float).reshape(-1)
-
-    def reset(self) -> np.ndarray:
-        self.x, self.k = self.x0.copy(), 0
-        return self._y()
-
-    def step(self, u: np.ndarray) -> np.ndarray:
-        t0 = self.k * self.dt
-        if self.continuous:
-            from scipy.integrate import solve_ivp
-
-            sol = solve_ivp(lambda t, x: self.sys.dynamics(t, x, u, self.params), (t0, t0 + self.dt), self.x,
-                            method="RK45", rtol=1e-8, atol=1e-10)
-            if not sol.success:
-                raise RuntimeError(f"plant: the integration over sample {self.k} failed ({sol.message})")
-            self.x = sol.y[:, -1]
-        else:
-            self.x = np.asarray(self.sys.dynamics(t0, self.x, u, self.params), dtype=float).reshape(-1)
-        self.k += 1
-        return self._y()
-
-
-def _dt(process: Any) -> float:
-    dt = process.plant.dt
-    return 1.0 if dt is True else float(dt)
-
-
-def as_plant(plant: Any, process: Any, *, x0: Any = None, params: dict | None = None) -> Any:
-    """The ``reset``/``step`` object an experiment drives, for any plant it accepts."""
-    dt = _dt(process)
-    if isinstance(plant, ct.StateSpace):
-        if plant.isctime(strict=True):
-            plant = ct.sample_system(plant, dt, method="zoh")
-        elif plant.dt is not True and not np.isclose(float(plant.dt), dt):
-            raise ValueError(f"plant: sample time {plant.dt} differs from the process's ({dt}); resample it first")
-        return _LinearPlant(plant, x0)
-    if isinstance(plant, ct.NonlinearIOSystem):
-        if plant.isdtime(strict=True) and not np.isclose(float(plant.dt), dt):
-            raise ValueError(f"plant: sample time {plant.dt} differs from the process's ({dt})")
-        return _NonlinearPlant(plant, dt, x0, params)
-    if isinstance(plant, ct.TransferFunction):
-        return as_plant(ct.ss(plant), process, x0=x0)
-    if callable(getattr(plant, "reset", None)) and callable(getattr(plant, "step", None)):
-        return plant
-    raise TypeError("plant: expected a control.StateSpace, a control.NonlinearIOSystem, or an object with"
-                    f" reset() and step(u) methods, got {type(plant).__name__}")
 
 
 # -- the experiment ------------------------------------------------------------------------------
@@ -169,6 +87,13 @@ class Experiment:
         Initial state and parameters of a python-control plant (default zero, and its own).
     u_min, u_max, feedback_trial0 :
         As :class:`~ilc_control.Runtime`.
+    watch_delay : {None, "warn", "stop"}
+        Watch, within every trial, whether the plant's delay is the law's
+        (:mod:`ilc_control.deploy.watch`; SISO plants). ``"warn"``: a :class:`ModelWarning` naming the
+        likely delay, the flag kept in :attr:`flags` and the stored record; ``"stop"``: also from the
+        flagged sample on the plant receives zero commands (``u_offset``) to the end of the trial, the
+        trial is neither learnt from nor stored, the runtime is back where the trial began, and
+        :meth:`run` returns the completed trials (``result().status`` says why).
 
     Examples
     --------
@@ -183,8 +108,18 @@ class Experiment:
     def __init__(self, law: Any, process: Any, plant: Any, *, noise: Any = None, seed: int = 0,
                  store: str | Path | None = None, contains_delay: bool = False, u_offset: Any = None,
                  y_offset: Any = None, x0: Any = None, params: dict | None = None, u_min: Any = None,
-                 u_max: Any = None, feedback_trial0: bool = False) -> None:
+                 u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None) -> None:
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
+        if watch_delay is not None:
+            choice("watch_delay", watch_delay, WATCH_ACTIONS)
+            if process.n_inputs != 1 or process.n_outputs != 1:
+                raise DimensionError(f"watch_delay: the delay is watched on SISO plants, this process has"
+                                     f" {process.n_inputs} inputs and {process.n_outputs} outputs")
+        self.watch_delay = watch_delay
+        #: every trial the watch flagged, in order (a stored experiment's are read back with its trials)
+        self.flags: list[dict[str, Any]] = []
+        #: the flag that stopped the last run (None if it ran to the end)
+        self.stopped: dict[str, Any] | None = None
         self.process = process
         self.plant = as_plant(plant, process, x0=x0, params=params)
         for name in ("ninputs", "noutputs"):
@@ -267,6 +202,7 @@ class Experiment:
                 f.flush()
                 os.fsync(f.fileno())
         self._trials = records
+        self.flags = [r["flag"] for r in records if "flag" in r]
         if records:
             self.runtime = Runtime.from_state(records[-1]["state"], self.process)
 
@@ -291,26 +227,49 @@ class Experiment:
         rng = np.random.default_rng([self.seed, k])
         y_out, u_out = np.zeros((T, rt.p)), np.zeros((T, rt.m))
         setpoint = rt.setpoint          # the profile this trial uses (learnt when the last one ended)
+        before = rt.state() if self.watch_delay == "stop" else None     # where a stopped trial goes back to
         y = np.asarray(plant.reset(), dtype=float).reshape(-1)
         early = rt.begin_trial()
         # the commands on their way: those issued before the trial reach the plant at t = 0 .. tau - 1
         line: deque = deque(early)
+        y_before = [y - self.y_offset[0]] * early.shape[0]        # the plant at rest before the trial
         if self.contains_delay:
             # the plant delays them itself: sent at rest, before the trial (its own samples -tau .. -1)
             for j in range(early.shape[0]):
                 y = np.asarray(plant.step(self.u_offset[0] + early[j]), dtype=float).reshape(-1)
+                if j + 1 < early.shape[0]:
+                    y_before[j + 1] = y - self.y_offset[0]
+        watch = flag = None
+        if self.watch_delay is not None:
+            watch = DelayWatch(self.process, rt.law.design_tau(self.process))
+            watch.begin(early, np.array(y_before).reshape(early.shape[0], rt.p))
+        zero = np.zeros(rt.m)
         for t in range(T):
             y_out[t] = y
             measured = y - self.y_offset[t] + self._noise(rng, t, rt.p)
-            u = rt.step(measured)
-            line.append(u)
-            arriving = line.popleft()       # u(t - tau): what acts on the plant now
+            if flag is not None and self.watch_delay == "stop":
+                u = arriving = zero                 # fail safe: nothing more from the law this trial
+            else:
+                u = rt.step(measured)
+                line.append(u)
+                arriving = line.popleft()       # u(t - tau): what acts on the plant now
+                if watch is not None and flag is None and (est := watch.sample(t, measured, u)) is not None:
+                    flag = DelayFlag(trial=k, t=t, law_tau=watch.tau_c, estimate=est, action=str(self.watch_delay))
+                    warnings.warn(flag.message + ("; the experiment stops, zero commands to the end of the trial"
+                                                  if self.watch_delay == "stop" else ""), ModelWarning, stacklevel=3)
+                    if self.watch_delay == "stop":
+                        u = arriving = zero
             u_out[t] = arriving
             sent = u if self.contains_delay else arriving
             y = np.asarray(plant.step(self.u_offset[t] + sent), dtype=float).reshape(-1)
+        if flag is not None and before is not None:
+            self.runtime = Runtime.from_state(before, self.process)    # not learnt from: as if not begun
+            return {"trial": k, "stopped": flag.to_dict()}
         rms = rt.end_trial()
         rec = {"trial": k, "rms": rms, "outputs": y_out.T.tolist(), "inputs": u_out.T.tolist(),
                "setpoints": None if setpoint is None else setpoint.tolist(), "state": rt.state()}
+        if flag is not None:
+            rec["flag"] = flag.to_dict()
         return rec
 
     def run(self, trials: int, *, progress: bool = False,
@@ -331,6 +290,13 @@ class Experiment:
         try:
             for _ in todo:
                 rec = self._one_trial()
+                if "stopped" in rec:
+                    self.stopped = rec["stopped"]
+                    self.flags.append(rec["stopped"])
+                    break
+                self.stopped = None
+                if "flag" in rec:
+                    self.flags.append(rec["flag"])
                 self._trials.append(rec)
                 if self.store is not None:
                     self._write(self.store, "a", rec)
@@ -347,8 +313,15 @@ class Experiment:
         """The :class:`~ilc_control.TrialResult` of the first ``trials`` trials done (default all)."""
         recs = self._trials if trials is None else self._trials[:trials]
         if not recs:
-            raise ValueError("result: no trial has run yet")
+            why = "" if self.stopped is None else f" (the delay watch stopped {_flag_text(self.stopped)})"
+            raise ValueError(f"result: no trial has completed yet{why}")
         proc = self.process
+        flagged = [r["flag"] for r in recs if "flag" in r]
+        status = "ok"
+        if self.stopped is not None:
+            status = "stopped by the delay watch: " + _flag_text(self.stopped)
+        elif flagged:
+            status = "delay flagged: " + "; ".join(_flag_text(f) for f in flagged)
 
         def stack(key: str) -> np.ndarray | None:
             if recs[0][key] is None:
@@ -359,8 +332,14 @@ class Experiment:
             process=proc, rms=np.array([[r["rms"] for r in recs]]), y=stack("outputs"), u=stack("inputs"),
             s=stack("setpoints") if self.runtime.kind == "indirect" else None, multiple=False,
             law=self.runtime.kind, model="causal", uncertainty=f"the plant's own ({self._plant_name})",
-            disturbance="the plant's own", kappa=None, seed=self.seed, keep="all")
+            disturbance="the plant's own", kappa=None, seed=self.seed, keep="all", status=status)
 
     def __repr__(self) -> str:
         return (f"Experiment({self.runtime.kind} law on {self._plant_name}, tau={self.process.tau},"
                 f" {len(self._trials)} trial(s) done{', store ' + str(self.store) if self.store else ''})")
+
+
+def _flag_text(flag: dict[str, Any]) -> str:
+    lo, hi = flag["interval"]
+    return (f"trial {flag['trial']} at t = {flag['t']}, the plant's delay likely {flag['delay']} ({lo}..{hi}),"
+            f" the law's {flag['law_tau']}")

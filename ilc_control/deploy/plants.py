@@ -1,0 +1,105 @@
+"""The plants an experiment drives: python-control systems and ``reset()/step(u)`` objects.
+
+* a python-control ``StateSpace``, discrete with the process's sample time, or continuous (then
+  sampled with a zero-order hold by python-control);
+* a python-control ``NonlinearIOSystem``, discrete, or continuous (integrated over each sample with
+  the input held, by scipy's ``solve_ivp``);
+* any object with ``reset() -> y(0)`` and ``step(u) -> y(t + 1)`` (a rig's driver, a co-simulation).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..exceptions import DimensionError
+
+__all__ = ["as_plant"]
+
+
+class _LinearPlant:
+    """A strictly proper discrete ``StateSpace`` behind ``reset``/``step``."""
+
+    def __init__(self, sys: ct.StateSpace, x0: Any) -> None:
+        if np.any(np.asarray(sys.D) != 0):
+            raise ValueError("plant: expected a strictly proper system (D = 0): the law measures y(t) before it"
+                             " issues u(t)")
+        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C))
+        self.x0 = np.zeros(self.A.shape[0]) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
+        if self.x0.shape != (self.A.shape[0],):
+            raise DimensionError(f"x0: expected {self.A.shape[0]} initial states, got shape {np.shape(x0)}")
+        self.ninputs, self.noutputs = self.B.shape[1], self.C.shape[0]
+
+    def reset(self) -> np.ndarray:
+        self.x = self.x0.copy()
+        return self.C @ self.x
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        self.x = self.A @ self.x + self.B @ u
+        return self.C @ self.x
+
+
+class _NonlinearPlant:
+    """A python-control ``NonlinearIOSystem``: discrete (its update), or continuous (held input,
+    integrated over one sample)."""
+
+    def __init__(self, sys: Any, dt: float, x0: Any, params: dict | None) -> None:
+        self.sys, self.dt, self.params = sys, dt, params or {}
+        self.continuous = sys.isctime()
+        n = sys.nstates
+        self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
+        if self.x0.shape != (n,):
+            raise DimensionError(f"x0: expected {n} initial states, got shape {np.shape(x0)}")
+        self.ninputs, self.noutputs = sys.ninputs, sys.noutputs
+
+    def _y(self) -> np.ndarray:
+        # strictly proper: the output of sample k does not depend on its input (zero is passed)
+        return np.asarray(self.sys.output(self.k * self.dt, self.x, np.zeros(self.ninputs), self.params),
+                          dtype=float).reshape(-1)
+
+    def reset(self) -> np.ndarray:
+        self.x, self.k = self.x0.copy(), 0
+        return self._y()
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        t0 = self.k * self.dt
+        if self.continuous:
+            from scipy.integrate import solve_ivp
+
+            sol = solve_ivp(lambda t, x: self.sys.dynamics(t, x, u, self.params), (t0, t0 + self.dt), self.x,
+                            method="RK45", rtol=1e-8, atol=1e-10)
+            if not sol.success:
+                raise RuntimeError(f"plant: the integration over sample {self.k} failed ({sol.message})")
+            self.x = sol.y[:, -1]
+        else:
+            self.x = np.asarray(self.sys.dynamics(t0, self.x, u, self.params), dtype=float).reshape(-1)
+        self.k += 1
+        return self._y()
+
+
+def _dt(process: Any) -> float:
+    dt = process.plant.dt
+    return 1.0 if dt is True else float(dt)
+
+
+def as_plant(plant: Any, process: Any, *, x0: Any = None, params: dict | None = None) -> Any:
+    """The ``reset``/``step`` object an experiment drives, for any plant it accepts."""
+    dt = _dt(process)
+    if isinstance(plant, ct.StateSpace):
+        if plant.isctime(strict=True):
+            plant = ct.sample_system(plant, dt, method="zoh")
+        elif plant.dt is not True and not np.isclose(float(plant.dt), dt):
+            raise ValueError(f"plant: sample time {plant.dt} differs from the process's ({dt}); resample it first")
+        return _LinearPlant(plant, x0)
+    if isinstance(plant, ct.NonlinearIOSystem):
+        if plant.isdtime(strict=True) and not np.isclose(float(plant.dt), dt):
+            raise ValueError(f"plant: sample time {plant.dt} differs from the process's ({dt})")
+        return _NonlinearPlant(plant, dt, x0, params)
+    if isinstance(plant, ct.TransferFunction):
+        return as_plant(ct.ss(plant), process, x0=x0)
+    if callable(getattr(plant, "reset", None)) and callable(getattr(plant, "step", None)):
+        return plant
+    raise TypeError("plant: expected a control.StateSpace, a control.NonlinearIOSystem, or an object with"
+                    f" reset() and step(u) methods, got {type(plant).__name__}")

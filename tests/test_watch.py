@@ -1,0 +1,128 @@
+"""The experiment watching its plant's delay within the trial: it names a plant one sample (or more)
+off the law's delay before the error explodes, stops safely when asked, and stays silent on a plant of
+the law's own delay under uncertainty and noise.
+
+The true delays are those of the plants built here (``ilc.add_input_delay`` of the model); the growth
+they cause is the one issue measurements and test_delay.py establish (RMS of trial 1 past 1e9).
+"""
+
+import dataclasses
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.laws.causal import uncertainty_of
+
+
+@pytest.fixture(scope="module")
+def proc():
+    return dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(2, 8))
+
+
+@pytest.fixture(scope="module")
+def law():
+    return ilc.cases.paper_gains(1, "indirect").with_tau(4)
+
+
+class Recorder:
+    """A plant (reset/step) that keeps every command it receives."""
+
+    def __init__(self, sys):
+        self.sys, self.sent = sys, []
+
+    def reset(self):
+        self.x = np.zeros(self.sys.nstates)
+        return self.sys.C @ self.x
+
+    def step(self, u):
+        u = np.asarray(u, dtype=float).reshape(-1)
+        self.sent.append(u.copy())
+        self.x = self.sys.A @ self.x + self.sys.B @ u
+        return self.sys.C @ self.x
+
+
+@pytest.mark.parametrize("d", [2, 3, 5, 6, 8])
+def test_a_plant_off_the_laws_delay_is_named_within_the_first_trial_with_commands(proc, law, d):
+    ex = ilc.Experiment(law, proc, ilc.add_input_delay(proc.plant, d), contains_delay=True, watch_delay="warn")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = ex.run(2)
+    flags = [w for w in caught if issubclass(w.category, ilc.ModelWarning)]
+    assert flags and f"looks like {d} samples" in str(flags[0].message)
+    first = ex.flags[0]
+    assert first["trial"] == 1 and first["delay"] == d and first["interval"] == [d, d] and first["t"] <= 24
+    y = np.asarray(res.outputs)[1]
+    # named while the output is within a few reference levels; by the trial's end it is past 1e9
+    assert np.max(np.abs(y[:first["t"] + 1])) < 4 * proc.reference_level < 1e9 < np.max(np.abs(y))
+    assert res.status.startswith("delay flagged: trial 1")
+
+
+def test_stop_sends_zeros_keeps_the_completed_trials_and_learns_nothing(proc, law, tmp_path):
+    plant = Recorder(ilc.add_input_delay(proc.plant, 5))
+    store = tmp_path / "exp.jsonl"
+    ex = ilc.Experiment(law, proc, plant, contains_delay=True, watch_delay="stop", store=store)
+    with pytest.warns(ilc.ModelWarning, match="the experiment stops"):
+        res = ex.run(5)
+    assert res.rms.shape == (1,) and res.status.startswith("stopped by the delay watch: trial 1")
+    t = ex.stopped["t"]
+    sent = np.array(plant.sent)
+    tau = 4
+    trial1 = sent[-(proc.samples + tau):]                # the stopped trial: tau before it, then T samples
+    assert np.all(trial1[tau + t:] == 0) and np.any(trial1[:tau + t] != 0) and np.all(np.isfinite(sent))
+    assert len(store.read_text().splitlines()) == 2       # the header and trial 0: the stopped one is not kept
+    again = ilc.Experiment(law, proc, ilc.add_input_delay(proc.plant, 4), contains_delay=True)
+    fresh = again.run(1)
+    # the learning state is the one trial 0 left: the next trial uses the same set-point as a fresh run's
+    assert ex.runtime.trial == 1
+    np.testing.assert_array_equal(ex.runtime.setpoint, again.runtime.setpoint)
+    assert fresh.status == "ok"
+
+
+def test_no_alarm_on_a_plant_of_the_laws_delay_under_uncertainty_and_noise(proc):
+    # Cases 1-3, kappa -0.5 / 0 / 0.5, noise 0 / 1 % / 5 % of the reference level: the residual ratio
+    # stayed at most 1.58 here when this was set (WATCH_EVIDENCE = 3)
+    D, Fa, Fb = uncertainty_of(proc)
+    for case in (1, 2, 3):
+        law = ilc.cases.paper_gains(case, "indirect").with_tau(4)
+        for kappa in (-0.5, 0.0, 0.5):
+            plant = ilc.add_input_delay(ct.ss(proc.A + kappa * D @ Fa, proc.B + kappa * D @ Fb, proc.C, 0,
+                                              proc.plant.dt), 4)
+            for noise in (None, 3.0, 15.0):
+                ex = ilc.Experiment(law, proc, plant, contains_delay=True, watch_delay="warn", noise=noise, seed=1)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("error", ilc.ModelWarning)
+                    res = ex.run(5)
+                assert ex.flags == [] and res.status == "ok", (case, kappa, noise)
+
+
+def test_the_correlation_check_misleads_on_closed_loop_records(proc, law):
+    # one trial of the law on a delay-6 plant: the input is correlated with the output at every lag
+    # (the feedback), so the cross-check widens the interval to hold the law's delay; the least-squares
+    # interval alone is the plant's delay
+    ex = ilc.Experiment(law, proc, ilc.add_input_delay(proc.plant, 6), contains_delay=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        res = ex.run(2)
+        y, u = np.asarray(res.outputs)[1], np.asarray(res.inputs)[1]
+    # inputs[s] is the command issued at s - 4 (from t = -4); the outputs at -4..-1 are the plant at rest
+    U, Y = u[:30], np.concatenate([np.zeros(4), y[:26]])
+    wide = ilc.estimate_delay(U, Y, proc, candidates=range(0, 10))
+    tight = ilc.estimate_delay(U, Y, proc, candidates=range(0, 10), cross_check=False)
+    assert tight.interval == (6, 6) and tight.delay == 6
+    assert wide.interval[0] <= 4 <= wide.interval[1]     # widened to the law's own: a watch would miss it
+
+
+def test_bad_watch_settings(proc, law):
+    with pytest.raises(ValueError, match="watch_delay"):
+        ilc.Experiment(law, proc, proc.plant, watch_delay="loud")
+    two = ilc.BatchProcess(plant=ct.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), 1),
+                           Bd=np.zeros((2, 1)), tau=1, alpha=20, reference=np.ones((2, 21)), name="2x2")
+    zero = ilc.IndirectLaw(L=np.zeros((2, 2)), K1=np.zeros((2, 2)), K2=np.zeros((2, 2)), K3=np.eye(2),
+                           K4=np.zeros((2, 2)))
+    with pytest.raises(ilc.DimensionError, match="SISO plants, this process has 2 inputs and 2 outputs"):
+        ilc.Experiment(zero, two, two.plant, watch_delay="warn")
+    with pytest.raises(TypeError, match="cross_check"):
+        ilc.estimate_delay(np.ones(50), np.ones(50), proc, cross_check="yes")
