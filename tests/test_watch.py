@@ -126,3 +126,51 @@ def test_bad_watch_settings(proc, law):
         ilc.Experiment(zero, two, two.plant, watch_delay="warn")
     with pytest.raises(TypeError, match="cross_check"):
         ilc.estimate_delay(np.ones(50), np.ones(50), proc, cross_check="yes")
+
+
+# -- the experiment that adapts to the delay it measures ---------------------------------------------
+
+@pytest.fixture(scope="module")
+def range_law(proc):
+    return ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect"))
+
+
+@pytest.mark.parametrize("d", [3, 6])
+def test_the_adaptive_experiment_learns_on_a_plant_of_any_delay_of_the_range(proc, range_law, d):
+    # the issue's target (tau_range 2..8 at tau 4): RMS below 1 % of the reference's RMS by trial 30, no
+    # trial above trial 0's; the delay it switches for is the plant's (built here)
+    ex = ilc.Experiment(range_law, proc, ilc.add_input_delay(proc.plant, d), contains_delay=True, adapt_delay=True)
+    res = ex.run(31)
+    assert ex.switch["after_trial"] == 1 and ex.switch["delay"] == d and ex.switch["interval"] == [d, d]
+    assert ilc.law_from_dict(ex.switch["law"]).tau == d
+    r_rms = np.sqrt(np.mean(np.asarray(proc.reference)[1:] ** 2))
+    assert res.rms[30] < 0.01 * r_rms and np.max(res.rms[1:]) <= res.rms[0]
+    assert res.rms[2] == pytest.approx(res.rms[0], rel=1e-12)   # the new law from rest: trial 0's error
+
+
+def test_an_adapted_experiment_resumes_as_if_never_stopped(proc, range_law, tmp_path):
+    plant = ilc.add_input_delay(proc.plant, 4)       # the range law's own delay is 8: a switch all the same
+    whole = ilc.Experiment(range_law, proc, plant, contains_delay=True, adapt_delay=True).run(6)
+    store = tmp_path / "adapt.jsonl"
+    first = ilc.Experiment(range_law, proc, plant, contains_delay=True, adapt_delay=True, store=store)
+    first.run(2)                                     # the switch happens after trial 1: in the store
+    again = ilc.Experiment(range_law, proc, plant, contains_delay=True, adapt_delay=True, store=store)
+    res = again.run(6)
+    assert again.switch["delay"] == 4 and again.switch["after_trial"] == 1
+    np.testing.assert_array_equal(res.rms, whole.rms)
+    np.testing.assert_array_equal(res.outputs, whole.outputs)
+    # a store of an experiment that does not adapt is another experiment
+    with pytest.raises(ValueError, match="holds another experiment"):
+        ilc.Experiment(range_law, proc, plant, contains_delay=True, store=store).run(6)
+
+
+def test_adaptation_refuses_what_it_cannot_do(proc, law):
+    with pytest.raises(ValueError, match="certified over the process's delays 2..8"):
+        ilc.Experiment(law, proc, proc.plant, adapt_delay=True)          # the paper's law: 4 only
+    with pytest.raises(ValueError, match="tau_range"):
+        one = ilc.cases.injection_molding(tau=4)
+        ilc.Experiment(law, one, one.plant, adapt_delay=True)
+    with pytest.raises(TypeError, match="indirect law"):
+        ilc.Experiment(ilc.cases.paper_gains(1, "direct").with_tau(4), proc, proc.plant, adapt_delay=True)
+    with pytest.raises(TypeError, match="adapt_delay"):
+        ilc.Experiment(law, proc, proc.plant, adapt_delay="yes")

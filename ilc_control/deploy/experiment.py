@@ -35,6 +35,7 @@ from ..exceptions import DelayMismatchError, DimensionError, ModelWarning
 from ..sim.results import TrialResult
 from .plants import as_plant
 from .runtime import Runtime
+from .adapt import check_adaptable, switch_law
 from .watch import DelayFlag, DelayWatch
 
 #: what the delay watch does on a flag
@@ -94,6 +95,10 @@ class Experiment:
         flagged sample on the plant receives zero commands (``u_offset``) to the end of the trial, the
         trial is neither learnt from nor stored, the runtime is back where the trial began, and
         :meth:`run` returns the completed trials (``result().status`` says why).
+    adapt_delay : bool
+        Start with ``law`` (certified over the process's ``tau_range``), estimate the plant's delay
+        from the first trial with commands, then run a law designed and certified for that delay
+        (:mod:`ilc_control.deploy.adapt`); the switch is in :attr:`switch` and the store.
 
     Examples
     --------
@@ -108,7 +113,8 @@ class Experiment:
     def __init__(self, law: Any, process: Any, plant: Any, *, noise: Any = None, seed: int = 0,
                  store: str | Path | None = None, contains_delay: bool = False, u_offset: Any = None,
                  y_offset: Any = None, x0: Any = None, params: dict | None = None, u_min: Any = None,
-                 u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None) -> None:
+                 u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None,
+                 adapt_delay: bool = False) -> None:
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
         if watch_delay is not None:
             choice("watch_delay", watch_delay, WATCH_ACTIONS)
@@ -147,10 +153,22 @@ class Experiment:
         self.store = None if store is None else Path(store)
         self._trials: list[dict] = []
         self._plant_name = type(plant).__name__
+        if not isinstance(adapt_delay, bool):
+            raise TypeError(f"adapt_delay: expected True or False, got {adapt_delay!r}")
+        self.adapt_delay = adapt_delay
+        if adapt_delay:
+            check_adaptable(process, self.runtime)
+        #: the law switched to, and after which trial (None until then)
+        self.switch: dict[str, Any] | None = None
+        self._identity = self._identity_now()
 
     # -- the store ---------------------------------------------------------------------------------
     def identity(self) -> dict[str, Any]:
-        """What a store must match to be resumed: the law, the process, the noise and offsets."""
+        """What a store must match to be resumed: the law it started with, the process, the noise and
+        offsets (and, for an adapting experiment, that it adapts)."""
+        return dict(self._identity)
+
+    def _identity_now(self) -> dict[str, Any]:
         h = hashlib.sha256()
         for a in (self.u_offset, self.y_offset):
             h.update(np.ascontiguousarray(a).tobytes())
@@ -160,7 +178,8 @@ class Experiment:
                 getattr(self.noise, "__qualname__", "callable"), "seed": self.seed,
                 "contains_delay": self.contains_delay, "offsets": h.hexdigest()[:16],
                 "u_min": None if rt.u_min is None else rt.u_min.tolist(),
-                "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0}
+                "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0,
+                **({"adapt_delay": True} if self.adapt_delay else {})}
 
     def _load(self) -> None:
         path = self.store
@@ -203,6 +222,7 @@ class Experiment:
                 os.fsync(f.fileno())
         self._trials = records
         self.flags = [r["flag"] for r in records if "flag" in r]
+        self.switch = next(({"after_trial": r["trial"], **r["switch"]} for r in records if "switch" in r), None)
         if records:
             self.runtime = Runtime.from_state(records[-1]["state"], self.process)
 
@@ -244,9 +264,11 @@ class Experiment:
             watch = DelayWatch(self.process, rt.law.design_tau(self.process))
             watch.begin(early, np.array(y_before).reshape(early.shape[0], rt.p))
         zero = np.zeros(rt.m)
+        issued, seen = [*early], [*y_before]          # from t = -tau: what an adaptation estimates from
         for t in range(T):
             y_out[t] = y
             measured = y - self.y_offset[t] + self._noise(rng, t, rt.p)
+            seen.append(measured)
             if flag is not None and self.watch_delay == "stop":
                 u = arriving = zero                 # fail safe: nothing more from the law this trial
             else:
@@ -260,6 +282,7 @@ class Experiment:
                     if self.watch_delay == "stop":
                         u = arriving = zero
             u_out[t] = arriving
+            issued.append(u)
             sent = u if self.contains_delay else arriving
             y = np.asarray(plant.step(self.u_offset[t] + sent), dtype=float).reshape(-1)
         if flag is not None and before is not None:
@@ -270,6 +293,12 @@ class Experiment:
                "setpoints": None if setpoint is None else setpoint.tolist(), "state": rt.state()}
         if flag is not None:
             rec["flag"] = flag.to_dict()
+        if self.adapt_delay and self.switch is None:
+            new, why = switch_law(self.process, rt, np.array(issued).reshape(-1, rt.m),
+                                  np.array(seen).reshape(-1, rt.p))
+            if new is not None:
+                self.runtime, rec["switch"], rec["state"] = new, why, new.state()
+                self.switch = {"after_trial": k, **why}
         return rec
 
     def run(self, trials: int, *, progress: bool = False,
