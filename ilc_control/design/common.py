@@ -15,7 +15,7 @@ import numpy as np
 
 from .._validation import as_positive_float
 from ..analysis import stability_along_trial
-from ..exceptions import CertificateError
+from ..exceptions import CertificateError, InfeasibleDesignError
 from ..lmi import LMISolution
 from ..model import BatchProcess
 from .result import Design
@@ -69,6 +69,26 @@ def _module_of(filename: str) -> str:
     return ".".join(parts[parts.index("ilc_control"):]) if "ilc_control" in parts else Path(filename).stem
 
 
+def _covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
+    """A design on a process whose delay is known only to a range must hold on every delay of it: the
+    LMIs above are posed at the nominal delay, so the law is certified over the range before it is
+    returned, and refused (naming the delays it does not cover) if it is not."""
+    if not isinstance(process, BatchProcess) or len(process.delays) < 2:
+        return
+    from ..analysis.certificates import certify
+    from ..laws import DirectLaw, IndirectLaw
+
+    part = "all" if isinstance(law, (IndirectLaw, DirectLaw)) else "inner"
+    cert = certify(process, law, radius=radius, part=part, search=False)
+    if not cert.certified:
+        bad = sorted(d for d, v in cert.delays.items() if not v.certified)
+        raise InfeasibleDesignError(
+            f"{name}: the law designed for the nominal delay {process.tau} is not certified on the delays {bad} of"
+            f" the process's range {process.delays[0]}..{process.delays[-1]} (radius {radius:g}); the paper's"
+            " structure has no law for a delay error: ilc.design_over_delays designs one over the range",
+            status="delay range not covered")
+
+
 def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Run a design function, time it, and keep the warnings it raised on the result.
 
@@ -96,6 +116,7 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
             # delay, so that its predictor is never rebuilt for another one (gains designed on the
             # paper's delay-free model keep tau=None: they take the delay of the process they run on)
             law = law.with_tau(bound.arguments["process"].tau)
+        _covers_the_range(fn.__name__, bound.arguments["process"], law, design.radius)
         return dataclasses.replace(design, law=law, warnings=tuple(str(w.message) for w in caught),
                                    elapsed=time.perf_counter() - t0)
 
