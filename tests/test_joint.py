@@ -107,3 +107,14 @@ def test_bad_input(proc, start):
     wild = ilc.DirectLaw(Ld=start.law.Ld, Kd1=start.law.Kd1, Kd2=5.0, Kd3=5.0)
     with pytest.raises(ilc.InfeasibleDesignError, match="not certified at any radius"):
         ilc.joint_design(proc, wild)
+
+
+def test_every_door_that_takes_a_law_takes_the_joint_design(proc, joint):
+    # the JointDesign carries a Design, which carries the law: certify, the radii and the loops open both
+    law = joint.law.law
+    by_joint = ilc.certify(proc, joint, radius=joint.law.radius, search=False)
+    by_law = ilc.certify(proc, law, radius=joint.law.radius, search=False)
+    assert by_joint.certified and by_joint.margin == pytest.approx(by_law.margin, rel=1e-9)
+    assert ilc.certified_radius(proc, joint, tol=1e-2) == pytest.approx(ilc.certified_radius(proc, law, tol=1e-2))
+    assert ilc.destabilising_radius(proc, joint) == ilc.destabilising_radius(proc, law)
+    np.testing.assert_array_equal(ilc.DirectILCLoop(proc, joint).run(3).rms, ilc.DirectILCLoop(proc, law).run(3).rms)

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from .._blas import blas_threads_limited
 from .._validation import as_int
 from ..analysis.certificates import certify
 from ..analysis.delay import _update_matrix, filter_matrix, setpoint_map
@@ -110,6 +111,14 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
     >>> rd.certificate.certified, sorted(rd.delays)
     (True, [3, 4, 5, 6])
     """
+    # one BLAS thread: the search is many 201 x 201 products, as fast on one thread (7.8 s against 7.2 s
+    # over 2..8), and beside other processes on the cores OpenBLAS's spinning threads made it 20x slower
+    # (a lab's cell past 180 s beside the test suite)
+    with blas_threads_limited(1):
+        return _design_over_delays(process, inner, trials)
+
+
+def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     t0 = time.perf_counter()
     trials = as_int("trials", trials, minimum=1)
     if process.delay_varies == "sample" and len(process.delays) > 1:

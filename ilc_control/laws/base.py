@@ -146,8 +146,13 @@ def law_from_dict(data: dict[str, Any]) -> Law:
 
 
 def as_law(obj: Any, kinds: type | tuple[type, ...], name: str = "gains") -> Any:
-    """``obj`` itself if it is one of ``kinds``, or the law a design result carries."""
-    law = getattr(obj, "law", obj)
+    """``obj`` itself if it is one of ``kinds``, or the law a design result carries (a ``JointDesign`` or
+    ``CoDesign`` carries a ``Design``, which carries the law: every layer is opened)."""
+    law = obj
+    for _ in range(3):
+        if isinstance(law, Law):
+            break
+        law = getattr(law, "law", law)
     if not isinstance(law, kinds):
         kinds = kinds if isinstance(kinds, tuple) else (kinds,)
         names = " or ".join(k.__name__ for k in kinds)
