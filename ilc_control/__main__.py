@@ -1,5 +1,6 @@
 """Command line: ``python -m ilc_control reproduce`` (the whole of Section 5), ``simulate`` (one case),
-``sweep`` (a robustness map over delays and radii) and ``compile`` (the simulation kernels, once)."""
+``sweep`` (a robustness map over delays and radii), ``certify`` (a saved law on a process file, or the
+paper's gains; the certificate and the delay margin) and ``compile`` (the simulation kernels, once)."""
 
 from __future__ import annotations
 
@@ -111,6 +112,56 @@ def _simulate(args):
               f" {results[0].divergence_bound:g}", file=sys.stderr)
         return 3
     return 0
+
+def _certify(args):
+    import json
+
+    from . import cases, certify, delay_margin, law_from_dict
+    from .model.files import load_process
+
+    proc = load_process(args.process) if args.process else cases.injection_molding(tau=args.tau)
+    if args.tau_range is not None:
+        import dataclasses
+
+        lo, _, hi = args.tau_range.partition(":")
+        try:
+            rng = (int(lo), int(hi or lo))
+        except ValueError:
+            raise ValueError(f"--tau-range: expected lo:hi (two integers), got {args.tau_range!r}") from None
+        proc = dataclasses.replace(proc, tau_range=rng, delay_varies=args.varies)
+    if args.law:
+        try:
+            law = law_from_dict(json.loads(Path(args.law).read_text()))
+        except OSError as exc:
+            raise ValueError(f"--law {args.law}: cannot read it ({exc.strerror or exc})") from exc
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--law {args.law}: not JSON ({exc.msg}, line {exc.lineno})") from exc
+    else:
+        law = cases.paper_gains(args.case, args.kind).with_tau(proc.tau)
+    cert = certify(proc, law, radius=args.radius)
+    tau_c = law.design_tau(proc)
+    print(f"{type(law).__name__} designed for delay {tau_c} on {proc.name or 'the process'}, radius {cert.radius:g}:"
+          f" {'CERTIFIED' if cert.certified else 'NOT certified'}")
+    for d, v in sorted(cert.delays.items()):
+        print(f"  delay {d:>3}: {'certified' if v.certified else 'not certified':>13}  stability measure {v.rho:.4f}"
+              f"  ({v.how}){'  ' + v.reason if v.reason else ''}")
+    if cert.margin is not None:
+        print(f"  margin of the certificate: {cert.margin:.3g}")
+    if cert.destabilising is not None:
+        print(f"  destabilising witness: Delta = {np.round(cert.destabilising, 4).tolist()}"
+              + (f" at delay {cert.witness_delay}" if cert.witness_delay is not None else ""))
+    if not args.no_margin:
+        m = delay_margin(_nominal_delay_only(proc), law, radius=args.radius)
+        print(f"  delay margin: {'none' if m.interval is None else f'{m.interval[0]}..{m.interval[1]}'}")
+    return 0 if cert.certified else 1
+
+
+def _nominal_delay_only(proc):
+    """The process at its nominal delay alone: the margin is searched around the law's delay."""
+    import dataclasses
+
+    return dataclasses.replace(proc, tau_range=None, delay_varies="constant")
+
 
 def _reproduce(args):
     import time
@@ -275,6 +326,21 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default="ilc-sweep", help="folder for sweep.jsonl and sweep.png (default ilc-sweep)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
+    cer = sub.add_parser("certify", help="certify a law for the loop that runs (a saved law on a process file, or"
+                                         " the paper's gains); exit 0 if certified, 1 if not")
+    cer.add_argument("--process", default=None,
+                     help="a process file (JSON of ilc.process_to_dict) or package.module:factory (default: the"
+                          " paper's case at --tau)")
+    cer.add_argument("--law", default=None, help="a saved law (JSON of law.to_dict()); default the paper's gains")
+    cer.add_argument("--case", type=int, choices=(1, 2, 3), default=1, help="the paper's case without --law")
+    cer.add_argument("--kind", choices=("indirect", "direct"), default="indirect", help="the paper's law without --law")
+    cer.add_argument("--tau", type=_count, default=4, help="the paper's process's delay without --process (default 4)")
+    cer.add_argument("--radius", type=float, default=None, help="||Delta|| <= radius (default the process's)")
+    cer.add_argument("--tau-range", default=None, help="lo:hi, the delays the plant may have (default the process's)")
+    cer.add_argument("--varies", choices=("constant", "trial", "sample"), default="constant",
+                     help="with --tau-range: how the delay varies (default constant)")
+    cer.add_argument("--no-margin", action="store_true", help="do not search the delay margin")
+    cer.set_defaults(func=_certify)
     comp = sub.add_parser("compile", help="compile the simulation kernels into numba's cache (once per install:"
                                          " later processes start at once)")
     comp.set_defaults(func=_compile)
@@ -285,8 +351,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, TypeError, RuntimeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (ValueError, TypeError, RuntimeError, OSError, MemoryError) as exc:
+        # every error of the toolbox is one of these (its own types subclass them): one line, no traceback
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import control as ct
 import numpy as np
@@ -12,6 +13,9 @@ from .._validation import Matrix, as_int, as_matrix, as_positive_float, as_signa
 from ..exceptions import DimensionError, ModelWarning
 from .plant import add_input_delay, plant_from_tf, require_discrete
 from .uncertainty import NormBoundedUncertainty
+
+#: the layout of :meth:`BatchProcess.to_dict`
+PROCESS_SCHEMA = "ilc-control/process/1"
 
 __all__ = ["BatchProcess", "DELAY_VARIES"]
 
@@ -242,6 +246,48 @@ class BatchProcess:
                                 alpha=self.alpha, reference=self.reference, uncertainty=unc,
                                 name=f"{self.name} (delay augmented)", disturbance_amplitude=self.disturbance_amplitude,
                                 disturbance_bound=self.disturbance_bound)
+
+    def to_dict(self) -> dict:
+        """The process as a JSON-ready dictionary (schema ``ilc-control/process/1``): the plant's matrices
+        and sample time, ``Bd``, the delay and its range, the trial, the reference, the uncertainty and the
+        named disturbances' levels; :meth:`from_dict` reads it back."""
+        unc, dt = self.uncertainty, self.plant.dt
+        return {"schema": PROCESS_SCHEMA, "name": self.name,
+                "A": np.asarray(self.A).tolist(), "B": np.asarray(self.B).tolist(), "C": np.asarray(self.C).tolist(),
+                "dt": None if dt is True else float(dt), "Bd": np.asarray(self.Bd).tolist(), "tau": self.tau,
+                "alpha": self.alpha, "reference": np.asarray(self.reference).tolist(),
+                "uncertainty": None if unc is None else {"D": np.asarray(unc.D).tolist(), "Fa": np.asarray(unc.Fa).tolist(),
+                                                         "Fb": np.asarray(unc.Fb).tolist(), "radius": unc.radius},
+                "disturbance_amplitude": self.disturbance_amplitude, "disturbance_bound": self.disturbance_bound,
+                "tau_range": None if self.tau_range is None else list(self.tau_range),
+                "delay_varies": self.delay_varies}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> BatchProcess:
+        """The process :meth:`to_dict` wrote (checked as a new ``BatchProcess`` is)."""
+        if not isinstance(data, dict):
+            raise TypeError(f"process: expected a dict (a process file's JSON object), got {type(data).__name__}")
+        if data.get("schema") != PROCESS_SCHEMA:
+            raise ValueError(f"process: expected schema {PROCESS_SCHEMA!r}, got {data.get('schema')!r}")
+        missing = [k for k in ("A", "B", "C", "Bd", "tau", "alpha", "reference") if k not in data]
+        if missing:
+            raise ValueError(f"process: missing {', '.join(missing)}")
+        try:
+            A, B, C = (np.asarray(data[k], dtype=float) for k in ("A", "B", "C"))
+            plant = ct.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), True if data.get("dt") is None else data["dt"])
+        except (ValueError, TypeError, IndexError) as exc:
+            raise DimensionError(f"process: A, B, C do not make a state-space plant ({exc})") from exc
+        unc = data.get("uncertainty")
+        if unc is not None:
+            if not isinstance(unc, dict) or not {"D", "Fa", "Fb"} <= set(unc):
+                raise ValueError("process: uncertainty: expected null or {D, Fa, Fb, radius}")
+            unc = NormBoundedUncertainty(D=unc["D"], Fa=unc["Fa"], Fb=unc["Fb"], radius=unc.get("radius", 1.0))
+        rng = data.get("tau_range")
+        return cls(plant=plant, Bd=data["Bd"], tau=data["tau"], alpha=data["alpha"], reference=data["reference"],
+                   uncertainty=unc, name=str(data.get("name", "")),
+                   disturbance_amplitude=data.get("disturbance_amplitude"),
+                   disturbance_bound=data.get("disturbance_bound"), tau_range=None if rng is None else tuple(rng),
+                   delay_varies=data.get("delay_varies", "constant"))
 
     @property
     def delayed_plant(self) -> ct.StateSpace:

@@ -1,0 +1,84 @@
+"""Your own plant on the command line: a process as a JSON file (or ``module:factory``), a saved law, the
+``certify`` command, and every error as one line with a non-zero exit."""
+
+import dataclasses
+import json
+import sys
+
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.__main__ import main
+from ilc_control.model.files import load_process
+
+
+def test_a_process_survives_its_file(tmp_path):
+    proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6), delay_varies="trial")
+    path = tmp_path / "proc.json"
+    path.write_text(json.dumps(proc.to_dict()))
+    back = load_process(str(path))
+    for f in ("A", "B", "C", "Bd", "reference"):
+        np.testing.assert_array_equal(getattr(back, f), getattr(proc, f))
+    assert (back.tau, back.alpha, back.tau_range, back.delay_varies, back.name) == (4, 200, (3, 6), "trial", proc.name)
+    assert back.plant.dt == proc.plant.dt and back.radius == proc.radius
+    np.testing.assert_array_equal(back.uncertainty.Fb, proc.uncertainty.Fb)
+    assert (back.disturbance_amplitude, back.disturbance_bound) == (proc.disturbance_amplitude, proc.disturbance_bound)
+    # the same numbers come out of the same law on it
+    law = ilc.cases.paper_gains(2, "indirect")
+    np.testing.assert_array_equal(ilc.ILCLoop(back, law).run(3).rms, ilc.ILCLoop(proc, law).run(3).rms)
+
+
+def test_a_process_from_a_factory(tmp_path, monkeypatch):
+    (tmp_path / "myplant.py").write_text(
+        "import ilc_control as ilc\ndef make():\n    return ilc.cases.injection_molding(tau=6)\n"
+        "def wrong():\n    return 3\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert load_process("myplant:make").tau == 6
+    with pytest.raises(TypeError, match="returned a int, expected a BatchProcess"):
+        load_process("myplant:wrong")
+    with pytest.raises(ValueError, match="cannot import"):
+        load_process("myplant:nothing")
+    sys.modules.pop("myplant", None)
+
+
+@pytest.mark.parametrize("data, err, words", [
+    ([1, 2], TypeError, "expected a dict"),
+    ({"schema": "other"}, ValueError, "expected schema"),
+    ({"schema": "ilc-control/process/1", "A": [[0.5]]}, ValueError, "missing B, C, Bd, tau, alpha, reference"),
+    ({"schema": "ilc-control/process/1", "A": [[0.5]], "B": [[1.0]], "C": [[1.0, 2.0]], "Bd": [[0.0]], "tau": 1,
+      "alpha": 10, "reference": [1.0] * 11}, ilc.DimensionError, "do not make a state-space plant")])
+def test_bad_process_files(data, err, words):
+    with pytest.raises(err, match=words):
+        ilc.BatchProcess.from_dict(data)
+
+
+def test_certify_on_the_command_line(tmp_path, capsys):
+    proc = ilc.cases.injection_molding(tau=4)
+    ppath, lpath = tmp_path / "p.json", tmp_path / "law.json"
+    ppath.write_text(json.dumps(proc.to_dict()))
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    lpath.write_text(json.dumps(law.to_dict()))
+    assert main(["certify", "--process", str(ppath), "--law", str(lpath), "--radius", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "CERTIFIED" in out and "delay margin: 4..4" in out
+    # over a range the same law is not (the loop within the trial is unstable one sample off): exit 1
+    assert main(["certify", "--process", str(ppath), "--law", str(lpath), "--radius", "0", "--tau-range", "3:5",
+                 "--no-margin"]) == 1
+    out = capsys.readouterr().out
+    assert "NOT certified" in out and "delay   3:" in out and "delay   5:" in out
+    # the same verdicts as the library's
+    cert = ilc.certify(dataclasses.replace(proc, tau_range=(3, 5)), law, radius=0.0)
+    assert [v.certified for _, v in sorted(cert.delays.items())] == [False, True, False]
+
+
+def test_every_error_is_one_line_and_a_non_zero_exit(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    for argv, words in ((["certify", "--process", str(bad)], "not JSON"),
+                        (["certify", "--law", str(tmp_path / "none.json")], "cannot read it"),
+                        (["certify", "--process", "nomodule_xyz:make"], "cannot import"),
+                        (["certify", "--tau-range", "a:b"], "expected lo:hi")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and words in err and len(err.strip().splitlines()) == 1, err
