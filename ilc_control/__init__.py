@@ -25,7 +25,7 @@ import importlib
 from .exceptions import (CertificateError, DelayMismatchError, DesignError, DimensionError, DivergenceWarning,
                          InsufficientDataError,
                          InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
-                         NumericalFailureError, SolverNotAvailableError, TooLargeError)
+                         NumericalFailureError, SolverNotAvailableError, TooLargeError, UnsafeCommandError)
 
 __version__ = "0.1.0"
 
@@ -101,7 +101,7 @@ _SUBMODULES = {
 }
 _EXCEPTIONS = ["CertificateError", "DelayMismatchError", "InsufficientDataError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
                "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "NumericalFailureError",
-               "SolverNotAvailableError", "TooLargeError"]
+               "SolverNotAvailableError", "TooLargeError", "UnsafeCommandError"]
 
 __all__ = sorted(list(_LAZY) + list(_SUBMODULES) + _EXCEPTIONS)
 

@@ -67,6 +67,7 @@ from .analysis.margin import delay_margin as delay_margin
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay
 from .exceptions import (CertificateError as CertificateError, DelayMismatchError as DelayMismatchError,
+                         UnsafeCommandError as UnsafeCommandError,
                          InsufficientDataError as InsufficientDataError, DesignError as DesignError,
                          DimensionError as DimensionError, NumericalFailureError as NumericalFailureError,
                          DivergenceWarning as DivergenceWarning, ModelWarning as ModelWarning,

@@ -23,6 +23,7 @@ __all__ = [
     "DivergenceWarning",
     "ModelWarning",
     "TooLargeError",
+    "UnsafeCommandError",
 ]
 
 
@@ -84,6 +85,11 @@ class CertificateError(InfeasibleDesignError):
 
 class SolverNotAvailableError(ImportError):
     """The requested conic solver (or PICOS itself) is not installed."""
+
+
+class UnsafeCommandError(RuntimeError):
+    """A runtime controller refused to issue a command that is not finite; the trial was aborted and the
+    learning state is the one before it."""
 
 
 class InaccurateSolutionWarning(UserWarning):

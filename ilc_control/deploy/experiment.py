@@ -20,8 +20,6 @@ refuses a store of another experiment.
 from __future__ import annotations
 
 import hashlib
-import json
-import os
 from collections import deque
 from pathlib import Path
 from typing import Any, Callable
@@ -31,10 +29,11 @@ import numpy as np
 import warnings
 
 from .._validation import as_int, as_positive_float, choice
-from ..exceptions import DelayMismatchError, DimensionError, ModelWarning
+from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, UnsafeCommandError
 from ..sim.results import TrialResult
 from .plants import as_plant
 from .runtime import Runtime
+from .store import append_record, read_store
 from .adapt import check_adaptable, switch_law
 from .watch import DelayFlag, DelayWatch
 
@@ -124,6 +123,10 @@ class Experiment:
         self.watch_delay = watch_delay
         #: every trial the watch flagged, in order (a stored experiment's are read back with its trials)
         self.flags: list[dict[str, Any]] = []
+        #: why the last run ended early: a trial aborted (the plant raised, an unsafe command), or the
+        #: record of the trial whose output went non-finite (kept out of the store)
+        self.aborted: str | None = None
+        self._tail: dict[str, Any] | None = None
         #: the flag that stopped the last run (None if it ran to the end)
         self.stopped: dict[str, Any] | None = None
         self.process = process
@@ -182,56 +185,13 @@ class Experiment:
                 **({"adapt_delay": True} if self.adapt_delay else {})}
 
     def _load(self) -> None:
-        path = self.store
-        assert path is not None
-        if not path.exists() or path.stat().st_size == 0:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._write(path, "w", {"experiment": self.identity()})
-            return
-        raw = path.read_bytes()
-        lines = raw.split(b"\n")
-        good, header = 0, None
-        records: list[dict] = []
-        for i, line in enumerate(lines):
-            if not line.strip():
-                good += len(line) + 1
-                continue
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError:
-                if i >= len(lines) - 2:         # a torn last line: an interruption while writing
-                    break
-                raise ValueError(f"store {path}: line {i + 1} is not JSON; not an experiment store") from None
-            if header is None:
-                header = obj.get("experiment") if isinstance(obj, dict) else None
-                if header is None:
-                    raise ValueError(f"store {path}: not an experiment store (no header line)")
-                if json.loads(json.dumps(self.identity())) != header:
-                    raise ValueError(f"store {path}: holds another experiment (law, process, plant, noise, seed"
-                                     " or offsets differ); use another file")
-            else:
-                if obj.get("trial") != len(records):
-                    raise ValueError(f"store {path}: line {i + 1} holds trial {obj.get('trial')!r}, expected"
-                                     f" {len(records)}")
-                records.append(obj)
-            good += len(line) + 1
-        if good < len(raw):
-            with open(path, "r+b") as f:        # the torn line goes; the complete trials stay
-                f.truncate(good)
-                f.flush()
-                os.fsync(f.fileno())
+        assert self.store is not None
+        records = read_store(self.store, self.identity())
         self._trials = records
         self.flags = [r["flag"] for r in records if "flag" in r]
         self.switch = next(({"after_trial": r["trial"], **r["switch"]} for r in records if "switch" in r), None)
         if records:
             self.runtime = Runtime.from_state(records[-1]["state"], self.process)
-
-    @staticmethod
-    def _write(path: Path, mode: str, obj: dict) -> None:
-        with open(path, mode) as f:
-            f.write(json.dumps(obj, allow_nan=True) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
 
     # -- running -------------------------------------------------------------------------------------
     def _noise(self, rng: np.random.Generator, t: int, p: int) -> np.ndarray:
@@ -241,14 +201,39 @@ class Experiment:
             return np.asarray(self.noise(rng, t), dtype=float).reshape(p)
         return self.noise * rng.standard_normal(p)
 
+    def _output(self, value: Any, where: str) -> np.ndarray:
+        """A plant's output as ``p`` real numbers, or a typed error naming the plant and the sample."""
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "fiu":
+            raise TypeError(f"plant {self._plant_name}: {where} returned {arr.dtype} values ({value!r:.60}), expected"
+                            f" {self.runtime.p} real number(s)")
+        arr = arr.astype(float).reshape(-1)
+        if arr.shape != (self.runtime.p,):
+            raise DimensionError(f"plant {self._plant_name}: {where} returned shape {np.shape(value)}, expected"
+                                 f" {self.runtime.p} output value(s)")
+        return arr
+
     def _one_trial(self) -> dict:
         rt, plant, T = self.runtime, self.plant, self.process.samples
         k = rt.trial
+        try:
+            return self._trial_on(rt, plant, T, k)
+        except UnsafeCommandError as exc:       # the runtime aborted the trial itself
+            return {"trial": k, "aborted": str(exc)}
+        except (DimensionError, TypeError):     # a plant's output of the wrong shape or type: said as it is
+            if rt.t is not None:
+                rt.abort_trial()
+            raise
+        except Exception as exc:                # the plant (a rig's driver) raised: abort, keep what is done
+            if rt.t is not None:
+                rt.abort_trial()
+            return {"trial": k, "aborted": f"the plant raised {type(exc).__name__}: {exc}"}
+
+    def _trial_on(self, rt: Runtime, plant: Any, T: int, k: int) -> dict:
         rng = np.random.default_rng([self.seed, k])
         y_out, u_out = np.zeros((T, rt.p)), np.zeros((T, rt.m))
         setpoint = rt.setpoint          # the profile this trial uses (learnt when the last one ended)
-        before = rt.state() if self.watch_delay == "stop" else None     # where a stopped trial goes back to
-        y = np.asarray(plant.reset(), dtype=float).reshape(-1)
+        y = self._output(plant.reset(), "reset()")
         early = rt.begin_trial()
         # the commands on their way: those issued before the trial reach the plant at t = 0 .. tau - 1
         line: deque = deque(early)
@@ -256,7 +241,7 @@ class Experiment:
         if self.contains_delay:
             # the plant delays them itself: sent at rest, before the trial (its own samples -tau .. -1)
             for j in range(early.shape[0]):
-                y = np.asarray(plant.step(self.u_offset[0] + early[j]), dtype=float).reshape(-1)
+                y = self._output(plant.step(self.u_offset[0] + early[j]), f"step() at t = {j - early.shape[0]}")
                 if j + 1 < early.shape[0]:
                     y_before[j + 1] = y - self.y_offset[0]
         watch = flag = None
@@ -267,6 +252,11 @@ class Experiment:
         issued, seen = [*early], [*y_before]          # from t = -tau: what an adaptation estimates from
         for t in range(T):
             y_out[t] = y
+            if not np.all(np.isfinite(y)):          # the plant blew up: the trial so far, marked diverged
+                rt.abort_trial()
+                y_out[t:], u_out[t:] = np.nan, np.nan
+                return {"trial": k, "diverged": t, "rms": float("inf"), "outputs": y_out.T.tolist(),
+                        "inputs": u_out.T.tolist(), "setpoints": None if setpoint is None else setpoint.tolist()}
             measured = y - self.y_offset[t] + self._noise(rng, t, rt.p)
             seen.append(measured)
             if flag is not None and self.watch_delay == "stop":
@@ -278,15 +268,15 @@ class Experiment:
                 if watch is not None and flag is None and (est := watch.sample(t, measured, u)) is not None:
                     flag = DelayFlag(trial=k, t=t, law_tau=watch.tau_c, estimate=est, action=str(self.watch_delay))
                     warnings.warn(flag.message + ("; the experiment stops, zero commands to the end of the trial"
-                                                  if self.watch_delay == "stop" else ""), ModelWarning, stacklevel=3)
+                                                  if self.watch_delay == "stop" else ""), ModelWarning, stacklevel=4)
                     if self.watch_delay == "stop":
                         u = arriving = zero
             u_out[t] = arriving
             issued.append(u)
             sent = u if self.contains_delay else arriving
-            y = np.asarray(plant.step(self.u_offset[t] + sent), dtype=float).reshape(-1)
-        if flag is not None and before is not None:
-            self.runtime = Runtime.from_state(before, self.process)    # not learnt from: as if not begun
+            y = self._output(plant.step(self.u_offset[t] + sent), f"step() at t = {t}")
+        if flag is not None and self.watch_delay == "stop":
+            rt.abort_trial()                        # not learnt from: as if not begun
             return {"trial": k, "stopped": flag.to_dict()}
         rms = rt.end_trial()
         rec = {"trial": k, "rms": rms, "outputs": y_out.T.tolist(), "inputs": u_out.T.tolist(),
@@ -309,6 +299,7 @@ class Experiment:
         :class:`~ilc_control.TrialResult` of every trial: RMS, signals, ``response(k)``.
         """
         trials = as_int("trials", trials, minimum=1)
+        self.stopped = self.aborted = self._tail = None
         if self.store is not None:
             self._load()
         todo = range(len(self._trials), trials)
@@ -319,6 +310,14 @@ class Experiment:
         try:
             for _ in todo:
                 rec = self._one_trial()
+                if "aborted" in rec:
+                    self.aborted = rec["aborted"]
+                    warnings.warn(f"trial {rec['trial']} aborted, not stored nor learnt from (the next run repeats"
+                                  f" it): {rec['aborted']}", RuntimeWarning, stacklevel=2)
+                    break
+                if "diverged" in rec:
+                    self._tail = rec
+                    break
                 if "stopped" in rec:
                     self.stopped = rec["stopped"]
                     self.flags.append(rec["stopped"])
@@ -328,7 +327,7 @@ class Experiment:
                     self.flags.append(rec["flag"])
                 self._trials.append(rec)
                 if self.store is not None:
-                    self._write(self.store, "a", rec)
+                    append_record(self.store, rec)
                 if callback is not None:
                     callback(rec["trial"], rec["rms"], self.runtime)
                 if bar is not None:
@@ -341,13 +340,20 @@ class Experiment:
     def result(self, trials: int | None = None) -> TrialResult:
         """The :class:`~ilc_control.TrialResult` of the first ``trials`` trials done (default all)."""
         recs = self._trials if trials is None else self._trials[:trials]
+        if self._tail is not None and (trials is None or len(recs) < trials):
+            recs = [*recs, self._tail]              # the trial the plant blew up in, RMS infinite
         if not recs:
-            why = "" if self.stopped is None else f" (the delay watch stopped {_flag_text(self.stopped)})"
+            why = ("" if self.stopped is None else f" (the delay watch stopped {_flag_text(self.stopped)})") + (
+                "" if self.aborted is None else f" (trial 0 was aborted: {self.aborted})")
             raise ValueError(f"result: no trial has completed yet{why}")
         proc = self.process
         flagged = [r["flag"] for r in recs if "flag" in r]
         status = "ok"
-        if self.stopped is not None:
+        if self.aborted is not None:
+            status = "aborted: " + self.aborted
+        elif self._tail is not None:
+            status = f"diverged: the plant's output was not finite at t = {self._tail['diverged']} of trial {self._tail['trial']}"
+        elif self.stopped is not None:
             status = "stopped by the delay watch: " + _flag_text(self.stopped)
         elif flagged:
             status = "delay flagged: " + "; ".join(_flag_text(f) for f in flagged)

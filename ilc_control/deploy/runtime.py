@@ -15,22 +15,18 @@ sample, :meth:`Runtime.step` takes the measured ``y(t)`` and returns the command
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
 
-from .._validation import as_matrix, choice
-from ..exceptions import DimensionError
-from ..laws import DirectLaw, IndirectLaw, as_law, law_from_dict
+from ..exceptions import DimensionError, UnsafeCommandError
+from ..laws import DirectLaw, IndirectLaw, as_law
 from ..sim.engine import Prepared, controller_process
+from .state import STATE_SCHEMA  # noqa: F401  (the layout of state(), importable from here as before)
 
 __all__ = ["Runtime", "process_fingerprint"]
-
-#: the version of :meth:`Runtime.state`'s layout
-STATE_SCHEMA = 1
 
 
 def process_fingerprint(process: Any) -> str:
@@ -195,12 +191,22 @@ class Runtime:
         if self.t is not None:
             raise RuntimeError(f"begin_trial: trial {self.trial} is running (at t = {self.t}); end_trial() first")
         self._reset_trial_state()
+        self._e_before = self._e.copy()     # what abort_trial restores: the last completed trial's errors
         if self.kind == "indirect":
             self._e[:] = 0.0        # the kernel's errors of the trial being run
+        self.t = -self._lead
         for t in range(-self._lead, 0):
             self._advance_time(t, None)
         self.t = 0
         return self._hist[:self._lead].copy()
+
+    def abort_trial(self) -> None:
+        """Abandon the running trial: nothing is learnt from it, the state is the one before
+        :meth:`begin_trial`, and the next trial begun is this one again."""
+        if self.t is None:
+            raise RuntimeError("abort_trial: no trial is running")
+        self._e[:] = self._e_before
+        self.t = None
 
     def step(self, y: Any) -> np.ndarray:
         """Sample ``t``: ``y`` is the measured output ``y(t)``; returns the command issued at ``t``
@@ -296,6 +302,16 @@ class Runtime:
                 u = self._ff[jc] + self._Kd1 @ self._xp
             else:
                 u = self._ff[jc]
+        # before the limits, which would turn a command gone to infinity into a finite one: NaN, infinity or
+        # a size past 1e150 (the state overflowing; the kernels stop a realisation there too). One dot
+        # product: NaN fails the comparison, and anything past 1.3e154 squares to infinity
+        size = float(u @ u)
+        if not size < 1e300:
+            at = self.t
+            self.abort_trial()
+            raise UnsafeCommandError(f"the command issued at t = {at} is not finite or overflows ({u.tolist()}): not issued; the"
+                                     " trial is aborted, the learning state is the one before it (a measurement far"
+                                     " outside the plant's range, or a loop that diverged)")
         if self.u_min is not None or self.u_max is not None:
             u = self._clip(u)
         self._hist[jc] = u
@@ -351,49 +367,18 @@ class Runtime:
         from ..laws.forms import controller_statespace
         return controller_statespace(self.process, self.law)
 
-    # -- saving and resuming -----------------------------------------------------------------------
+    # -- saving and resuming (ilc_control.deploy.state) -------------------------------------------
     def state(self) -> dict[str, Any]:
         """The learning state between trials, JSON-ready: :meth:`from_state` resumes from it exactly."""
-        if self.t is not None:
-            raise RuntimeError(f"state: trial {self.trial} is running; the state is saved between trials")
-        data: dict[str, Any] = {
-            "schema": STATE_SCHEMA, "kind": self.kind, "law": self.law.to_dict(), "process": self.fingerprint,
-            "trial": self.trial, "rms": list(self._rms), "errors": self._e.tolist(),
-            "commands": self._hist_done.tolist(), "feedback_trial0": self.feedback_trial0,
-            "u_min": None if self.u_min is None else self.u_min.tolist(),
-            "u_max": None if self.u_max is None else self.u_max.tolist()}
-        if self.kind == "indirect":
-            data["setpoint"] = self._yr.tolist()
-        else:
-            data["xp_prev"] = self._xp_prev.tolist()
-        return data
+        from .state import runtime_state
+        return runtime_state(self)
 
     @classmethod
     def from_state(cls, state: Any, process: Any) -> Runtime:
-        """The runtime saved by :meth:`state` (a dict, or its JSON text), on the same process."""
-        if isinstance(state, (str, bytes)):
-            state = json.loads(state)
-        if not isinstance(state, dict):
-            raise TypeError(f"state: expected a dict or its JSON text, got {type(state).__name__}")
-        if state.get("schema") != STATE_SCHEMA:
-            raise ValueError(f"state: expected schema {STATE_SCHEMA}, got {state.get('schema')!r}")
-        rt = cls(law_from_dict(state["law"]), process, u_min=state.get("u_min"), u_max=state.get("u_max"),
-                 feedback_trial0=bool(state.get("feedback_trial0", False)))
-        if state.get("process") != rt.fingerprint:
-            raise ValueError("state: saved for another process (plant, delay, trial length or reference differ:"
-                             f" fingerprint {state.get('process')!r}, this one {rt.fingerprint!r})")
-        choice("state['kind']", state.get("kind"), (rt.kind,))
-        rt.trial = int(state["trial"])
-        rt._rms = [float(v) for v in state["rms"]]
-        rt._e = as_matrix("state['errors']", state["errors"], (rt.T, rt.p)).copy()
-        rt._hist_done = as_matrix("state['commands']", state["commands"], (rt.T, rt.m)).copy()
-        if rt.kind == "indirect":
-            rt._yr = as_matrix("state['setpoint']", state["setpoint"], (rt.T, rt.p)).copy()
-        else:
-            rt._u_prev = rt._hist_done.copy()
-            rt._xp_prev = as_matrix("state['xp_prev']", state["xp_prev"], (rt.T, rt._A.shape[0])).copy()
-            rt._e_prev = rt._e.copy()
-        return rt
+        """The runtime saved by :meth:`state` (a dict, or its JSON text), on the same process; every field
+        checked (a typed error naming it)."""
+        from .state import runtime_from_state
+        return runtime_from_state(cls, state, process)
 
     def __repr__(self) -> str:
         where = "between trials" if self.t is None else f"at t = {self.t}"
