@@ -224,6 +224,10 @@ def _sweep(args):
     from .paper.cases import injection_molding
     from .sweep import Sweep
 
+    alpha = injection_molding().alpha
+    long = [t for t in args.tau if t > alpha]
+    if long:                # refused before any work, not one error record per point
+        raise ValueError(f"--tau: delays {long} are longer than the trial (alpha = {alpha} samples)")
     out = _writable(args.out)
     sweep = Sweep(injection_molding, tau=args.tau, radius=args.radius, laws=args.laws.split(","),
                   disturbance=args.disturbance, realisations=args.realisations, trials=args.trials, seed=args.seed)
@@ -251,6 +255,10 @@ def _sweep(args):
     res.plot("certified", "converged", "rms_final_mean", figure=fig)
     fig.savefig(out / "sweep.png", dpi=90)
     print(f"records: {store}; heat maps: {out / 'sweep.png'}")
+    failed = [r for r in res.records if r["status"] == "error"]
+    if failed and len(failed) == len(res.records):
+        print(f"error: every point failed; the first: {failed[0].get('message', '')}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -82,3 +82,17 @@ def test_every_error_is_one_line_and_a_non_zero_exit(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("error: ") and words in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_sweep_refuses_a_delay_longer_than_the_trial_before_any_work(tmp_path, capsys):
+    # the case study's trial is alpha = 200 samples; before, every point was an error record and the exit 0
+    assert main(["sweep", "--tau", "250", "--radius", "0.1", "--out", str(tmp_path / "s"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "delays [250] are longer than the trial (alpha = 200 samples)" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "s" / "sweep.jsonl").exists()
+
+
+def test_simulate_with_too_many_trials_is_one_line(capsys, tmp_path):
+    assert main(["simulate", "--trials", "1000000000", "--law", "indirect", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: TooLargeError:") and len(err.strip().splitlines()) == 1
