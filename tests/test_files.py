@@ -96,3 +96,17 @@ def test_simulate_with_too_many_trials_is_one_line(capsys, tmp_path):
     assert main(["simulate", "--trials", "1000000000", "--law", "indirect", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: TooLargeError:") and len(err.strip().splitlines()) == 1
+
+
+def test_bd_is_optional(tmp_path):
+    # the guide's "optionally a disturbance input": without Bd the process has a zero one, and runs as the
+    # same process with an explicit zero column
+    plant = ilc.plant_from_tf([0, 1.239, -0.9282], [1, -1.607, 0.6086])
+    bare = ilc.BatchProcess(plant=plant, tau=4, alpha=200, reference=300 * np.ones(201))
+    zero = ilc.BatchProcess(plant=plant, tau=4, alpha=200, reference=300 * np.ones(201), Bd=np.zeros((2, 1)))
+    np.testing.assert_array_equal(bare.Bd, np.zeros((2, 1)))
+    law = ilc.cases.paper_gains(1, "indirect")
+    np.testing.assert_array_equal(ilc.ILCLoop(bare, law).run(3).rms, ilc.ILCLoop(zero, law).run(3).rms)
+    path = tmp_path / "bare.json"
+    path.write_text(json.dumps(bare.to_dict()))
+    np.testing.assert_array_equal(load_process(str(path)).Bd, bare.Bd)

@@ -35,8 +35,8 @@ class BatchProcess:
     plant : control.StateSpace or control.TransferFunction
         Nominal delay-free plant, discrete time, strictly proper (``D = 0``). A SISO transfer function
         P(z^-1) is realised as :func:`~ilc_control.plant_from_tf` does (observable canonical form).
-    Bd : array_like, shape (n, nd)
-        Disturbance input matrix.
+    Bd : array_like, shape (n, nd), optional (keyword)
+        Disturbance input matrix; default none (a zero column: no disturbance reaches the plant).
     tau : int
         Input delay in samples (``>= 0``).
     alpha : int
@@ -71,7 +71,6 @@ class BatchProcess:
     """
 
     plant: ct.StateSpace
-    Bd: Matrix
     tau: int
     alpha: int
     reference: Matrix
@@ -81,6 +80,7 @@ class BatchProcess:
     disturbance_bound: float | None = None
     tau_range: tuple[int, int] | None = None
     delay_varies: str = "constant"
+    Bd: Matrix = field(default=None, kw_only=True)   # None: a zero column (see __post_init__)
 
     def __post_init__(self):
         if isinstance(self.plant, ct.TransferFunction):
@@ -107,7 +107,8 @@ class BatchProcess:
             raise ValueError("plant: B = 0, the input does not act on the plant: nothing can be controlled")
         if not np.any(C):
             raise ValueError("plant: C = 0, nothing is measured")
-        object.__setattr__(self, "Bd", as_matrix("Bd", self.Bd, (n, None)))
+        # no disturbance input given: one that is zero (the named disturbances then act on nothing)
+        object.__setattr__(self, "Bd", np.zeros((n, 1)) if self.Bd is None else as_matrix("Bd", self.Bd, (n, None)))
         object.__setattr__(self, "tau", as_int("tau", self.tau, minimum=0))
         object.__setattr__(self, "alpha", as_int("alpha", self.alpha, minimum=2))
         if self.tau > self.alpha:
