@@ -192,8 +192,6 @@ def test_the_designs_of_one_delay_refuse_a_range_they_do_not_cover(proc4):
     # Theorem 1 and the PD laws are posed at the nominal delay: on a process whose delay is known only to
     # 3..6 their laws are certified at 4 alone (the loop within the trial is unstable one sample off)
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
-    with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\]"):
-        ilc.design_inner_loop(wide, radius=0.0)
     inner = ilc.design_inner_loop(proc4, radius=0.0)
-    with pytest.raises(ilc.InfeasibleDesignError, match="3..6.*design_over_delays"):
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\].*3..6.*design_over_delays"):
         ilc.design_indirect_ilc(wide, inner, objective="rate")

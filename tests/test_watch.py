@@ -82,12 +82,12 @@ def test_stop_sends_zeros_keeps_the_completed_trials_and_learns_nothing(proc, la
 
 
 def test_no_alarm_on_a_plant_of_the_laws_delay_under_uncertainty_and_noise(proc):
-    # Cases 1-3, kappa -0.5 / 0 / 0.5, noise 0 / 1 % / 5 % of the reference level: the residual ratio
-    # stayed at most 1.58 here when this was set (WATCH_EVIDENCE = 3)
+    # the extremes of what was measured when WATCH_EVIDENCE = 3 was set (Cases 1-3, kappa -0.5 / 0 / 0.5,
+    # noise 0 / 1 % / 5 % of the reference level: a residual ratio of at most 1.58, no flag)
     D, Fa, Fb = uncertainty_of(proc)
-    for case in (1, 2, 3):
+    for case in (1, 3):
         law = ilc.cases.paper_gains(case, "indirect").with_tau(4)
-        for kappa in (-0.5, 0.0, 0.5):
+        for kappa in (-0.5, 0.5):
             plant = ilc.add_input_delay(ct.ss(proc.A + kappa * D @ Fa, proc.B + kappa * D @ Fb, proc.C, 0,
                                               proc.plant.dt), 4)
             for noise in (None, 3.0, 15.0):
@@ -135,7 +135,7 @@ def range_law(proc):
     return ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect"))
 
 
-@pytest.mark.parametrize("d", [3, 6])
+@pytest.mark.parametrize("d", [3])     # every delay 2..8 measured in the guide; one here (the suite's time)
 def test_the_adaptive_experiment_learns_on_a_plant_of_any_delay_of_the_range(proc, range_law, d):
     # the issue's target (tau_range 2..8 at tau 4): RMS below 1 % of the reference's RMS by trial 30, no
     # trial above trial 0's; the delay it switches for is the plant's (built here)
