@@ -53,36 +53,49 @@ _trials = _bounded_int(2, "at least 2 trials")
 
 
 def _simulate(args):
-    from . import DirectILCLoop, ILCLoop, cases
+    from . import DirectILCLoop, ILCLoop, IndirectLaw, cases
     from .exceptions import DivergenceWarning
 
-    proc = cases.injection_molding(tau=args.tau)
-    disturbance = {1: None, 2: "repetitive", 3: "nonrepetitive"}[args.case]
+    from .model.files import load_process
+
+    proc = load_process(args.process) if args.process else cases.injection_molding(tau=args.tau)
+    own = _saved_law(args.law_file) if args.law_file else None
+    if args.disturbance is None:
+        disturbance = {1: None, 2: "repetitive", 3: "nonrepetitive"}[args.case]
+    else:
+        disturbance = None if args.disturbance == "none" else args.disturbance
     if args.kappa is not None and args.uncertainty != "fixed":
         raise ValueError(f"--kappa is used only with --uncertainty fixed, got --uncertainty {args.uncertainty}")
-    random = args.uncertainty in ("repeated", "fresh") or args.case == 3
+    random = args.uncertainty in ("repeated", "fresh") or disturbance == "nonrepetitive"
     if args.realisations != 1 and not random:
         raise ValueError(f"--realisations {args.realisations}: nothing is random with --uncertainty"
-                         f" {args.uncertainty} and case {args.case} (use --uncertainty repeated or fresh, or case 3)")
+                         f" {args.uncertainty} and disturbance {disturbance or 'none'} (use --uncertainty"
+                         " repeated or fresh, or a non-repetitive disturbance: case 3)")
     out = _writable(args.out)
     common = dict(trials=args.trials, uncertainty=args.uncertainty, seed=args.seed,
                   disturbance=disturbance, realisations=args.realisations if random else None)
     if args.uncertainty == "fixed":
         common["kappa"] = 0.5 if args.kappa is None else args.kappa
-    laws = ("indirect", "direct") if args.law == "both" else (args.law,)
+    if own is not None:
+        chosen = [("indirect" if isinstance(own, IndirectLaw) else "direct", own)]
+    else:
+        kinds = ("indirect", "direct") if args.law == "both" else (args.law,)
+        chosen = [(kind, cases.paper_gains(args.case, kind)) for kind in kinds]
+    laws = tuple(kind for kind, _ in chosen)
     results = []
     with warnings.catch_warnings(record=True) as caught:
         # a divergence is said once below, in words, not as a warning with the installed file's path
         warnings.simplefilter("always", DivergenceWarning)
-        for law in laws:
-            Loop = ILCLoop if law == "indirect" else DirectILCLoop
-            results.append(Loop(proc, cases.paper_gains(args.case, law)).run(**common))
+        for kind, gains in chosen:
+            Loop = ILCLoop if kind == "indirect" else DirectILCLoop
+            results.append(Loop(proc, gains).run(**common))
     for w in caught:
         if not issubclass(w.category, DivergenceWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     thr = 1e-3 * proc.reference_level
     many = results[0].multiple
-    print(f"Case {args.case} with the paper's gains, tau={args.tau}, uncertainty={results[0].uncertainty},"
+    what = f"{args.law_file} on {proc.name or 'the process'}" if own else f"Case {args.case} with the paper's gains"
+    print(f"{what}, tau={proc.tau}, uncertainty={results[0].uncertainty},"
           f" disturbance={results[0].disturbance}" + (f", mean of {args.realisations} realisations" if many else ""))
     print(f"{'trial':>5}" + "".join(f" {'RMS ' + r.law:>14}" for r in results))
     rms = [np.atleast_2d(r.rms).mean(axis=0) for r in results]
@@ -92,6 +105,17 @@ def _simulate(args):
         k = res.trials_to(thr)
         print(f"{res.law}: first trial with {'mean ' if many else ''}RMS < 0.1 % of the reference level ({thr:g}):"
               f" {'never' if k is None else k}")
+    name = f"{Path(args.law_file).stem}_tau{proc.tau}.png" if own is not None else f"case{args.case}_tau{args.tau}.png"
+    _figure(results, f"{what}: {' vs '.join(laws)}", thr, out / name)
+    bad = [res.law for res in results if np.any(res.diverged)]
+    if bad:
+        print(f"diverged: the last trial's RMS of the {' and the '.join(bad)} law is non-finite or above"
+              f" {results[0].divergence_bound:g}", file=sys.stderr)
+        return 3
+    return 0
+
+def _figure(results, title, threshold, path):
+    """The first result's signals above, every result's RMS below, saved to ``path``."""
     # A bare Figure needs no GUI backend and leaves pyplot's global state alone.
     from matplotlib.figure import Figure
 
@@ -101,28 +125,34 @@ def _simulate(args):
     top, bottom = fig.subfigures(2, 1)
     plot_result(results[0], figure=top)
     ax = bottom.subplots()
-    plot_rms(results, ax=ax, threshold=thr)
-    ax.set_title(f"Case {args.case}: {' vs '.join(laws)} (paper's gains)", fontsize="medium")
-    path = out / f"case{args.case}_tau{args.tau}.png"
+    plot_rms(results, ax=ax, threshold=threshold)
+    ax.set_title(title, fontsize="medium")
     fig.savefig(path, dpi=110)
     print(f"figure saved to {path}")
-    bad = [res.law for res in results if np.any(res.diverged)]
-    if bad:
-        print(f"diverged: the last trial's RMS of the {' and the '.join(bad)} law is non-finite or above"
-              f" {results[0].divergence_bound:g}", file=sys.stderr)
-        return 3
-    return 0
 
-def _certify(args):
+
+def _saved_law(path: str):
+    """A law saved as ``json.dumps(law.to_dict())``."""
     import json
 
-    from . import cases, certify, delay_margin, law_from_dict
+    from . import law_from_dict
+
+    try:
+        return law_from_dict(json.loads(Path(path).read_text()))
+    except OSError as exc:
+        raise ValueError(f"law file {path}: cannot read it ({exc.strerror or exc})") from exc
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"law file {path}: not JSON ({exc.msg}, line {exc.lineno})") from exc
+
+
+def _certify(args):
+    import dataclasses
+
+    from . import cases, certify, delay_margin
     from .model.files import load_process
 
     proc = load_process(args.process) if args.process else cases.injection_molding(tau=args.tau)
     if args.tau_range is not None:
-        import dataclasses
-
         lo, _, hi = args.tau_range.partition(":")
         try:
             rng = (int(lo), int(hi or lo))
@@ -130,12 +160,7 @@ def _certify(args):
             raise ValueError(f"--tau-range: expected lo:hi (two integers), got {args.tau_range!r}") from None
         proc = dataclasses.replace(proc, tau_range=rng, delay_varies=args.varies)
     if args.law:
-        try:
-            law = law_from_dict(json.loads(Path(args.law).read_text()))
-        except OSError as exc:
-            raise ValueError(f"--law {args.law}: cannot read it ({exc.strerror or exc})") from exc
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--law {args.law}: not JSON ({exc.msg}, line {exc.lineno})") from exc
+        law = _saved_law(args.law)
     else:
         law = cases.paper_gains(args.case, args.kind).with_tau(proc.tau)
     cert = certify(proc, law, radius=args.radius)
@@ -150,17 +175,10 @@ def _certify(args):
     if cert.destabilising is not None:
         print(f"  destabilising witness: Delta = {np.round(cert.destabilising, 4).tolist()}"
               + (f" at delay {cert.witness_delay}" if cert.witness_delay is not None else ""))
-    if not args.no_margin:
-        m = delay_margin(_nominal_delay_only(proc), law, radius=args.radius)
+    if not args.no_margin:      # searched around the law's delay, on the process at its nominal delay
+        m = delay_margin(dataclasses.replace(proc, tau_range=None, delay_varies="constant"), law, radius=args.radius)
         print(f"  delay margin: {'none' if m.interval is None else f'{m.interval[0]}..{m.interval[1]}'}")
     return 0 if cert.certified else 1
-
-
-def _nominal_delay_only(proc):
-    """The process at its nominal delay alone: the margin is searched around the law's delay."""
-    import dataclasses
-
-    return dataclasses.replace(proc, tau_range=None, delay_varies="constant")
 
 
 def _reproduce(args):
@@ -306,6 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
                           " printed (default 1)")
     sim.add_argument("--kappa", type=float, default=None, help="kappa for --uncertainty fixed (default 0.5)")
     sim.add_argument("--seed", type=_seed, default=0, help="seed of the random draws (default 0)")
+    sim.add_argument("--process", default=None,
+                     help="your own process: a JSON file (ilc's process.to_dict()) or package.module:factory"
+                          " (default: the paper's case at --tau)")
+    sim.add_argument("--law-file", default=None,
+                     help="your own law: a JSON file of law.to_dict() (default: the paper's gains of --case)")
+    sim.add_argument("--disturbance", choices=("none", "repetitive", "nonrepetitive"), default=None,
+                     help="the disturbance simulated (default: the one of --case)")
     sim.add_argument("--out", default="ilc-output", help="folder for the figure (default ilc-output)")
     sim.set_defaults(func=_simulate)
     rep = sub.add_parser("reproduce", help="design and simulate all of Section 5; write figures, report.md,"

@@ -110,3 +110,18 @@ def test_bd_is_optional(tmp_path):
     path = tmp_path / "bare.json"
     path.write_text(json.dumps(bare.to_dict()))
     np.testing.assert_array_equal(load_process(str(path)).Bd, bare.Bd)
+
+
+def test_simulate_your_own_law_on_your_own_process(tmp_path, capsys):
+    # the law saved, the process saved: the RMS printed is ILCLoop's on the same objects
+    proc = ilc.cases.injection_molding(tau=6)
+    law = ilc.cases.paper_gains(2, "indirect")
+    (tmp_path / "p.json").write_text(json.dumps(proc.to_dict()))
+    (tmp_path / "mine.json").write_text(json.dumps(law.to_dict()))
+    assert main(["simulate", "--process", str(tmp_path / "p.json"), "--law-file", str(tmp_path / "mine.json"),
+                 "--trials", "5", "--disturbance", "repetitive", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    rms = ilc.ILCLoop(proc, law).run(5, disturbance="repetitive").rms
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] and line.split()[0].isdigit()]
+    np.testing.assert_allclose([float(r[1]) for r in rows], rms, rtol=1e-5)
+    assert "mine.json on injection" in out and (tmp_path / "mine_tau6.png").stat().st_size > 5000
