@@ -25,7 +25,8 @@ import importlib
 from .exceptions import (CertificateError, DelayMismatchError, DesignError, DimensionError, DivergenceWarning,
                          InsufficientDataError,
                          InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
-                         NumericalFailureError, SolverNotAvailableError, TooLargeError, UnsafeCommandError)
+                         NumericalFailureError, SolverNotAvailableError, StoreError, StoreLockedError,
+                         StoreTamperedError, StoreWarning, TooLargeError, UnsafeCommandError)
 
 __version__ = "0.1.0"
 
@@ -101,7 +102,8 @@ _SUBMODULES = {
 }
 _EXCEPTIONS = ["CertificateError", "DelayMismatchError", "InsufficientDataError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
                "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "NumericalFailureError",
-               "SolverNotAvailableError", "TooLargeError", "UnsafeCommandError"]
+               "SolverNotAvailableError", "StoreError", "StoreLockedError", "StoreTamperedError", "StoreWarning",
+               "TooLargeError", "UnsafeCommandError"]
 
 __all__ = sorted(list(_LAZY) + list(_SUBMODULES) + _EXCEPTIONS)
 

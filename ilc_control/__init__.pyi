@@ -75,7 +75,9 @@ from .exceptions import (CertificateError as CertificateError, DelayMismatchErro
                          InfeasibleDesignError as InfeasibleDesignError,
                          NotDiscreteTimeError as NotDiscreteTimeError,
                          SolverNotAvailableError as SolverNotAvailableError,
-                         TooLargeError as TooLargeError)
+                         TooLargeError as TooLargeError, StoreError as StoreError,
+                         StoreTamperedError as StoreTamperedError,
+                         StoreLockedError as StoreLockedError, StoreWarning as StoreWarning)
 
 __version__: str
 __all__: list[str]

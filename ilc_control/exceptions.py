@@ -24,6 +24,10 @@ __all__ = [
     "ModelWarning",
     "TooLargeError",
     "UnsafeCommandError",
+    "StoreError",
+    "StoreTamperedError",
+    "StoreLockedError",
+    "StoreWarning",
 ]
 
 
@@ -90,6 +94,26 @@ class SolverNotAvailableError(ImportError):
 class UnsafeCommandError(RuntimeError):
     """A runtime controller refused to issue a command that is not finite; the trial was aborted and the
     learning state is the one before it."""
+
+
+class StoreError(ValueError):
+    """A store (an experiment's or a sweep's JSON-lines file) that cannot be used as asked: another
+    experiment's or sweep's, not a store at all, written by an older schema, or out of order. The
+    message names the file, the line and what to do."""
+
+
+class StoreTamperedError(StoreError):
+    """A stored line whose content no longer matches its checksum (edited, or corrupted on disk): an
+    experiment refuses to learn on from it."""
+
+
+class StoreLockedError(StoreError):
+    """Another run holds the store's lock (it is writing the file now); the message names it."""
+
+
+class StoreWarning(UserWarning):
+    """A store was read with a reservation: lines dropped and recomputed (a sweep), or a plant that
+    the store cannot identify, so a resume cannot check it is the same plant."""
 
 
 class InaccurateSolutionWarning(UserWarning):

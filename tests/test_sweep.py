@@ -308,13 +308,13 @@ def test_a_torn_last_line_is_cut_atomically(tmp_path, stored, monkeypatch):
     path = tmp_path / "s.jsonl"
     text = stored.read_text()
     path.write_text(text + '{"index": 3, "ta')                # a kill in the middle of a write
-    from ilc_control.sweep import store as store_module
+    from ilc_control import _jsonl
 
     def failing_replace(src, dst):                             # the repair's last step fails
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(store_module.os, "replace", failing_replace)
-    with pytest.raises(OSError, match="store: cannot write"):
+    monkeypatch.setattr(_jsonl.os, "replace", failing_replace)
+    with pytest.raises(OSError, match="cannot write it"):
         _rerun(path)
     assert path.read_text() == text + '{"index": 3, "ta'      # nothing lost: the file is as it was
     monkeypatch.undo()

@@ -1,83 +1,73 @@
-"""The experiment's JSON-lines store: a header (the experiment's identity), then one record per
-completed trial, each appended and fsynced.
+"""The experiment's store: a header (the experiment's identity), then one record per completed trial,
+each sealed with its checksum, appended and fsynced (:mod:`ilc_control._jsonl` writes and reads the lines).
 
 Reading it back keeps every complete trial: a torn last line (an interruption while writing) is cut
-off, a complete last record missing its newline gets it (so the next append starts a line of its
-own), and a header torn before any trial was stored is written again. Anything else that is not the
-store of this experiment is refused with the path and the reason.
+off, a complete last record missing its newline gets it with the next append, and a header torn
+before any trial was stored is written again. Everything else that is not a whole, sealed record of
+this experiment, in order, is refused (:class:`~ilc_control.StoreError`, or
+:class:`~ilc_control.StoreTamperedError` for a line whose checksum fails): an experiment never learns
+on from a trial it did not compute.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
+
+from .._jsonl import append, read_lines, truncate, write_atomically
+from ..exceptions import StoreError, StoreTamperedError
 
 __all__ = ["read_store", "append_record"]
 
 
-def append_record(path: Path, obj: dict, mode: str = "a") -> None:
-    """Write ``obj`` as one line and fsync (``mode="w"``: a new store)."""
-    try:
-        with open(path, mode) as f:
-            f.write(json.dumps(obj, allow_nan=True) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-    except OSError as exc:
-        raise OSError(exc.errno, f"store {path}: cannot write it ({exc.strerror}); choose a writable file") from exc
+def append_record(path: Path, obj: dict) -> None:
+    """Append the record ``obj`` (sealed) and fsync."""
+    append(path, obj)
+
+
+def _new(path: Path, identity: dict[str, Any]) -> list[dict]:
+    write_atomically(path, [{"experiment": identity}])
+    return []
 
 
 def read_store(path: Path, identity: dict[str, Any]) -> list[dict]:
     """The records of the experiment ``identity`` in ``path`` (a new store gets its header)."""
-    try:
-        if not path.exists() or path.stat().st_size == 0:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            append_record(path, {"experiment": identity}, "w")
-            return []
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise OSError(exc.errno, f"store {path}: cannot open it ({exc.strerror}); choose a readable file") from exc
-    lines = raw.split(b"\n")
-    good, header = 0, None
+    if not path.exists() or path.stat().st_size == 0:
+        return _new(path, identity)
+    lines, torn = read_lines(path)
+    if not lines:
+        if torn:                            # the header itself was torn: nothing was stored yet
+            return _new(path, identity)
+        raise StoreError(f"store {path}: holds no header line; not an experiment store (give another file)")
+    head = lines[0]
+    header = head.obj.get("experiment") if isinstance(head.obj, dict) else None
+    if header is None:
+        raise StoreError(f"store {path}: not an experiment store (its first line is not an experiment's header);"
+                         " give another file")
+    if head.status == "unsealed":
+        raise StoreError(f"store {path}: written by an earlier version of ilc-control (store schema"
+                         f" {header.get('schema', '?')}, without checksums or the plant's fingerprint), so a resume"
+                         " could not check it; start a new store (the old file stays readable as JSON lines)")
+    if head.status != "good":
+        raise StoreTamperedError(f"store {path}: line 1 (the header) does not match its checksum (edited or"
+                                 " corrupted); restore the file or start a new store")
+    if json.loads(json.dumps(identity)) != header:
+        differ = sorted(k for k in set(header) | set(identity) if header.get(k) != json.loads(json.dumps(identity.get(k))))
+        raise StoreError(f"store {path}: holds another experiment (its {', '.join(differ)} differ from this one's);"
+                         " use another file")
     records: list[dict] = []
-    for i, line in enumerate(lines):
-        if not line.strip():
-            good += len(line) + 1
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError:
-            if i >= len(lines) - 2:         # a torn last line: an interruption while writing
-                if header is None:          # the header itself: nothing was stored yet
-                    append_record(path, {"experiment": identity}, "w")
-                    return []
-                break
-            raise ValueError(f"store {path}: line {i + 1} is not JSON; not an experiment store") from None
-        if header is None:
-            header = obj.get("experiment") if isinstance(obj, dict) else None
-            if header is None:
-                raise ValueError(f"store {path}: not an experiment store (no header line)")
-            if json.loads(json.dumps(identity)) != header:
-                raise ValueError(f"store {path}: holds another experiment (law, process, plant, noise, seed"
-                                 " or offsets differ); use another file")
-        else:
-            if not isinstance(obj, dict) or obj.get("trial") != len(records) or "state" not in obj:
-                raise ValueError(f"store {path}: line {i + 1} is not the record of trial {len(records)}"
-                                 f" (got {'trial ' + repr(obj.get('trial')) if isinstance(obj, dict) else repr(obj)[:40]})")
-            records.append(obj)
-        good += len(line) + 1
-    try:
-        if good < len(raw):
-            with open(path, "r+b") as f:        # the torn line goes; the complete trials stay
-                f.truncate(good)
-                f.flush()
-                os.fsync(f.fileno())
-        elif not raw.endswith(b"\n"):           # a complete last record without its newline
-            with open(path, "ab") as f:
-                f.write(b"\n")
-                f.flush()
-                os.fsync(f.fileno())
-    except OSError as exc:
-        raise OSError(exc.errno, f"store {path}: cannot repair it ({exc.strerror}); choose a writable file") from exc
+    for line in lines[1:]:
+        if line.status == "tampered":
+            raise StoreTamperedError(f"store {path}: line {line.number} (trial {line.obj.get('trial')!r}) does not match"
+                                     " its checksum (edited or corrupted); the experiment does not learn on from it."
+                                     " Restore the file, or cut it before that line to run the trial again")
+        obj = line.obj
+        if line.status != "good" or obj.get("trial") != len(records) or "state" not in obj:
+            got = f"trial {obj.get('trial')!r}" if isinstance(obj, dict) else repr(obj)[:40]
+            raise StoreError(f"store {path}: line {line.number} is not the sealed record of trial {len(records)}"
+                             f" (got {got}, {line.status}); not this experiment's store in order")
+        records.append(obj)
+    if torn:
+        truncate(path, lines[-1].end)       # the torn line goes; the complete trials stay
     return records

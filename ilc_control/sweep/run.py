@@ -152,8 +152,13 @@ def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, s
     workers = (os.cpu_count() or 1) if workers is None else as_int("workers", workers, minimum=1)
     if not isinstance(progress, bool):
         raise TypeError(f"progress: expected True or False, got {progress!r}")
-    st = None if store is None else Store(store, sweep.spec(), sweep.spec_hash(),
-                                          {p.index: p.identity for p in sweep.points})
+    if store is None:
+        return _run(sweep, None, client, workers, progress)
+    with Store(store, sweep.spec(), sweep.spec_hash(), {p.index: p.identity for p in sweep.points}) as st:
+        return _run(sweep, st, client, workers, progress)
+
+
+def _run(sweep: Sweep, st: Store | None, client: Any, workers: int, progress: bool) -> SweepResult:
     records: dict[int, dict] = {} if st is None else {i: r for i, r in st.records.items() if i < len(sweep)}
     todo = [p for p in sweep.points if p.index not in records]
     if client is not None:
@@ -169,7 +174,7 @@ def run_sweep(sweep: Sweep, *, client: Any = None, workers: int | None = None, s
         if _factory_unimportable(sweep):
             warnings.warn("Sweep.run: the factory is defined in a script read from standard input (or -c), which"
                           " a worker process cannot import; running the points serially in this process",
-                          RuntimeWarning, stacklevel=3)
+                          RuntimeWarning, stacklevel=4)
             stream = _serial(sweep, todo)
         else:
             stream = _pool(sweep, todo, min(workers, len(todo)))

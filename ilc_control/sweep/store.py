@@ -9,23 +9,30 @@ line one point). Parquet and Zarr are written in row groups or chunks, not one r
 
 from __future__ import annotations
 
-import json
 import os
 import warnings
 from pathlib import Path
 from typing import Any
 
+from .._jsonl import Lock, append, read_lines, write_atomically
+from ..exceptions import StoreError, StoreWarning
+
 __all__ = ["Store", "KIND"]
 
-KIND = "ilc-control/sweep/1"
+#: 2: every line sealed with its checksum (:mod:`ilc_control._jsonl`); a store of kind 1 (unsealed,
+#: written before) is read, its lines checked as before, and rewritten sealed
+KIND = "ilc-control/sweep/2"
+_OLD_KIND = "ilc-control/sweep/1"
 
 
 class Store:
     """A JSON-lines file of one sweep: a header line with its definition, then one line per point.
 
     ``expected`` maps each point's index to what its record must say (its parameters and seed): a line
-    that does not match the point it names, that names no point of this sweep, or that is not a record
-    at all, is never served; it is dropped (with a warning) and the point computed again.
+    that does not match the point it names, that names no point of this sweep, that is not a record at
+    all, or whose checksum fails (edited or corrupted), is never served; it is dropped (with a
+    :class:`~ilc_control.StoreWarning`) and the point computed again. The store is a context manager
+    holding the file's lock (a second sweep writing it gets :class:`~ilc_control.StoreLockedError`).
     """
 
     def __init__(self, path: Any, spec: dict, spec_hash: str, expected: dict[int, dict] | None = None) -> None:
@@ -37,74 +44,72 @@ class Store:
         self.spec, self.hash = spec, spec_hash
         self.expected = expected
         self.records: dict[int, dict] = {}
+        self._lock = Lock(self.path)
+
+    def __enter__(self) -> "Store":
+        self._lock.__enter__()
         try:
             if self.path.exists() and self.path.stat().st_size:
                 self._read()
-                with open(self.path, "a"):      # writable: found now, not after a point is computed
-                    pass
+                try:
+                    with open(self.path, "a"):      # writable: found now, not after a point is computed
+                        pass
+                except OSError as exc:
+                    raise OSError(exc.errno, f"store: cannot write {self.path} ({exc.strerror or exc}); give a"
+                                  " path in a folder you can write to") from exc
             else:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._write_atomically([json.dumps({"kind": KIND, "spec_hash": spec_hash, "spec": spec})])
-        except OSError as exc:
-            raise OSError(f"store: cannot write {self.path} ({exc.strerror or exc}); give a path in a folder you"
-                          " can write to") from exc
+                write_atomically(self.path, [self._header()])
+        except BaseException:
+            self._lock.__exit__()
+            raise
+        return self
 
-    def _write_atomically(self, lines: list[str]) -> None:
-        # a temporary file, fsynced, then renamed over the store: a failure or a kill at any moment
-        # leaves either the old file or the new one, never a truncated one
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write("".join(line + "\n" for line in lines))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
-        try:
-            fd = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(fd)            # the rename itself is durable
-            finally:
-                os.close(fd)
-        except OSError:                 # some file systems cannot fsync a directory
-            pass
+    def __exit__(self, *exc: Any) -> None:
+        self._lock.__exit__()
+
+    def _header(self) -> dict:
+        return {"kind": KIND, "spec_hash": self.hash, "spec": self.spec}
 
     def _read(self) -> None:
-        text = self.path.read_text(encoding="utf-8-sig")        # a byte-order mark an editor added is not data
-        lines = text.split("\n")
-        torn = lines.pop()          # "" when the file ends with a newline; else a line cut by an interruption
-        lines = [line for line in lines if line.strip()]
-        try:
-            header = json.loads(lines[0]) if lines else {}
-        except json.JSONDecodeError:
-            header = {}
-        if not isinstance(header, dict) or header.get("kind") != KIND:
-            raise ValueError(f"store: {self.path} is not a sweep store (its first line is not a {KIND} header)")
+        lines, torn = read_lines(self.path)
+        header = lines[0].obj if lines else None
+        kind = header.get("kind") if isinstance(header, dict) else None
+        if kind not in (KIND, _OLD_KIND) or lines[0].status not in ("good", "unsealed"):
+            raise StoreError(f"store: {self.path} is not a sweep store (its first line is not a sealed {KIND}"
+                             " header); give a new path")
+        old = kind == _OLD_KIND
+        if lines[0].status != ("unsealed" if old else "good"):
+            raise StoreError(f"store: {self.path}: its header does not match its checksum (edited or corrupted);"
+                             " give a new path, or delete the file to start again")
+        assert isinstance(header, dict)
         if header.get("spec_hash") != self.hash:
-            raise ValueError(f"store: {self.path} holds another sweep (definition {header.get('spec_hash')},"
+            raise StoreError(f"store: {self.path} holds another sweep (definition {header.get('spec_hash')},"
                              f" this one {self.hash}); give a new path, or delete the file to start again")
-        kept, dropped = [lines[0]], []
-        for i, line in enumerate(lines[1:], start=2):
-            reason = self._check(line)
+        kept, dropped = [self._header()], []
+        for line in lines[1:]:
+            reason = self._check(line.obj, line.status, old)
             if isinstance(reason, str):
-                dropped.append(f"line {i}: {reason}")
-            else:
-                self.records.setdefault(int(reason["index"]), reason)
-                kept.append(line)
+                dropped.append(f"line {line.number}: {reason}")
+            elif int(reason["index"]) not in self.records:
+                self.records[int(reason["index"])] = reason
+                kept.append(reason)
         if dropped:
             warnings.warn(f"store: {self.path}: {len(dropped)} line(s) do not belong to this sweep and are not used"
                           f" ({'; '.join(dropped[:3])}{'; ...' if len(dropped) > 3 else ''}); their points are"
-                          " computed again", RuntimeWarning, stacklevel=4)
-        if torn or dropped:
-            # the point being written when the sweep stopped, and every line dropped, go
-            self._write_atomically(kept)
+                          " computed again", StoreWarning, stacklevel=5)
+        if torn or dropped or old:
+            # the point being written when the sweep stopped, and every line dropped, go; a store of the
+            # earlier kind is written again sealed
+            write_atomically(self.path, kept)
 
-    def _check(self, line: str) -> dict | str:
-        """The record on ``line``, or why it is not one of this sweep's."""
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            return "not JSON"
-        if not isinstance(rec, dict):
-            return f"not a record ({type(rec).__name__})"
+    def _check(self, rec: Any, status: str, old: bool) -> dict | str:
+        """The record ``rec`` read with ``status``, or why it is not one of this sweep's."""
+        if status == "tampered":
+            return "its checksum does not match (edited or corrupted)"
+        if status == "unsealed" and not old:
+            return "it has no checksum"
+        if status in ("not JSON", "not a record"):
+            return status if status == "not JSON" else f"not a record ({type(rec).__name__})"
         index = rec.get("index")
         if isinstance(index, bool) or not isinstance(index, int):
             return f"index {index!r} is not a point's index"
@@ -119,8 +124,5 @@ class Store:
         return rec
 
     def add(self, record: dict) -> None:
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        append(self.path, record)
         self.records[int(record["index"])] = record
