@@ -79,6 +79,9 @@ class Flaky:
         self.x = self.sys.A @ self.x + self.sys.B @ np.asarray(u, dtype=float).reshape(-1)
         return self.sys.C @ self.x
 
+    def fingerprint(self):  # the same rig whether or not it will fail: the store must resume it
+        return "model rig"
+
 
 def test_a_plant_that_raises_aborts_the_trial_and_the_experiment_resumes(proc, law, tmp_path):
     store = tmp_path / "exp.jsonl"

@@ -33,6 +33,9 @@ class Recorder:
     def __init__(self, sys):
         self.sys, self.sent = sys, []
 
+    def fingerprint(self):
+        return "recorder"
+
     def reset(self):
         self.x = np.zeros(self.sys.nstates)
         return self.sys.C @ self.x

@@ -29,9 +29,10 @@ import numpy as np
 import warnings
 
 from .._validation import as_int, as_positive_float, choice
-from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, UnsafeCommandError
+from .._jsonl import Lock
+from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, StoreWarning, UnsafeCommandError
 from ..sim.results import TrialResult
-from .plants import as_plant
+from .plants import as_plant, fingerprint, value_digest
 from .runtime import Runtime
 from .store import append_record, read_store
 from .adapt import check_adaptable, switch_law
@@ -42,7 +43,8 @@ WATCH_ACTIONS = ("warn", "stop")
 
 __all__ = ["Experiment", "as_plant"]
 
-STORE_SCHEMA = 1
+#: 2: every line sealed with its checksum, the plant and a callable noise identified by their content
+STORE_SCHEMA = 2
 
 
 # -- the experiment ------------------------------------------------------------------------------
@@ -156,6 +158,12 @@ class Experiment:
         self.store = None if store is None else Path(store)
         self._trials: list[dict] = []
         self._plant_name = type(plant).__name__
+        self._plant_id = fingerprint(self.plant)
+        if self.store is not None and self._plant_id is None:
+            warnings.warn(f"store: the plant {self._plant_name} has no fingerprint() method, so a resume of {self.store}"
+                          " cannot check that it is the same plant (only its class is stored); give it a"
+                          " fingerprint() returning what identifies it (its parameters, a serial number)",
+                          StoreWarning, stacklevel=2)
         if not isinstance(adapt_delay, bool):
             raise TypeError(f"adapt_delay: expected True or False, got {adapt_delay!r}")
         self.adapt_delay = adapt_delay
@@ -177,8 +185,9 @@ class Experiment:
             h.update(np.ascontiguousarray(a).tobytes())
         rt = self.runtime
         return {"schema": STORE_SCHEMA, "law": rt.law.to_dict(), "process": rt.fingerprint,
-                "plant": self._plant_name, "noise": self.noise if not callable(self.noise) else
-                getattr(self.noise, "__qualname__", "callable"), "seed": self.seed,
+                "plant": self._plant_id or f"{self._plant_name} (not identified)",
+                "noise": self.noise if not callable(self.noise) else
+                f"{getattr(self.noise, '__qualname__', 'callable')}:{value_digest(self.noise)[0]}", "seed": self.seed,
                 "contains_delay": self.contains_delay, "offsets": h.hexdigest()[:16],
                 "u_min": None if rt.u_min is None else rt.u_min.tolist(),
                 "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0,
@@ -268,7 +277,7 @@ class Experiment:
                 if watch is not None and flag is None and (est := watch.sample(t, measured, u)) is not None:
                     flag = DelayFlag(trial=k, t=t, law_tau=watch.tau_c, estimate=est, action=str(self.watch_delay))
                     warnings.warn(flag.message + ("; the experiment stops, zero commands to the end of the trial"
-                                                  if self.watch_delay == "stop" else ""), ModelWarning, stacklevel=4)
+                                                  if self.watch_delay == "stop" else ""), ModelWarning, stacklevel=5)
                     if self.watch_delay == "stop":
                         u = arriving = zero
             u_out[t] = arriving
@@ -299,6 +308,12 @@ class Experiment:
         :class:`~ilc_control.TrialResult` of every trial: RMS, signals, ``response(k)``.
         """
         trials = as_int("trials", trials, minimum=1)
+        if self.store is None:
+            return self._run(trials, progress, callback)
+        with Lock(self.store):          # one writer at a time; released however this run ends
+            return self._run(trials, progress, callback)
+
+    def _run(self, trials: int, progress: bool, callback: Callable[[int, float, Runtime], Any] | None) -> TrialResult:
         self.stopped = self.aborted = self._tail = None
         if self.store is not None:
             self._load()
@@ -313,7 +328,7 @@ class Experiment:
                 if "aborted" in rec:
                     self.aborted = rec["aborted"]
                     warnings.warn(f"trial {rec['trial']} aborted, not stored nor learnt from (the next run repeats"
-                                  f" it): {rec['aborted']}", RuntimeWarning, stacklevel=2)
+                                  f" it): {rec['aborted']}", RuntimeWarning, stacklevel=3)
                     break
                 if "diverged" in rec:
                     self._tail = rec

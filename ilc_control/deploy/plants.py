@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import types
 from typing import Any
 
 import control as ct
@@ -16,7 +18,64 @@ import numpy as np
 
 from ..exceptions import DimensionError
 
-__all__ = ["as_plant"]
+__all__ = ["as_plant", "fingerprint", "value_digest"]
+
+
+def _feed(h: Any, v: Any, depth: int = 0) -> bool:
+    """Feed what identifies ``v`` to the hash ``h``; False where only its type could be told."""
+    if depth > 6:
+        h.update(b"...")
+        return False
+    if v is None or isinstance(v, (bool, int, float, complex, str, bytes)):
+        h.update(f"{type(v).__name__}:{v!r};".encode())
+        return True
+    if isinstance(v, (types.ModuleType, type)):        # a module or a class a function uses: by name
+        h.update(f"{getattr(v, '__module__', '')}.{v.__qualname__ if isinstance(v, type) else v.__name__};".encode())
+        return True
+    if isinstance(v, np.ndarray):
+        h.update(f"array{v.shape}{v.dtype};".encode())
+        h.update(np.ascontiguousarray(v).tobytes())
+        return True
+    if isinstance(v, (list, tuple)):
+        h.update(f"{type(v).__name__}[{len(v)}];".encode())
+        return all([_feed(h, x, depth + 1) for x in v])
+    if isinstance(v, dict):
+        h.update(f"dict[{len(v)}];".encode())
+        return all([_feed(h, k, depth + 1) and _feed(h, v[k], depth + 1) for k in sorted(v, key=repr)])
+    if isinstance(v, types.CodeType):
+        h.update(v.co_code + repr((v.co_names, v.co_varnames)).encode())
+        return all([_feed(h, c, depth + 1) for c in v.co_consts])
+    if isinstance(v, types.FunctionType):
+        ok = _feed(h, v.__code__, depth + 1) and _feed(h, v.__defaults__, depth + 1)
+        cells = [c.cell_contents for c in (v.__closure__ or ()) if c.cell_contents is not v]
+        return _feed(h, cells, depth + 1) and ok
+    if isinstance(v, types.MethodType):
+        return _feed(h, v.__func__, depth + 1) and _feed(h, v.__self__, depth + 1)
+    h.update(f"{type(v).__module__}.{type(v).__qualname__};".encode())
+    if callable(getattr(type(v), "__call__", None)) and isinstance(getattr(type(v), "__call__"), types.FunctionType):
+        _feed(h, type(v).__call__, depth + 1)
+    state = getattr(v, "__dict__", None)
+    return state is not None and _feed(h, state, depth + 1)
+
+
+def value_digest(v: Any) -> tuple[str, bool]:
+    """A digest of what ``v`` is (its numbers, or a function's code, defaults and captured values),
+    and whether all of it could be read (False where an object was identified by its type only)."""
+    h = hashlib.sha256()
+    ok = _feed(h, v)
+    return h.hexdigest()[:32], ok
+
+
+def fingerprint(plant: Any) -> str | None:
+    """What identifies the plant an experiment drives: a python-control system's matrices (or its
+    update and output functions' code and parameters), its states and ``x0``; an object's own
+    ``fingerprint()``; ``None`` for an object without one (its store cannot check it on resume)."""
+    if isinstance(plant, (_LinearPlant, _NonlinearPlant)):
+        return plant.fingerprint()
+    own = getattr(plant, "fingerprint", None)
+    if callable(own):
+        return f"{type(plant).__qualname__}:{own()}"
+    return None
 
 
 class _LinearPlant:
@@ -31,6 +90,9 @@ class _LinearPlant:
         if self.x0.shape != (self.A.shape[0],):
             raise DimensionError(f"x0: expected {self.A.shape[0]} initial states, got shape {np.shape(x0)}")
         self.ninputs, self.noutputs = self.B.shape[1], self.C.shape[0]
+
+    def fingerprint(self) -> str:
+        return "StateSpace:" + value_digest([self.A, self.B, self.C, self.x0])[0]
 
     def reset(self) -> np.ndarray:
         self.x = self.x0.copy()
@@ -53,6 +115,12 @@ class _NonlinearPlant:
         if self.x0.shape != (n,):
             raise DimensionError(f"x0: expected {n} initial states, got shape {np.shape(x0)}")
         self.ninputs, self.noutputs = sys.ninputs, sys.noutputs
+
+    def fingerprint(self) -> str:
+        # the functions' code and what they capture, the parameters given and the system's own
+        return "NonlinearIOSystem:" + value_digest([self.sys.updfcn, self.sys.outfcn, self.params,
+                                                    getattr(self.sys, "params", {}), self.sys.nstates,
+                                                    self.x0, self.dt, self.continuous])[0]
 
     def _y(self) -> np.ndarray:
         # strictly proper: the output of sample k does not depend on its input (zero is passed)
