@@ -3,7 +3,8 @@
 * ``Runtime.step``: microseconds per sample of the paper's Case 2 laws at tau = 4 (the budget of a
   1 kHz rig is 1000 us, the issue's target 20 us);
 * ``Experiment`` on a discrete python-control ``nlsys`` (the injection-molding plant written as one),
-  against ``ct.input_output_response`` of the same plant alone for the same samples, in this run.
+  against ``ct.input_output_response`` of the same plant alone for the same samples, in this run;
+* the same experiment with ``step_timeout`` (each plant call in a worker thread): the cost per call.
 
     python benchmarks/bench_runtime.py [--quick]
 """
@@ -62,6 +63,11 @@ def main() -> None:
     print(f"| `Experiment` on a discrete `ct.nlsys`, {trials} trials x {T} samples | {exp_time * 1e3:.1f} ms | |")
     print(f"| `ct.input_output_response` of the plant alone, the same {trials * T} samples | {io_time * 1e3:.1f} ms |"
           f" Experiment / python-control = {exp_time / io_time:.2f}x |")
+    # the watchdog's cost: the same experiment with every plant call in a worker thread (step_timeout)
+    watched = best(lambda: ilc.Experiment(g, proc, nl, step_timeout=1.0).run(trials), max(1, repeat // 2))
+    calls = trials * (T + 1 + proc.tau)
+    print(f"| the same `Experiment` with `step_timeout=1.0` | {watched * 1e3:.1f} ms |"
+          f" {(watched - exp_time) / calls * 1e6:.0f} us more per plant call |")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ sensor glitch gave 189 NaN commands and a plant raising left the experiment unab
 """
 
 import json
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -94,6 +96,46 @@ def test_a_plant_that_raises_aborts_the_trial_and_the_experiment_resumes(proc, l
     again = ilc.Experiment(law, proc, Flaky(proc), contains_delay=True, store=store).run(5)
     np.testing.assert_array_equal(again.rms, whole.rms)     # trial 2 repeated: as if nothing had happened
     np.testing.assert_array_equal(again.outputs, whole.outputs)
+
+
+class Hangs(Flaky):
+    """A rig that stops answering at (trial, t) until it is released (a cable pulled, then plugged back)."""
+
+    def __init__(self, proc, hang_at):
+        super().__init__(proc)
+        self.hang_at, self.released = hang_at, threading.Event()
+
+    def step(self, u):
+        if (self.trial, self.t + 1) == self.hang_at:
+            self.released.wait(30)
+        return super().step(u)
+
+
+def test_a_rig_that_stops_answering_aborts_the_trial_in_time_and_resumes(proc, law, tmp_path):
+    store = tmp_path / "exp.jsonl"
+    whole = ilc.Experiment(law, proc, Flaky(proc), contains_delay=True).run(4)
+    rig = Hangs(proc, hang_at=(1, 50))
+    ex = ilc.Experiment(law, proc, rig, contains_delay=True, store=store, step_timeout=0.2)
+    with pytest.warns(RuntimeWarning, match=r"trial 1 aborted.*TimeoutError: plant Hangs: step\(\) number 51"
+                                            r" after reset\(\) did not answer within 0.2 s"):
+        res = ex.run(4)
+    assert res.rms.shape == (1,) and ex.plant._late.answered.locked()   # returned while the rig still hangs
+    # still hung: the next run is refused at its first call, not queued behind the one that hangs
+    with pytest.warns(RuntimeWarning, match=r"still busy with step\(\) number 51 .* reset\(\) is not sent"):
+        assert ex.run(4).rms.shape == (1,)
+    rig.released.set()              # the late step finishes; its answer is not used
+    deadline = time.monotonic() + 20
+    while ex.plant._late is not None and ex.plant._late.answered.locked() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    again = ex.run(4)
+    np.testing.assert_array_equal(again.rms, whole.rms)     # its late answer thrown away, trial 1 repeated
+    np.testing.assert_array_equal(again.inputs, whole.inputs)
+
+
+def test_a_step_timeout_must_be_a_positive_number(proc, law):
+    for bad in (0, -1.0, float("nan"), "1"):
+        with pytest.raises((ValueError, TypeError), match="step_timeout"):
+            ilc.Experiment(law, proc, proc.plant, step_timeout=bad)
 
 
 def test_a_plant_that_blows_up_returns_the_trials_marked_diverged(proc, law):

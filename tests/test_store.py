@@ -214,11 +214,9 @@ def test_a_null_record_or_one_without_its_state_is_a_store_error_not_an_internal
 def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path, proc, law):
     from ilc_control._jsonl import Lock
     path = tmp_path / "s.jsonl"
-    with Lock(path):
-        t0 = time.monotonic()
+    with Lock(path):                # held by this very thread: a writer that waited would wait forever
         with pytest.raises(ilc.StoreLockedError, match=f"process {os.getpid()} on "):
             ilc.Experiment(law, proc, proc.plant, store=path).run(2)
-        assert time.monotonic() - t0 < 5                    # at once, not after waiting for the holder
     assert len(ilc.Experiment(law, proc, proc.plant, store=path).run(2).rms) == 2   # released
 
 

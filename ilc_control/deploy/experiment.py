@@ -32,7 +32,8 @@ from .._validation import as_int, as_positive_float, choice
 from .._jsonl import Lock
 from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, StoreWarning, UnsafeCommandError
 from ..sim.results import TrialResult
-from .plants import as_plant, fingerprint, value_digest
+from .plants import as_plant, fingerprint, profile, value_digest
+from .watchdog import Watched
 from .runtime import Runtime
 from .store import append_record, read_store
 from .adapt import check_adaptable, switch_law
@@ -48,19 +49,6 @@ STORE_SCHEMA = 2
 
 
 # -- the experiment ------------------------------------------------------------------------------
-
-def _profile(name: str, value: Any, rows: int, T: int) -> np.ndarray:
-    """An offset as ``(T, rows)``: a number, ``rows`` numbers, or ``(rows, T)`` samples."""
-    if value is None:
-        return np.zeros((T, rows))
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim <= 1 and arr.size in (1, rows):
-        return np.tile(arr.reshape(1, -1) if arr.size == rows else np.full((1, rows), float(arr)), (T, 1))
-    if arr.shape == (rows, T):
-        return arr.T.copy()
-    if rows == 1 and arr.shape == (T,):
-        return arr.reshape(T, 1)
-    raise DimensionError(f"{name}: expected a number, {rows} numbers or shape ({rows}, {T}), got shape {arr.shape}")
 
 
 class Experiment:
@@ -100,6 +88,12 @@ class Experiment:
         Start with ``law`` (certified over the process's ``tau_range``), estimate the plant's delay
         from the first trial with commands, then run a law designed and certified for that delay
         (:mod:`ilc_control.deploy.adapt`); the switch is in :attr:`switch` and the store.
+    step_timeout : float, optional
+        Seconds the plant has to answer each ``reset()`` and ``step(u)`` (a rig that stops answering):
+        its calls then run in a worker thread, and one that does not answer in time aborts the trial
+        (``TimeoutError`` in :attr:`aborted`; the completed trials stay, the next ``run`` repeats it).
+        A call still running is refused at once, not queued behind. The handoff to the thread costs
+        about 0.1 ms per call (measured in ``benchmarks/bench_runtime.py``).
 
     Examples
     --------
@@ -115,7 +109,7 @@ class Experiment:
                  store: str | Path | None = None, contains_delay: bool = False, u_offset: Any = None,
                  y_offset: Any = None, x0: Any = None, params: dict | None = None, u_min: Any = None,
                  u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None,
-                 adapt_delay: bool = False) -> None:
+                 adapt_delay: bool = False, step_timeout: float | None = None) -> None:
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
         if watch_delay is not None:
             choice("watch_delay", watch_delay, WATCH_ACTIONS)
@@ -153,8 +147,8 @@ class Experiment:
         self.noise = noise
         self.seed = as_int("seed", seed, minimum=0)
         T = process.samples
-        self.u_offset = _profile("u_offset", u_offset, process.n_inputs, T)
-        self.y_offset = _profile("y_offset", y_offset, process.n_outputs, T)
+        self.u_offset = profile("u_offset", u_offset, process.n_inputs, T)
+        self.y_offset = profile("y_offset", y_offset, process.n_outputs, T)
         self.store = None if store is None else Path(store)
         self._trials: list[dict] = []
         self._plant_name = type(plant).__name__
@@ -164,6 +158,9 @@ class Experiment:
                           " cannot check that it is the same plant (only its class is stored); give it a"
                           " fingerprint() returning what identifies it (its parameters, a serial number)",
                           StoreWarning, stacklevel=2)
+        if step_timeout is not None:
+            # the rig's every answer awaited at most this long (a worker thread; ilc_control.deploy.watchdog)
+            self.plant = Watched(self.plant, as_positive_float("step_timeout", step_timeout), self._plant_name)
         if not isinstance(adapt_delay, bool):
             raise TypeError(f"adapt_delay: expected True or False, got {adapt_delay!r}")
         self.adapt_delay = adapt_delay

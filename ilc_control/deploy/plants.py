@@ -18,7 +18,7 @@ import numpy as np
 
 from ..exceptions import DimensionError
 
-__all__ = ["as_plant", "fingerprint", "value_digest"]
+__all__ = ["as_plant", "fingerprint", "value_digest", "profile"]
 
 
 def _feed(h: Any, v: Any, depth: int = 0) -> bool:
@@ -171,3 +171,17 @@ def as_plant(plant: Any, process: Any, *, x0: Any = None, params: dict | None = 
         return plant
     raise TypeError("plant: expected a control.StateSpace, a control.NonlinearIOSystem, or an object with"
                     f" reset() and step(u) methods, got {type(plant).__name__}")
+
+
+def profile(name: str, value: Any, rows: int, T: int) -> np.ndarray:
+    """An offset as ``(T, rows)``: a number, ``rows`` numbers, or ``(rows, T)`` samples."""
+    if value is None:
+        return np.zeros((T, rows))
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim <= 1 and arr.size in (1, rows):
+        return np.tile(arr.reshape(1, -1) if arr.size == rows else np.full((1, rows), float(arr)), (T, 1))
+    if arr.shape == (rows, T):
+        return arr.T.copy()
+    if rows == 1 and arr.shape == (T,):
+        return arr.reshape(T, 1)
+    raise DimensionError(f"{name}: expected a number, {rows} numbers or shape ({rows}, {T}), got shape {arr.shape}")
