@@ -322,6 +322,28 @@ def test_a_torn_last_line_is_cut_atomically(tmp_path, stored, monkeypatch):
     assert path.read_text() == text and len(res.records) == 4
 
 
+def test_a_store_of_the_first_kind_is_read_and_written_again_sealed(tmp_path, stored, serial):
+    # as main wrote it before the checksums: kind 1, no "sum"; its points are served, not computed again
+    lines = [json.loads(x) for x in _store_lines(stored)]
+    old = [{k: v for k, v in o.items() if k != "sum"} for o in lines]
+    old[0]["kind"] = "ilc-control/sweep/1"
+    for rec in old[1:]:
+        rec["seconds"] = 12345.0                             # a time no point computed now would take
+    path = tmp_path / "s.jsonl"
+    path.write_text("".join(json.dumps(o) + "\n" for o in old))
+    res, warned = _rerun(path)
+    assert warned == [] and [r["seconds"] for r in res.records] == [12345.0] * 4
+    assert _numbers(res) == _numbers(serial)
+    new = [json.loads(x) for x in _store_lines(path)]
+    assert new[0]["kind"] == "ilc-control/sweep/2" and all("sum" in o for o in new)
+    # and a certified flag or a final RMS edited in the sealed store is dropped and computed again
+    new[1]["certified"], new[2]["rms_final_mean"] = False, 0.5 * new[2]["rms_final_mean"]
+    path.write_text("".join(json.dumps(o) + "\n" for o in new))
+    res, warned = _rerun(path)
+    assert warned and "2 line(s)" in warned[0] and "checksum does not match" in warned[0]
+    assert _numbers(res) == _numbers(serial) and [r["seconds"] for r in res.records].count(12345.0) == 2
+
+
 def test_factories_are_told_apart_or_refused():
     import functools
 
