@@ -52,6 +52,7 @@ _LAZY = {
     "TrialResult": "sim.results",
     "Runtime": "deploy.runtime",
     "Experiment": "deploy.experiment",
+    "export_controller": "deploy.export",
     "stability_along_trial": "analysis.stability",
     "finite_trial_convergence": "analysis.stability",
     "trial_convergence": "analysis.stability",

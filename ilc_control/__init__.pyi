@@ -49,6 +49,7 @@ from .model.plant import add_input_delay as add_input_delay
 from .model.plant import plant_from_tf as plant_from_tf
 from .deploy.experiment import Experiment as Experiment
 from .deploy.runtime import Runtime as Runtime
+from .deploy.export import export_controller as export_controller
 from .model.process import BatchProcess as BatchProcess
 from .model.signals import Disturbance as Disturbance
 from .model.uncertainty import NormBoundedUncertainty as NormBoundedUncertainty

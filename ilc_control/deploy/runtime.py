@@ -176,14 +176,23 @@ class Runtime:
         self._hist_pad = np.zeros((self.T + self._tau, m))
         self._hist = self._hist_pad[self._tau:]
         # the part of every command known before the trial (the learning's), per plant time
+        self._ff = self._known()
+
+    def _known(self) -> np.ndarray:
         if self.kind == "indirect":
-            self._ff = self._yr @ self._K1.T
-        elif self.trial > 0:
+            return self._yr @ self._K1.T
+        if self.trial > 0:
             e = self._e_prev
             en = np.vstack([e[1:], e[-1:]])
-            self._ff = (self._u_prev - self._xp_prev @ self._Kd1.T + e @ self._Kd2.T + (en - e) @ self._Kd3.T)
-        else:
-            self._ff = np.zeros((self.T, m))
+            return self._u_prev - self._xp_prev @ self._Kd1.T + e @ self._Kd2.T + (en - e) @ self._Kd3.T
+        return np.zeros((self.T, self.m))
+
+    @property
+    def feedforward(self) -> np.ndarray | None:
+        """Direct law: the feed-forward input of the next trial (between trials) or the running one, the
+        part of each command known before it, shape ``(m, T)`` (what a machine running the exported
+        controller is sent; None for the indirect law, whose profile is :attr:`setpoint`)."""
+        return None if self.kind != "direct" else (self._ff if self.t is not None else self._known()).T.copy()
 
     def begin_trial(self) -> np.ndarray:
         """Start a trial: returns the commands issued before it, shape ``(tau, m)`` (row ``j`` reaches
