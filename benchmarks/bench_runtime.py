@@ -63,6 +63,18 @@ def main() -> None:
     print(f"| `Experiment` on a discrete `ct.nlsys`, {trials} trials x {T} samples | {exp_time * 1e3:.1f} ms | |")
     print(f"| `ct.input_output_response` of the plant alone, the same {trials * T} samples | {io_time * 1e3:.1f} ms |"
           f" Experiment / python-control = {exp_time / io_time:.2f}x |")
+    # a cycle over OPC UA on the simulated machine (loopback): write the profile, run, read the traces
+    try:
+        from ilc_control.deploy import OpcUaPlant, SimulatedMachine
+    except ImportError:         # pragma: no cover - the [machine] extra
+        SimulatedMachine = None
+    if SimulatedMachine is not None:
+        with SimulatedMachine(proc, g) as machine:
+            plant = OpcUaPlant(machine.address)
+            cycles = best(lambda: ilc.Experiment(g, proc, plant).run(trials), max(1, repeat // 2))
+            plant.close()
+        print(f"| the same `Experiment` over OPC UA on `SimulatedMachine` (loopback) | {cycles * 1e3:.1f} ms |"
+              f" {cycles / trials * 1e3:.1f} ms per cycle; {cycles / io_time:.2f}x python-control's response |")
     # the watchdog's cost: the same experiment with every plant call in a worker thread (step_timeout)
     watched = best(lambda: ilc.Experiment(g, proc, nl, step_timeout=1.0).run(trials), max(1, repeat // 2))
     calls = trials * (T + 1 + proc.tau)

@@ -11,18 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _writable(folder: str) -> Path:
-    """The output folder, created and checked writable before any work is done."""
-    out = Path(folder)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".ilc-control-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {folder}: cannot write there ({exc.strerror or exc})") from exc
-    return out
+from ._cli import _count, _figure, _positive, _saved_law, _trials, _writable, add_machine_commands
 
 
 def _seed(text: str) -> int:
@@ -35,21 +24,6 @@ def _seed(text: str) -> int:
     return value
 
 
-def _bounded_int(minimum: int, what: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
-        return value
-    return parse
-
-
-_count = _bounded_int(0, "a non-negative integer")
-_positive = _bounded_int(1, "a positive integer")
-_trials = _bounded_int(2, "at least 2 trials")
 
 
 def _simulate(args):
@@ -113,37 +87,6 @@ def _simulate(args):
               f" {results[0].divergence_bound:g}", file=sys.stderr)
         return 3
     return 0
-
-def _figure(results, title, threshold, path):
-    """The first result's signals above, every result's RMS below, saved to ``path``."""
-    # A bare Figure needs no GUI backend and leaves pyplot's global state alone.
-    from matplotlib.figure import Figure
-
-    from .plot import plot_result, plot_rms
-
-    fig = Figure(figsize=(11, 7), layout="constrained")
-    top, bottom = fig.subfigures(2, 1)
-    plot_result(results[0], figure=top)
-    ax = bottom.subplots()
-    plot_rms(results, ax=ax, threshold=threshold)
-    ax.set_title(title, fontsize="medium")
-    fig.savefig(path, dpi=110)
-    print(f"figure saved to {path}")
-
-
-def _saved_law(path: str):
-    """A law saved as ``json.dumps(law.to_dict())``."""
-    import json
-
-    from . import law_from_dict
-
-    try:
-        return law_from_dict(json.loads(Path(path).read_text()))
-    except OSError as exc:
-        raise ValueError(f"law file {path}: cannot read it ({exc.strerror or exc})") from exc
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"law file {path}: not JSON ({exc.msg}, line {exc.lineno})") from exc
-
 
 def _certify(args):
     import dataclasses
@@ -377,6 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp = sub.add_parser("compile", help="compile the simulation kernels into numba's cache (once per install:"
                                          " later processes start at once)")
     comp.set_defaults(func=_compile)
+    add_machine_commands(sub)
     return parser
 
 

@@ -26,7 +26,7 @@ LAYERS = [
     {"deploy"},
     {"sweep"},
     {"paper"},
-    {"__main__", "__init__"},
+    {"__main__", "__init__", "_cli"},
 ]
 RANK = {part: i for i, layer in enumerate(LAYERS) for part in layer}
 

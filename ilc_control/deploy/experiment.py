@@ -19,7 +19,6 @@ refuses a store of another experiment.
 
 from __future__ import annotations
 
-import hashlib
 from collections import deque
 from pathlib import Path
 from typing import Any, Callable
@@ -32,11 +31,12 @@ from .._validation import as_int, as_positive_float, choice
 from .._jsonl import Lock
 from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, StoreWarning, UnsafeCommandError
 from ..sim.results import TrialResult
-from .plants import as_plant, fingerprint, profile, value_digest
+from .plants import as_plant, fingerprint, profile
 from .watchdog import Watched
 from .runtime import Runtime
-from .store import append_record, read_store
+from .store import append_record, experiment_identity, read_store
 from .adapt import check_adaptable, switch_law
+from .cycles import check_cycle_plant, cycle_trial
 from .watch import DelayFlag, DelayWatch
 
 #: what the delay watch does on a flag
@@ -110,6 +110,7 @@ class Experiment:
                  y_offset: Any = None, x0: Any = None, params: dict | None = None, u_min: Any = None,
                  u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None,
                  adapt_delay: bool = False, step_timeout: float | None = None) -> None:
+        # long because every argument is checked here, before anything runs or a store is touched
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
         if watch_delay is not None:
             choice("watch_delay", watch_delay, WATCH_ACTIONS)
@@ -126,7 +127,13 @@ class Experiment:
         #: the flag that stopped the last run (None if it ran to the end)
         self.stopped: dict[str, Any] | None = None
         self.process = process
-        self.plant = as_plant(plant, process, x0=x0, params=params)
+        #: a machine that runs its cycles itself (OpcUaPlant): sent a profile, it returns the cycle's traces
+        self.cycle_level = bool(getattr(plant, "cycle_level", False))
+        if self.cycle_level:
+            check_cycle_plant(plant, self.runtime, noise=noise, u_offset=u_offset, y_offset=y_offset, x0=x0,
+                              params=params, step_timeout=step_timeout, watch_delay=watch_delay,
+                              adapt_delay=adapt_delay or None)
+        self.plant = plant if self.cycle_level else as_plant(plant, process, x0=x0, params=params)
         for name in ("ninputs", "noutputs"):
             want = process.n_inputs if name == "ninputs" else process.n_outputs
             have = getattr(self.plant, name, want)
@@ -136,7 +143,7 @@ class Experiment:
             raise TypeError(f"contains_delay: expected True or False, got {contains_delay!r}")
         self.contains_delay = contains_delay
         tau_law = self.runtime.law.design_tau(process)
-        if not contains_delay and tau_law != process.tau:
+        if not contains_delay and tau_law != process.tau and not self.cycle_level:
             # without its own delay the plant gets the commands through a register of the law's length
             raise DelayMismatchError(
                 f"contains_delay=False delays the commands by the law's own delay (tau = {tau_law}); the process's"
@@ -168,27 +175,13 @@ class Experiment:
             check_adaptable(process, self.runtime)
         #: the law switched to, and after which trial (None until then)
         self.switch: dict[str, Any] | None = None
-        self._identity = self._identity_now()
+        self._identity = experiment_identity(self, STORE_SCHEMA)
 
     # -- the store ---------------------------------------------------------------------------------
     def identity(self) -> dict[str, Any]:
         """What a store must match to be resumed: the law it started with, the process, the noise and
         offsets (and, for an adapting experiment, that it adapts)."""
         return dict(self._identity)
-
-    def _identity_now(self) -> dict[str, Any]:
-        h = hashlib.sha256()
-        for a in (self.u_offset, self.y_offset):
-            h.update(np.ascontiguousarray(a).tobytes())
-        rt = self.runtime
-        return {"schema": STORE_SCHEMA, "law": rt.law.to_dict(), "process": rt.fingerprint,
-                "plant": self._plant_id or f"{self._plant_name} (not identified)",
-                "noise": self.noise if not callable(self.noise) else
-                f"{getattr(self.noise, '__qualname__', 'callable')}:{value_digest(self.noise)[0]}", "seed": self.seed,
-                "contains_delay": self.contains_delay, "offsets": h.hexdigest()[:16],
-                "u_min": None if rt.u_min is None else rt.u_min.tolist(),
-                "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0,
-                **({"adapt_delay": True} if self.adapt_delay else {})}
 
     def _load(self) -> None:
         assert self.store is not None
@@ -223,7 +216,7 @@ class Experiment:
         rt, plant, T = self.runtime, self.plant, self.process.samples
         k = rt.trial
         try:
-            return self._trial_on(rt, plant, T, k)
+            return cycle_trial(rt, plant, k) if self.cycle_level else self._trial_on(rt, plant, T, k)
         except UnsafeCommandError as exc:       # the runtime aborted the trial itself
             return {"trial": k, "aborted": str(exc)}
         except (DimensionError, TypeError):     # a plant's output of the wrong shape or type: said as it is

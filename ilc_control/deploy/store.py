@@ -11,14 +11,18 @@ on from a trial it did not compute.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .._jsonl import append, read_lines, truncate, write_atomically
 from ..exceptions import StoreError, StoreTamperedError
+from .plants import value_digest
 
-__all__ = ["read_store", "append_record"]
+__all__ = ["read_store", "append_record", "experiment_identity"]
 
 
 def append_record(path: Path, obj: dict) -> None:
@@ -71,3 +75,20 @@ def read_store(path: Path, identity: dict[str, Any]) -> list[dict]:
     if torn:
         truncate(path, lines[-1].end)       # the torn line goes; the complete trials stay
     return records
+
+
+def experiment_identity(ex: Any, schema: int) -> dict[str, Any]:
+    """What a store must match to be resumed by the experiment ``ex``: the law it started with, the
+    process, the plant's fingerprint, the noise (a callable by its code), the seed, the offsets, the limits."""
+    h = hashlib.sha256()
+    for a in (ex.u_offset, ex.y_offset):
+        h.update(np.ascontiguousarray(a).tobytes())
+    rt = ex.runtime
+    noise = ex.noise if not callable(ex.noise) else \
+        f"{getattr(ex.noise, '__qualname__', 'callable')}:{value_digest(ex.noise)[0]}"
+    return {"schema": schema, "law": rt.law.to_dict(), "process": rt.fingerprint,
+            "plant": ex._plant_id or f"{ex._plant_name} (not identified)", "noise": noise, "seed": ex.seed,
+            "contains_delay": ex.contains_delay, "offsets": h.hexdigest()[:16],
+            "u_min": None if rt.u_min is None else rt.u_min.tolist(),
+            "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0,
+            **({"adapt_delay": True} if ex.adapt_delay else {})}

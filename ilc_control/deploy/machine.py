@@ -1,0 +1,233 @@
+"""A simulated injection-molding machine behind OPC UA: the inner controller runs on the machine, the
+learning on the cell computer, as on a real one.
+
+:class:`SimulatedMachine` is an OPC UA server (asyncua, the ``[machine]`` extra) in its own thread. Each
+``StartCycle`` runs one cycle: a plant the toolbox accepts, with its own delay and noise, under the law
+within a cycle, the same description :func:`~ilc_control.export_controller` generates the machine's C and
+Structured Text from (run in Python here). Its address space, in the namespace ``urn:ilc-control:machine``:
+
+==================== ============ ==========================================================
+``Machine``          object
+``SetpointProfile``  Double[]     writable: the set-point profile of the next cycle, ``T x p``
+``PressureTrace``    Double[]     the last cycle's measured outputs, ``T x p`` (sample-major)
+``CommandTrace``     Double[]     the commands issued in it: ``tau`` before the cycle, then ``T``
+``CycleCounter``     Int64        cycles finished; a trace belongs to the counter read with it
+``CycleStatus``      Int32        the exported code's status of the last cycle (0: done)
+``StartCycle()``     method       runs one cycle, returns the new counter
+==================== ============ ==========================================================
+
+After each cycle an event is fired from ``Machine`` (as EUROMAP 83's cycle-parameters event after a
+finished cycle; EUROMAP 77 leaves direct control out, and no standard node holds a sampled trace, so
+these names are ours: :class:`~ilc_control.deploy.opcua.OpcUaPlant` maps them to a real machine's).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+import threading
+import types
+from typing import Any
+
+import numpy as np
+
+from .export import constants, state_fields
+from .export import description
+from .export.codegen import FUNCTIONS
+from .plants import as_plant
+from .runtime import Runtime
+
+__all__ = ["SimulatedMachine", "NAMESPACE", "NODES"]
+
+#: the namespace of the machine's nodes
+NAMESPACE = "urn:ilc-control:machine"
+#: the nodes' browse names, by role (a real machine's are mapped in OpcUaPlant)
+NODES = {"machine": "Machine", "setpoint": "SetpointProfile", "output": "PressureTrace", "command": "CommandTrace",
+         "counter": "CycleCounter", "status": "CycleStatus", "start": "StartCycle"}
+
+
+def free_address(host: str = "127.0.0.1") -> str:
+    """An ``opc.tcp`` address on a port free now (the system's choice)."""
+    with socket.socket() as s:
+        s.bind((host, 0))
+        port = s.getsockname()[1]
+    return f"opc.tcp://{host}:{port}/ilc-control/machine/"
+
+
+class _Controller:
+    """The law within a cycle as the machine runs it: the exported code's description, in Python."""
+
+    def __init__(self, rt: Runtime) -> None:
+        self.c = c = constants(rt)
+        g = {**vars(description), **c, "isfinite": math.isfinite}
+        self.fns = {n: types.FunctionType(getattr(description, n).__code__, g) for n in FUNCTIONS}
+        g.update(self.fns)
+        self.s = types.SimpleNamespace(**{n: (np.zeros(k) if k else 0) for n, _, k in state_fields(c)})
+        self.fns["init"](self.s)
+
+
+class SimulatedMachine:
+    """An OPC UA server standing in for an injection-molding machine (see the module's table).
+
+    Parameters
+    ----------
+    process : BatchProcess
+        The model: trial length and, unless ``plant`` is given, the plant (with the process's delay).
+    law : IndirectLaw or DirectLaw, or a design carrying one
+        The law whose within-cycle part the machine's controller runs.
+    plant : optional
+        What the machine is: a python-control system or a ``reset()/step(u)`` object, with its own
+        input delay (default: the process's plant behind its nominal delay).
+    noise : float
+        Standard deviation of the measurement noise on the pressure trace (seeded per cycle).
+    address : str, optional
+        ``opc.tcp://host:port/path``; a free port on 127.0.0.1 when None.
+    u_min, u_max : optional
+        The machine's actuator limits (in its controller, as the exported code applies them).
+
+    The server starts at construction and runs in its own thread; use it as a context manager or call
+    :meth:`stop`.
+    """
+
+    def __init__(self, process: Any, law: Any, plant: Any = None, *, noise: float = 0.0, address: str | None = None,
+                 u_min: Any = None, u_max: Any = None, seed: int = 0) -> None:
+        try:
+            import asyncua  # noqa: F401
+        except ImportError as exc:        # pragma: no cover - the extra is installed with the tests
+            raise ImportError("SimulatedMachine needs asyncua: pip install 'ilc-control[machine]'") from exc
+        from .._validation import as_int, as_positive_float
+        from ..model.plant import add_input_delay
+
+        self.process = process
+        self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max)
+        self.kind = self.runtime.kind
+        if self.kind != "indirect":
+            raise ValueError("law: the machine runs the indirect law's inner loop (the learning changes only its"
+                             " set-point profile between cycles); got a direct law")
+        self._controller = _Controller(self.runtime)
+        if plant is None:
+            plant = add_input_delay(process.plant, process.tau)
+        self.plant = as_plant(plant, process, x0=None, params=None)
+        self.noise = as_positive_float("noise", noise, allow_zero=True)
+        self.seed = as_int("seed", seed, minimum=0)
+        self.address = address or free_address()
+        self.cycles = 0
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._serve, name="simulated machine", daemon=True)
+        self._thread.start()
+        self._ready.wait(30)
+        if self._error is not None:
+            raise OSError(f"SimulatedMachine: the server did not start on {self.address} ({self._error})")
+        if not self._ready.is_set():
+            raise TimeoutError(f"SimulatedMachine: the server did not start on {self.address} within 30 s")
+
+    # -- the cycle ---------------------------------------------------------------------------------------
+    def run_cycle(self, profile: np.ndarray, feedback: int = 1) -> tuple[np.ndarray, np.ndarray, int]:
+        """One cycle on the machine's side: the traces (``T x p`` outputs, ``tau + T`` commands) and the
+        exported code's status. (Called by ``StartCycle``; usable without the server.)"""
+        ctl, c = self._controller, self._controller.c
+        T, p, m, lead = c["T"], c["P"], c["M"], c["LEAD"]
+        early = np.zeros(lead * m + 1)
+        y_out, u_out = np.zeros((T, p)), np.zeros((lead + T, m))
+        rng = np.random.default_rng([self.seed, self.cycles])
+        plant = self.plant
+        y = np.asarray(plant.reset(), dtype=float).reshape(-1)
+        status = ctl.fns["begin_cycle"](ctl.s, np.ascontiguousarray(profile, dtype=float).ravel(), int(feedback), early)
+        if status == 0:
+            u_out[:lead] = early[:lead * m].reshape(lead, m)
+            for j in range(lead):               # the commands issued before the cycle, the plant at rest
+                y = np.asarray(plant.step(u_out[j]), dtype=float).reshape(-1)
+            for t in range(T):
+                measured = y + (self.noise * rng.standard_normal(p) if self.noise else 0.0)
+                y_out[t] = measured
+                u = np.zeros(m)
+                status = ctl.fns["step"](ctl.s, measured, u)
+                if status != 0:
+                    break                       # the machine's safe state: no command more this cycle
+                u_out[lead + t] = u
+                y = np.asarray(plant.step(u), dtype=float).reshape(-1)
+        return y_out, u_out, int(status)
+
+    # -- the server ----------------------------------------------------------------------------------------
+    def _serve(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        try:
+            self._loop.run_until_complete(self._start())
+        except BaseException as exc:        # reported to the constructor
+            self._error = exc
+            self._ready.set()
+            return
+        self._ready.set()
+        self._loop.run_forever()
+
+    async def _start(self) -> None:
+        from asyncua import Server, ua
+
+        server = Server()
+        await server.init()
+        server.set_endpoint(self.address)
+        server.set_server_name("ilc-control simulated injection-molding machine")
+        idx = await server.register_namespace(NAMESPACE)
+        machine = await server.nodes.objects.add_object(idx, NODES["machine"])
+        c = self._controller.c
+        T, p, m, lead = c["T"], c["P"], c["M"], c["LEAD"]
+
+        async def var(role: str, value: Any, vtype: Any, writable: bool = False) -> Any:
+            node = await machine.add_variable(idx, NODES[role], ua.Variant(value, vtype))
+            if writable:
+                await node.set_writable()
+            return node
+
+        d = ua.VariantType.Double
+        self._nodes = {
+            "setpoint": await var("setpoint", [0.0] * (T * p), d, True),
+            "output": await var("output", [0.0] * (T * p), d),
+            "command": await var("command", [0.0] * ((lead + T) * m), d),
+            "counter": await var("counter", 0, ua.VariantType.Int64),
+            "status": await var("status", 0, ua.VariantType.Int32)}
+        events = await server.get_event_generator(emitting_node=machine.nodeid)
+        lock = asyncio.Lock()
+
+        async def start_cycle(parent: Any) -> list:
+            async with lock:                # one cycle at a time, as a machine runs them
+                profile = np.array(await self._nodes["setpoint"].read_value(), dtype=float)
+                y, u, status = self.run_cycle(profile)
+                self.cycles += 1
+                await self._nodes["output"].write_value(ua.Variant(y.ravel().tolist(), d))
+                await self._nodes["command"].write_value(ua.Variant(u.ravel().tolist(), d))
+                await self._nodes["status"].write_value(ua.Variant(status, ua.VariantType.Int32))
+                # the counter last: a client that sees it has the traces of that cycle
+                await self._nodes["counter"].write_value(ua.Variant(self.cycles, ua.VariantType.Int64))
+                events.event.Message = ua.LocalizedText(f"cycle {self.cycles} finished, status {status}")
+                await events.trigger()
+                return [ua.Variant(self.cycles, ua.VariantType.Int64)]
+
+        await machine.add_method(idx, NODES["start"], start_cycle, [], [ua.VariantType.Int64])
+        await server.start()
+        self._server = server
+
+    def stop(self) -> None:
+        """Stop the server (the thread ends with it)."""
+        if not self._thread.is_alive():
+            return
+
+        async def halt() -> None:
+            await self._server.stop()
+
+        try:
+            asyncio.run_coroutine_threadsafe(halt(), self._loop).result(10)
+        finally:
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(10)
+
+    def __enter__(self) -> "SimulatedMachine":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+    def __repr__(self) -> str:
+        return f"SimulatedMachine({self.kind} law, tau={self.process.tau}, {self.address}, {self.cycles} cycle(s))"
