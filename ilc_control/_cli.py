@@ -91,7 +91,7 @@ def _machine(args: argparse.Namespace) -> int:
     delay = proc.tau if args.delay is None else args.delay
     limits = {} if args.u_limit is None else {"u_min": -args.u_limit, "u_max": args.u_limit}
     machine = SimulatedMachine(proc, law, add_input_delay(proc.plant, delay), noise=args.noise,
-                               address=args.address, **limits)
+                               address=args.address, cycle_time=args.cycle_time, **limits)
     print(f"simulated machine at {machine.address} (tau = {delay}, noise {args.noise:g}); serving until"
           " stopped (Ctrl-C or SIGTERM)", flush=True)
     stop = {"now": False}
@@ -146,6 +146,7 @@ def add_machine_commands(sub: Any) -> None:
             p.add_argument("--noise", type=float, default=0.0, help="measurement noise, standard deviation")
             p.add_argument("--address", default=None, help="opc.tcp://host:port/path (default a free port on"
                            " 127.0.0.1)")
+            p.add_argument("--cycle-time", type=float, default=0.0, help="seconds a cycle takes (default 0)")
         else:
             p.add_argument("--address", required=True, help="the machine's opc.tcp:// address")
             p.add_argument("--trials", type=_trials, default=30, help="cycles to learn over (default 30)")

@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -95,20 +96,19 @@ def _serve(address, *extra):
     return server
 
 
-def test_a_machine_killed_mid_run_resumes_from_the_store_bit_for_bit(tmp_path, proc, law, whole):
+def test_a_machine_killed_mid_cycle_resumes_from_the_store(tmp_path, proc, law, whole):
     address, store = free_address(), tmp_path / "run.jsonl"
-    server = _serve(address)
+    server = _serve(address, "--cycle-time", "0.4")
     try:
         def kill_at_three(k, rms, rt):
-            if k == 3:
-                os.kill(server.pid, signal.SIGKILL)         # gone with the next cycle on its way
-                server.wait(10)
+            if k == 3:                                      # killed half-way through cycle 4 (0.4 s each)
+                threading.Timer(0.2, os.kill, (server.pid, signal.SIGKILL)).start()
 
         plant = OpcUaPlant(address, timeout=3.0)
         with pytest.warns(RuntimeWarning, match="trial 4 aborted.*OpcUaPlant: a cycle on .* failed twice"):
             first = ilc.Experiment(law, proc, plant, store=store, **LIMITS).run(10, callback=kill_at_three)
         plant.close()
-        assert first.rms.shape == (4,)
+        assert first.rms.shape == (4,) and server.wait(10) == -signal.SIGKILL
         server = _serve(address)                            # the machine back, at its address
         plant = OpcUaPlant(address, timeout=3.0)
         again = ilc.Experiment(law, proc, plant, store=store, **LIMITS).run(10)

@@ -83,6 +83,9 @@ class SimulatedMachine:
         Standard deviation of the measurement noise on the pressure trace (seeded per cycle).
     address : str, optional
         ``opc.tcp://host:port/path``; a free port on 127.0.0.1 when None.
+    cycle_time : float
+        Seconds a cycle takes on the machine (a real one takes seconds): the traces and the counter are
+        written that long after ``StartCycle`` is called, so a client waits as it would on a machine.
     u_min, u_max : optional
         The machine's actuator limits (in its controller, as the exported code applies them).
 
@@ -91,7 +94,7 @@ class SimulatedMachine:
     """
 
     def __init__(self, process: Any, law: Any, plant: Any = None, *, noise: float = 0.0, address: str | None = None,
-                 u_min: Any = None, u_max: Any = None, seed: int = 0) -> None:
+                 u_min: Any = None, u_max: Any = None, seed: int = 0, cycle_time: float = 0.0) -> None:
         try:
             import asyncua  # noqa: F401
         except ImportError as exc:        # pragma: no cover - the extra is installed with the tests
@@ -111,6 +114,7 @@ class SimulatedMachine:
         self.plant = as_plant(plant, process, x0=None, params=None)
         self.noise = as_positive_float("noise", noise, allow_zero=True)
         self.seed = as_int("seed", seed, minimum=0)
+        self.cycle_time = as_positive_float("cycle_time", cycle_time, allow_zero=True)
         self.address = address or free_address()
         self.cycles = 0
         self._ready = threading.Event()
@@ -195,6 +199,8 @@ class SimulatedMachine:
             async with lock:                # one cycle at a time, as a machine runs them
                 profile = np.array(await self._nodes["setpoint"].read_value(), dtype=float)
                 y, u, status = self.run_cycle(profile)
+                if self.cycle_time:
+                    await asyncio.sleep(self.cycle_time)        # the cycle runs on the machine meanwhile
                 self.cycles += 1
                 await self._nodes["output"].write_value(ua.Variant(y.ravel().tolist(), d))
                 await self._nodes["command"].write_value(ua.Variant(u.ravel().tolist(), d))
