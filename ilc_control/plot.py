@@ -12,6 +12,7 @@ from typing import Any
 
 import control as ct
 import matplotlib.pyplot as plt
+from matplotlib.ticker import MaxNLocator
 import numpy as np
 
 __all__ = ["plot_result", "plot_rms", "plot_trials", "plot_sweep", "control_plot"]
@@ -30,8 +31,9 @@ def control_plot(axes: Any, figure: Any = None) -> ct.ControlPlot:
 
 
 def plot_rms(results: Any, *, ax: Any = None, labels: list[str] | None = None, threshold: float | None = None,
-             logy: bool = True) -> Any:
-    """RMS (57) against trial number for one or several results.
+             logy: bool = True, unit: str | None = None) -> Any:
+    """The RMS tracking error of each trial (the paper's (57)) against the trial number, for one or
+    several results; ``unit`` is the output's (e.g. ``"bar"``), written on the axis.
 
     With several realisations the mean is drawn, and the band between the
     smallest and largest RMS is shaded.
@@ -53,7 +55,8 @@ def plot_rms(results: Any, *, ax: Any = None, labels: list[str] | None = None, t
     if logy:
         ax.set_yscale("log")
     ax.set_xlabel("trial k")
-    ax.set_ylabel("RMS tracking error (57)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))     # trials are counted, not measured
+    ax.set_ylabel("RMS tracking error" + (f" [{unit}]" if unit else ""))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return control_plot(ax)
@@ -66,7 +69,7 @@ def _default_trials(result):
 
 
 def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | None = None, realisation: int = 0,
-                ax: Any = None, title: str | None = None) -> Any:
+                ax: Any = None, title: str | None = None, unit: str | None = None) -> Any:
     """One signal (``"outputs"``, ``"inputs"``, ``"setpoints"`` or ``"errors"``) of selected trials.
 
     Outputs are drawn against the reference.
@@ -90,8 +93,9 @@ def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | Non
         ax.plot(result.time, yk, lw=1, label=f"trial {k}")
     label = {"outputs": "output y", "inputs": "input u (as applied)", "setpoints": "set-point $y_r$",
              "errors": "error e"}[signal]
-    ax.set_xlabel("sample t")
-    ax.set_ylabel(label)
+    ax.set_xlabel("sample t (samples within the trial)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(label + (f" [{unit}]" if unit else ""))
     ax.set_title(title or f"{result.law} ILC, tau={result.tau}, uncertainty: {result.uncertainty}",
                  fontsize="medium")
     ax.grid(True, alpha=0.3)
@@ -100,7 +104,7 @@ def plot_trials(result: Any, *, signal: str = "outputs", trials: list[int] | Non
 
 
 def plot_result(result: Any, *, trials: list[int] | None = None, realisation: int = 0,
-                figure: Any = None) -> Any:
+                figure: Any = None, unit: str | None = None) -> Any:
     """Two panels: RMS against trial, and outputs of selected trials against the reference (the RMS
     alone for a run made with ``keep="rms"``).
 
@@ -111,6 +115,8 @@ def plot_result(result: Any, *, trials: list[int] | None = None, realisation: in
         Trials whose outputs are drawn (default: 0, 1, 2, 3 and the last).
     realisation : int
         Which realisation to draw the outputs of, when there are several.
+    unit : str, optional
+        The output's unit (``"bar"`` for a nozzle pressure), written on both axes.
 
     Returns
     -------
@@ -120,12 +126,12 @@ def plot_result(result: Any, *, trials: list[int] | None = None, realisation: in
     if result.keep == "rms":        # no signal kept: the RMS panel alone
         fig = figure or plt.figure(figsize=(6, 4), layout="constrained")
         ax = fig.subplots()
-        plot_rms(result, ax=ax)
+        plot_rms(result, ax=ax, unit=unit)
         return control_plot(ax, fig)
     fig = figure or plt.figure(figsize=(11, 4), layout="constrained")
     ax_rms, ax_y = fig.subplots(1, 2)
-    plot_rms(result, ax=ax_rms)
-    plot_trials(result, trials=trials, realisation=realisation, ax=ax_y)
+    plot_rms(result, ax=ax_rms, unit=unit)
+    plot_trials(result, trials=trials, realisation=realisation, ax=ax_y, unit=unit)
     return control_plot([[ax_rms, ax_y]], fig)
 
 
@@ -149,7 +155,7 @@ def plot_sweep(result: Any, measures: Any = ("certified", "rms_final_mean"), *, 
     certified for) is drawn over each map as a line. Parameters swept besides ``x``, ``y`` and the law
     are fixed with ``where={"disturbance": "repetitive", ...}``.
     """
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import ListedColormap, LogNorm
 
     if isinstance(measures, str):
         measures = (measures,)
@@ -173,11 +179,19 @@ def plot_sweep(result: Any, measures: Any = ("certified", "rms_final_mean"), *, 
             xs, ys, grid = _sweep_grid(rows, measure, x, y)
             logscale = "rms" in measure and np.any(grid > 0)
             norm = LogNorm(vmin=np.nanmin(grid[grid > 0]), vmax=np.nanmax(grid)) if logscale else None
-            # no value (grey): the point has no design, or did not simulate
-            cmap = plt.get_cmap("viridis_r" if logscale else "RdYlGn").with_extremes(bad="lightgrey")
+            # no value (grey): the point has no design, or did not simulate. A yes/no measure gets two
+            # colours and a key that says which is which, not a colour scale between them
+            boolean = not logscale and set(np.unique(grid[~np.isnan(grid)])) <= {0.0, 1.0}
+            cmap = (ListedColormap(["#d7301f", "#1a9850"]) if boolean else
+                    plt.get_cmap("viridis_r" if logscale else "RdYlGn")).with_extremes(bad="lightgrey")
             mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(grid), shading="nearest", norm=norm, cmap=cmap,
                                  vmin=None if logscale else 0, vmax=None if logscale else 1)
-            fig.colorbar(mesh, ax=ax, label=measure)
+            bar = fig.colorbar(mesh, ax=ax, label=measure)
+            if boolean:
+                bar.set_ticks([0.25, 0.75], labels=[f"not {measure}", measure])
+            # the swept values themselves on the axes: each cell is one point of the grid
+            ax.set_xticks(xs, [f"{v:g}" for v in xs])
+            ax.set_yticks(ys, [f"{v:g}" for v in ys])
             if y == "radius":
                 bound = {r[x]: r["stabilisability_radius"] for r in rows if r.get("stabilisability_radius")}
                 if bound:

@@ -236,6 +236,18 @@ def _loaded_after(code):
     return out.stdout.split()
 
 
+def test_figures_say_quantities_and_units_and_count_trials_in_integers(proc):
+    import matplotlib
+    matplotlib.use("Agg")
+    res = ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "indirect")).run(trials=5)
+    ax_rms, ax_y = res.plot(unit="bar").axes[0]
+    assert ax_rms.get_ylabel() == "RMS tracking error [bar]" and "(57)" not in ax_rms.get_ylabel()
+    assert ax_y.get_ylabel() == "output y [bar]" and ax_y.get_xlabel().startswith("sample t")
+    ax_rms.figure.canvas.draw()
+    ticks = [t for t in ax_rms.get_xticks() if ax_rms.get_xlim()[0] <= t <= ax_rms.get_xlim()[1]]
+    assert ticks and all(float(t).is_integer() for t in ticks)      # no trial 2.5
+
+
 def test_import_does_not_load_picos_or_matplotlib():
     assert _loaded_after("import ilc_control") == ["False", "False", "False"]
     # simulating needs python-control (which loads matplotlib itself), never PICOS

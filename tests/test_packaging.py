@@ -49,7 +49,8 @@ def _extra(name):
 
 # The tools whose new releases can turn a green suite red without a change of ours: mypy 2.5 did
 # (three arg-type errors that 2.4 did not report), and the docs build runs with warnings as errors.
-CHECKERS = {"mypy", "pytest", "hypothesis", "sphinx", "myst-nb", "numpydoc", "furo", "nbclient", "twine"}
+CHECKERS = {"mypy", "pytest", "hypothesis", "sphinx", "myst-nb", "numpydoc", "furo", "nbclient", "twine", "pytest-xdist",
+            "blark"}
 
 
 @pytest.mark.parametrize("extra", ["test", "docs"])

@@ -201,6 +201,12 @@ def test_records_as_a_data_frame_and_heat_maps(serial):
     cplt = serial.plot("certified", "rms_final_mean")
     assert cplt.axes.shape == (2, 1)          # one row per measure, one column per law
     assert len([a for a in cplt.figure.axes if a.get_label() != "<colorbar>"]) == 2
+    # the cells at the swept values, not an axis from tau = -2; certified said in two colours with a key
+    top = cplt.axes[0, 0]
+    assert list(top.get_xticks()) == [2, 4] and list(top.get_yticks()) == [0.1, 0.3]
+    key = [a for a in cplt.figure.axes if a.get_label() == "<colorbar>"][0]
+    assert [t.get_text() for t in key.get_yticklabels()] == ["not certified", "certified"]
+    assert top.collections[0].get_cmap().N == 2
     with pytest.raises(ValueError, match="speed: not a swept parameter"):
         serial.plot("certified", x="speed")
 
