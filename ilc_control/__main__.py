@@ -182,15 +182,20 @@ def _radii(text: str) -> list[float]:
 def _sweep(args):
     from matplotlib.figure import Figure
 
+    from .model.files import load_process, process_factory
     from .paper.cases import injection_molding
     from .sweep import Sweep
 
-    alpha = injection_molding().alpha
+    factory = process_factory(args.process) if args.process else injection_molding
+    base = load_process(args.process) if args.process else injection_molding()
+    if args.tau is None:                # your own process: its own delay; the paper's: 0, 4 and 10
+        args.tau = [base.tau] if args.process else [0, 4, 10]
+    alpha = base.alpha
     long = [t for t in args.tau if t > alpha]
     if long:                # refused before any work, not one error record per point
         raise ValueError(f"--tau: delays {long} are longer than the trial (alpha = {alpha} samples)")
     out = _writable(args.out)
-    sweep = Sweep(injection_molding, tau=args.tau, radius=args.radius, laws=args.laws.split(","),
+    sweep = Sweep(factory, tau=args.tau, radius=args.radius, laws=args.laws.split(","),
                   disturbance=args.disturbance, realisations=args.realisations, trials=args.trials, seed=args.seed)
     client = None
     if args.scheduler:
@@ -288,7 +293,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_reproduce)
     sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
                                       " resumes from the records already in --out")
-    sw.add_argument("--tau", type=_taus, default=[0, 4, 10], help="delays: first:last[:step] or a,b,c (default 0,4,10)")
+    sw.add_argument("--tau", type=_taus, default=None, help="delays: first:last[:step] or a,b,c (default 0,4,10;"
+                                                              " with --process its own)")
+    sw.add_argument("--process", default=None,
+                    help="your own process: a JSON file (ilc's process.to_dict()) or package.module:factory, a"
+                         " function of tau (default: the paper's injection-molding case)")
     sw.add_argument("--radius", type=_radii, default=[0.1, 0.3, 0.5],
                     help="uncertainty radii: first:last:count or a,b,c (default 0.1,0.3,0.5)")
     sw.add_argument("--laws", default="indirect,direct", help="indirect, direct or both (default indirect,direct)")

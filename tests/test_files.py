@@ -125,3 +125,26 @@ def test_simulate_your_own_law_on_your_own_process(tmp_path, capsys):
     rows = [line.split() for line in out.splitlines() if line.split()[:1] and line.split()[0].isdigit()]
     np.testing.assert_allclose([float(r[1]) for r in rows], rms, rtol=1e-5)
     assert "mine.json on injection" in out and (tmp_path / "mine_tau6.png").stat().st_size > 5000
+
+
+def test_sweep_takes_your_own_process(tmp_path, capsys):
+    # a process file: the sweep runs its points at the delays asked for (and at its own without --tau)
+    proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), name="my nozzle")
+    (tmp_path / "p.json").write_text(json.dumps(proc.to_dict()))
+    args = ["sweep", "--process", str(tmp_path / "p.json"), "--radius", "0.1", "--laws", "indirect",
+            "--realisations", "2", "--trials", "3", "--workers", "1", "--no-progress"]
+    assert main(args + ["--tau", "2,4", "--out", str(tmp_path / "a")]) == 0
+    recs = [json.loads(x) for x in (tmp_path / "a" / "sweep.jsonl").read_text().splitlines()[1:]]
+    assert [r["tau"] for r in recs] == [2, 4] and all(r["status"] == "designed" for r in recs)
+    # the same numbers as the sweep of the same process in code
+    same = ilc.Sweep(ilc.cases.injection_molding, tau=[2, 4], radius=[0.1], realisations=2, trials=3).run(
+        workers=1, progress=False)
+    assert [r["rms_final_mean"] for r in recs] == [r["rms_final_mean"] for r in same.records]
+    assert main(args + ["--out", str(tmp_path / "b")]) == 0
+    assert [json.loads(x)["tau"] for x in (tmp_path / "b" / "sweep.jsonl").read_text().splitlines()[1:]] == [4]
+    # a delay longer than this process's trial, and a file that is not one, are one-line errors
+    assert main(args + ["--tau", "250", "--out", str(tmp_path / "c")]) == 2
+    (tmp_path / "bad.json").write_text("{")
+    assert main(args[:2] + [str(tmp_path / "bad.json")] + args[3:] + ["--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "--tau: delays [250] are longer than the trial (alpha = 200 samples)" in err and "not JSON" in err

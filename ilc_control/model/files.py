@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import importlib
 import json
 from pathlib import Path
@@ -11,7 +13,7 @@ from typing import Any
 
 from .process import BatchProcess
 
-__all__ = ["load_process"]
+__all__ = ["load_process", "process_at", "process_factory"]
 
 
 def load_process(ref: str) -> BatchProcess:
@@ -38,3 +40,25 @@ def load_process(ref: str) -> BatchProcess:
     if not isinstance(proc, BatchProcess):
         raise TypeError(f"process {ref}: the factory returned a {type(proc).__name__}, expected a BatchProcess")
     return proc
+
+
+def process_at(ref: str, tau: int | None = None) -> BatchProcess:
+    """The process of ``ref`` (as :func:`load_process`) with its delay set to ``tau`` (its own if None): a
+    sweep's factory for a process file, ``functools.partial(process_at, "plant.json")``, which a store can
+    name and a worker process can import."""
+    proc = load_process(ref)
+    if tau is None or tau == proc.tau:
+        return proc
+    return dataclasses.replace(proc, tau=int(tau), tau_range=None, delay_varies="constant")   # the point: one delay
+
+
+def process_factory(ref: str) -> Any:
+    """A sweep's factory for ``--process``: a ``module:factory`` reference is that factory, a JSON file
+    :func:`process_at` bound to it."""
+    path = Path(ref)
+    if path.suffix.lower() == ".json" or path.exists():
+        load_process(ref)                   # a bad file refused now, not at every point
+        return functools.partial(process_at, str(path.resolve()))
+    module, _, name = ref.partition(":")
+    load_process(ref)
+    return getattr(importlib.import_module(module), name)
