@@ -48,6 +48,11 @@ CASES = {
     "indirect_tau10": lambda: (ilc.cases.paper_gains(2, "indirect"), ilc.cases.injection_molding(tau=10), {}),
     "mimo": lambda: (*_mimo(), dict(u_max=[5.0, 3.0])),
 }
+# every other law of the paper, without limits (Cases 2 and 3 at tau = 4, and the direct law at tau = 10)
+for _case, _kind, _tau in ((2, "indirect", 4), (2, "direct", 4), (3, "indirect", 4), (3, "direct", 4),
+                           (2, "direct", 10), (3, "indirect", 10), (3, "direct", 10)):
+    CASES[f"case{_case}_{_kind}_tau{_tau}"] = (lambda c=_case, k=_kind, t=_tau: (
+        ilc.cases.paper_gains(c, k), ilc.cases.injection_molding(tau=t), {}))
 
 
 def _description(c):
