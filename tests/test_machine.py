@@ -56,6 +56,21 @@ def test_learning_over_opc_ua_is_the_sample_level_experiment(machine, proc, law,
     assert res.rms[-1] < 0.05 * res.rms[0]                  # it learns
 
 
+def test_the_direct_law_learns_over_opc_ua_as_in_process(proc):
+    # its learning reads the machine's commands and predicted states (FeedforwardProfile in, PredictedTrace out)
+    law = ilc.cases.paper_gains(1, "direct")
+    with SimulatedMachine(proc, law, **LIMITS) as m:
+        plant = OpcUaPlant(m.address)
+        try:
+            res = ilc.Experiment(law, proc, plant, feedback_trial0=True, **LIMITS).run(8)
+        finally:
+            plant.close()
+    here = ilc.Experiment(law, proc, proc.plant, feedback_trial0=True, **LIMITS).run(8)
+    assert res.status == "ok"
+    np.testing.assert_allclose(res.rms, here.rms, rtol=1e-10)
+    np.testing.assert_allclose(res.inputs, here.inputs, rtol=1e-10, atol=1e-10 * np.max(np.abs(here.inputs)))
+
+
 def test_a_machine_running_another_law_is_refused_not_learnt_on(machine, proc):
     other = ilc.cases.paper_gains(2, "indirect")
     plant = OpcUaPlant(machine.address)
@@ -75,10 +90,6 @@ def test_bad_machines_and_plants_are_clear_errors(proc, law):
     plant = OpcUaPlant("opc.tcp://127.0.0.1:4840/")
     with pytest.raises(ValueError, match="noise: not for a cycle-level plant"):
         ilc.Experiment(law, proc, plant, noise=0.1)
-    with pytest.raises(ValueError, match="runs the indirect law"):
-        ilc.Experiment(ilc.cases.paper_gains(1, "direct"), proc, plant)
-    with pytest.raises(ValueError, match="the machine runs the indirect law's inner loop"):
-        SimulatedMachine(proc, ilc.cases.paper_gains(1, "direct"))
     # nobody at the address: the trial is aborted with what happened, nothing hangs
     dead = OpcUaPlant(free_address(), timeout=2.0)
     with pytest.warns(RuntimeWarning, match="trial 0 aborted.*cannot connect"):

@@ -1,8 +1,10 @@
 """One trial of an experiment on a cycle-level plant (a machine whose own controller runs the cycle).
 
-The cell computer sends the profile the learning law computed, the machine runs the cycle under the law
-within a cycle (the exported code) and returns its traces; the runtime is then fed the measured trace
-sample by sample, issues the commands the machine should have issued, and learns. Those commands are
+The cell computer sends the profile the learning law computed (the indirect law's set-point, the direct
+law's feed-forward), the machine runs the cycle under the law within a cycle (the exported code) and
+returns its traces; the runtime is then fed the measured trace sample by sample, issues the commands the
+machine should have issued, and learns from what the machine did (its commands, and the direct law's
+predicted states). Those commands are
 compared with the machine's: a machine running another law (another delay, other gains, its own limits)
 is refused, the trial aborted, rather than learnt on from.
 """
@@ -30,14 +32,11 @@ def _growth(rt: Runtime) -> float:
 
 
 def check_cycle_plant(plant: Any, rt: Runtime, **given: Any) -> None:
-    """Refuse what an experiment on a cycle-level plant cannot do: the sample-level options, a direct law."""
+    """Refuse what an experiment on a cycle-level plant cannot do: the sample-level options."""
     named = [n for n, v in given.items() if v is not None]
     if named:
         raise ValueError(f"{', '.join(named)}: not for a cycle-level plant ({type(plant).__name__}), which"
                          " runs its cycles itself (its noise, delay and timing are the machine's)")
-    if rt.kind != "indirect":
-        raise ValueError(f"law: a cycle-level plant ({type(plant).__name__}) runs the indirect law, whose"
-                         " learning changes only the set-point profile between cycles; got a direct law")
 
 
 def cycle_trial(rt: Runtime, plant: Any, k: int) -> dict:
@@ -69,6 +68,11 @@ def cycle_trial(rt: Runtime, plant: Any, k: int) -> dict:
         return {"trial": k, "aborted": f"the machine's controller issued other commands than this law's (first at"
                 f" t = {at - lead}: {u[at].tolist()} where the law issues {mine[at].tolist()}): it runs another law,"
                 " delay or limits; not learnt on"}
+    # the learning reads what the machine did, not the replay: its commands (and, for the direct law,
+    # its predicted states), which a controller unstable in itself may have drifted from by round-off
+    rt._hist[:] = u[:T]
+    if rt.kind == "direct":
+        rt._xp_now[:] = np.asarray(plant.predicted, dtype=float).reshape(T, -1)
     rms = rt.end_trial()
     # what acted on the plant at t: the command issued tau samples before (the first tau before the cycle)
     return {"trial": k, "rms": rms, "outputs": y.T.tolist(), "inputs": u[:T].T.tolist(),

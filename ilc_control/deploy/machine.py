@@ -8,7 +8,11 @@ Structured Text from (run in Python here). Its address space, in the namespace `
 
 ==================== ============ ==========================================================
 ``Machine``          object
-``SetpointProfile``  Double[]     writable: the set-point profile of the next cycle, ``T x p``
+``SetpointProfile``  Double[]     writable: the indirect law's set-point profile, ``T x p``
+``FeedforwardProfile`` Double[]   writable: the direct law's feed-forward input, ``T x m``
+``FeedbackOn``       Int32        writable: the direct law's feedback in this cycle (0 on trial 0)
+``PredictedTrace``   Double[]     the direct law's predicted state per sample, ``T x n`` (its learning
+                                  reads it)
 ``PressureTrace``    Double[]     the last cycle's measured outputs, ``T x p`` (sample-major)
 ``CommandTrace``     Double[]     the commands issued in it: ``tau`` before the cycle, then ``T``
 ``CycleCounter``     Int64        cycles finished; a trace belongs to the counter read with it
@@ -43,7 +47,8 @@ __all__ = ["SimulatedMachine", "NAMESPACE", "NODES"]
 #: the namespace of the machine's nodes
 NAMESPACE = "urn:ilc-control:machine"
 #: the nodes' browse names, by role (a real machine's are mapped in OpcUaPlant)
-NODES = {"machine": "Machine", "setpoint": "SetpointProfile", "output": "PressureTrace", "command": "CommandTrace",
+NODES = {"machine": "Machine", "setpoint": "SetpointProfile", "feedforward": "FeedforwardProfile",
+         "feedback": "FeedbackOn", "predicted": "PredictedTrace", "output": "PressureTrace", "command": "CommandTrace",
          "counter": "CycleCounter", "status": "CycleStatus", "start": "StartCycle"}
 
 
@@ -105,9 +110,6 @@ class SimulatedMachine:
         self.process = process
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max)
         self.kind = self.runtime.kind
-        if self.kind != "indirect":
-            raise ValueError("law: the machine runs the indirect law's inner loop (the learning changes only its"
-                             " set-point profile between cycles); got a direct law")
         self._controller = _Controller(self.runtime)
         if plant is None:
             plant = add_input_delay(process.plant, process.tau)
@@ -131,7 +133,8 @@ class SimulatedMachine:
     # -- the cycle ---------------------------------------------------------------------------------------
     def run_cycle(self, profile: np.ndarray, feedback: int = 1) -> tuple[np.ndarray, np.ndarray, int]:
         """One cycle on the machine's side: the traces (``T x p`` outputs, ``tau + T`` commands) and the
-        exported code's status. (Called by ``StartCycle``; usable without the server.)"""
+        exported code's status; the direct law's predicted states are then in :attr:`predicted`
+        (``T x n``). (Called by ``StartCycle``; usable without the server.)"""
         ctl, c = self._controller, self._controller.c
         T, p, m, lead = c["T"], c["P"], c["M"], c["LEAD"]
         early = np.zeros(lead * m + 1)
@@ -153,6 +156,8 @@ class SimulatedMachine:
                     break                       # the machine's safe state: no command more this cycle
                 u_out[lead + t] = u
                 y = np.asarray(plant.step(u), dtype=float).reshape(-1)
+        #: the direct law's predicted state per sample in the last cycle (what its learning reads)
+        self.predicted = np.array(ctl.s.XPT[:T * c["N"]]).reshape(T, c["N"]) if c["DIRECT"] else None
         return y_out, u_out, int(status)
 
     # -- the server ----------------------------------------------------------------------------------------
@@ -188,6 +193,9 @@ class SimulatedMachine:
         d = ua.VariantType.Double
         self._nodes = {
             "setpoint": await var("setpoint", [0.0] * (T * p), d, True),
+            "feedforward": await var("feedforward", [0.0] * (T * m), d, True),
+            "feedback": await var("feedback", 0, ua.VariantType.Int32, True),
+            "predicted": await var("predicted", [0.0] * (T * c["N"]), d),
             "output": await var("output", [0.0] * (T * p), d),
             "command": await var("command", [0.0] * ((lead + T) * m), d),
             "counter": await var("counter", 0, ua.VariantType.Int64),
@@ -197,8 +205,12 @@ class SimulatedMachine:
 
         async def start_cycle(parent: Any) -> list:
             async with lock:                # one cycle at a time, as a machine runs them
-                profile = np.array(await self._nodes["setpoint"].read_value(), dtype=float)
-                y, u, status = self.run_cycle(profile)
+                role = "feedforward" if self.kind == "direct" else "setpoint"
+                profile = np.array(await self._nodes[role].read_value(), dtype=float)
+                feedback = int(await self._nodes["feedback"].read_value()) if self.kind == "direct" else 1
+                y, u, status = self.run_cycle(profile, feedback)
+                if self.predicted is not None:
+                    await self._nodes["predicted"].write_value(ua.Variant(self.predicted.ravel().tolist(), d))
                 if self.cycle_time:
                     await asyncio.sleep(self.cycle_time)        # the cycle runs on the machine meanwhile
                 self.cycles += 1

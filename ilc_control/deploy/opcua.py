@@ -62,6 +62,8 @@ class OpcUaPlant:
         self._auth = (user, password, certificate, private_key)
         self._client: Any = None
         self._counter: int | None = None
+        #: the direct law's predicted states of the last cycle read (``T x n``), None for the indirect law
+        self.predicted: np.ndarray | None = None
 
     def fingerprint(self) -> str:
         """The machine is its address and node names (what the store checks on a resume)."""
@@ -87,7 +89,8 @@ class OpcUaPlant:
         machine = client.nodes.objects.get_child([f"{idx}:{self.nodes['machine']}"])
         self._idx, self._machine, self._client = idx, machine, client
         self._node = {role: machine.get_child([f"{idx}:{self.nodes[role]}"])
-                      for role in ("setpoint", "output", "command", "counter", "status")}
+                      for role in ("setpoint", "feedforward", "feedback", "predicted", "output", "command",
+                                   "counter", "status")}
 
     def close(self) -> None:
         if self._client is not None:
@@ -114,15 +117,19 @@ class OpcUaPlant:
     # -- one cycle ----------------------------------------------------------------------------------------
     def run_cycle(self, profile: np.ndarray, feedback: int, kind: str, shapes: tuple[int, int, int, int]
                   ) -> tuple[np.ndarray, np.ndarray]:
-        """Write ``profile`` (the ``T x p`` set-point), run one cycle, and return its traces: outputs
-        ``(T, p)`` and commands ``(tau + T, m)``."""
+        """Write ``profile`` (the indirect law's ``T x p`` set-point, or the direct law's ``T x m``
+        feed-forward and whether its feedback runs), run one cycle, and return its traces: outputs
+        ``(T, p)`` and commands ``(tau + T, m)`` (the direct law's predicted states in :attr:`predicted`)."""
         from asyncua import ua
 
         T, p, m, lead = shapes
 
         def cycle() -> tuple[np.ndarray, np.ndarray]:
-            self._node["setpoint"].write_value(ua.Variant(np.asarray(profile, dtype=float).ravel().tolist(),
-                                                          ua.VariantType.Double))
+            role = "feedforward" if kind == "direct" else "setpoint"
+            self._node[role].write_value(ua.Variant(np.asarray(profile, dtype=float).ravel().tolist(),
+                                                    ua.VariantType.Double))
+            if kind == "direct":
+                self._node["feedback"].write_value(ua.Variant(int(feedback), ua.VariantType.Int32))
             before = int(self._node["counter"].read_value())
             if self.start:
                 self._machine.call_method(f"{self._idx}:{self.nodes['start']}")
@@ -144,6 +151,8 @@ class OpcUaPlant:
                                  f" {(lead + T) * m} commands (T = {T}, tau = {lead}): the machine runs another process")
             if status != 0:
                 raise CycleRefusedError(f"OpcUaPlant: the machine's controller ended cycle {now} with status {status}")
+            self.predicted = (np.array(self._node["predicted"].read_value(), dtype=float).reshape(T, -1)
+                              if kind == "direct" else None)
             return y.reshape(T, p), u.reshape(lead + T, m)
 
         return self._retry("a cycle", cycle)
