@@ -13,7 +13,8 @@ Structured Text from (run in Python here). Its address space, in the namespace `
 ``FeedbackOn``       Int32        writable: the direct law's feedback in this cycle (0 on trial 0)
 ``PredictedTrace``   Double[]     the direct law's predicted state per sample, ``T x n`` (its learning
                                   reads it)
-``PressureTrace``    Double[]     the last cycle's measured outputs, ``T x p`` (sample-major)
+``PressureTrace``    Double[]     the last cycle's measured outputs as the controller saw them
+                                  (less ``y_offset``, with the noise), ``T x p`` (sample-major)
 ``CommandTrace``     Double[]     the commands issued in it: ``tau`` before the cycle, then ``T``
 ``CycleCounter``     Int64        cycles finished; a trace belongs to the counter read with it
 ``CycleStatus``      Int32        the exported code's status of the last cycle (0: done)
@@ -52,6 +53,18 @@ NODES = {"machine": "Machine", "setpoint": "SetpointProfile", "feedforward": "Fe
          "counter": "CycleCounter", "status": "CycleStatus", "start": "StartCycle"}
 
 
+def quiet_asyncua() -> None:
+    """asyncua warns on every loopback connection without security ("password may get transferred in
+    plaintext" with no password given, the session timeout it rounded): its loggers are set to errors
+    only, unless the user has set their level already."""
+    import logging
+
+    for name in ("asyncua", "asyncua.server", "asyncua.client"):
+        log = logging.getLogger(name)
+        if log.level == logging.NOTSET:
+            log.setLevel(logging.ERROR)
+
+
 def free_address(host: str = "127.0.0.1") -> str:
     """An ``opc.tcp`` address on a port free now (the system's choice)."""
     with socket.socket() as s:
@@ -88,6 +101,13 @@ class SimulatedMachine:
         Standard deviation of the measurement noise on the pressure trace (seeded per cycle).
     address : str, optional
         ``opc.tcp://host:port/path``; a free port on 127.0.0.1 when None.
+    contains_delay : bool
+        Whether ``plant`` has the input delay itself (default); False: the machine delays the commands by
+        the law's delay (a plant model without its own, as ``Experiment(contains_delay=False)``).
+    x0, params, u_offset, y_offset : optional
+        As for :class:`~ilc_control.Experiment`: the plant's initial state and parameters, and the
+        operating point (the plant receives ``u_offset + u``; the controller sees ``y - y_offset``, the
+        deviation the trace carries).
     cycle_time : float
         Seconds a cycle takes on the machine (a real one takes seconds): the traces and the counter are
         written that long after ``StartCycle`` is called, so a client waits as it would on a machine.
@@ -99,21 +119,32 @@ class SimulatedMachine:
     """
 
     def __init__(self, process: Any, law: Any, plant: Any = None, *, noise: float = 0.0, address: str | None = None,
-                 u_min: Any = None, u_max: Any = None, seed: int = 0, cycle_time: float = 0.0) -> None:
+                 u_min: Any = None, u_max: Any = None, seed: int = 0, cycle_time: float = 0.0,
+                 contains_delay: bool = True, x0: Any = None, params: dict | None = None, u_offset: Any = None,
+                 y_offset: Any = None) -> None:
         try:
             import asyncua  # noqa: F401
         except ImportError as exc:        # pragma: no cover - the extra is installed with the tests
             raise ImportError("SimulatedMachine needs asyncua: pip install 'ilc-control[machine]'") from exc
+        quiet_asyncua()
         from .._validation import as_int, as_positive_float
         from ..model.plant import add_input_delay
+        from .plants import profile as offsets
 
         self.process = process
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max)
         self.kind = self.runtime.kind
         self._controller = _Controller(self.runtime)
         if plant is None:
-            plant = add_input_delay(process.plant, process.tau)
-        self.plant = as_plant(plant, process, x0=None, params=None)
+            plant, contains_delay = add_input_delay(process.plant, process.tau), True
+        if not isinstance(contains_delay, bool):
+            raise TypeError(f"contains_delay: expected True or False, got {contains_delay!r}")
+        #: False: the machine delays the commands itself by the law's delay (a plant model without its own)
+        self.contains_delay = contains_delay
+        self.plant = as_plant(plant, process, x0=x0, params=params)
+        # the operating point: the plant receives u_offset + u, the controller sees y - y_offset
+        self.u_offset = offsets("u_offset", u_offset, process.n_inputs, process.samples)
+        self.y_offset = offsets("y_offset", y_offset, process.n_outputs, process.samples)
         self.noise = as_positive_float("noise", noise, allow_zero=True)
         self.seed = as_int("seed", seed, minimum=0)
         self.cycle_time = as_positive_float("cycle_time", cycle_time, allow_zero=True)
@@ -145,17 +176,21 @@ class SimulatedMachine:
         status = ctl.fns["begin_cycle"](ctl.s, np.ascontiguousarray(profile, dtype=float).ravel(), int(feedback), early)
         if status == 0:
             u_out[:lead] = early[:lead * m].reshape(lead, m)
-            for j in range(lead):               # the commands issued before the cycle, the plant at rest
-                y = np.asarray(plant.step(u_out[j]), dtype=float).reshape(-1)
+            line = list(u_out[:lead])           # on their way, when the machine delays them itself
+            if self.contains_delay:
+                for j in range(lead):           # the commands issued before the cycle, the plant at rest
+                    y = np.asarray(plant.step(self.u_offset[0] + u_out[j]), dtype=float).reshape(-1)
             for t in range(T):
-                measured = y + (self.noise * rng.standard_normal(p) if self.noise else 0.0)
+                measured = y - self.y_offset[t] + (self.noise * rng.standard_normal(p) if self.noise else 0.0)
                 y_out[t] = measured
                 u = np.zeros(m)
                 status = ctl.fns["step"](ctl.s, measured, u)
                 if status != 0:
                     break                       # the machine's safe state: no command more this cycle
                 u_out[lead + t] = u
-                y = np.asarray(plant.step(u), dtype=float).reshape(-1)
+                line.append(u)
+                sent = u if self.contains_delay else line.pop(0)
+                y = np.asarray(plant.step(self.u_offset[t] + sent), dtype=float).reshape(-1)
         #: the direct law's predicted state per sample in the last cycle (what its learning reads)
         self.predicted = np.array(ctl.s.XPT[:T * c["N"]]).reshape(T, c["N"]) if c["DIRECT"] else None
         return y_out, u_out, int(status)
@@ -240,6 +275,8 @@ class SimulatedMachine:
         finally:
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join(10)
+            if not self._thread.is_alive():
+                self._loop.close()
 
     def __enter__(self) -> "SimulatedMachine":
         return self

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .machine import NAMESPACE, NODES
+from .machine import NAMESPACE, NODES, quiet_asyncua
 
 __all__ = ["OpcUaPlant", "CycleRefusedError"]
 
@@ -73,6 +73,7 @@ class OpcUaPlant:
     def _connect(self) -> None:
         from asyncua.sync import Client
 
+        quiet_asyncua()
         client = Client(self.address, timeout=self.timeout)
         user, password, certificate, private_key = self._auth
         if user is not None:

@@ -176,6 +176,21 @@ class ReactorCase:
                           y_offset=self.nominal[:, 0][None, :], u_min=T_MIN - self.T_nominal,
                           u_max=T_MAX - self.T_nominal, **options)
 
+    @property
+    def limits(self) -> dict[str, float]:
+        """The temperature limits as command limits about the operating point (``u_min``, ``u_max``)."""
+        return {"u_min": T_MIN - self.T_nominal, "u_max": T_MAX - self.T_nominal}
+
+    def machine(self, law: Any, **options: Any) -> Any:
+        """The reactor as a simulated machine over OPC UA (:class:`~ilc_control.deploy.SimulatedMachine`):
+        the same plant, start, operating point and limits as :meth:`experiment`; its controller runs the
+        law within a batch and the learning runs on the cell computer (``OpcUaPlant``)."""
+        from ..deploy.machine import SimulatedMachine
+
+        return SimulatedMachine(self.process, law, self.plant, contains_delay=False, x0=list(_X0),
+                                u_offset=self.T_nominal, y_offset=self.nominal[:, 0][None, :], **self.limits,
+                                **options)
+
     def applied_temperature(self, result: Any, trial: int) -> np.ndarray:
         """The temperature the reactor received on each sample of ``trial`` [K], ``samples`` of them.
 
