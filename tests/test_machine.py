@@ -107,7 +107,7 @@ def _serve(address, *extra):
     return server
 
 
-def test_a_machine_killed_mid_cycle_resumes_from_the_store(tmp_path, proc, law, whole):
+def test_a_machine_killed_mid_cycle_resumes_from_the_store(tmp_path, proc, law, whole, machine):
     address, store = free_address(), tmp_path / "run.jsonl"
     server = _serve(address, "--cycle-time", "0.4")
     try:
@@ -129,6 +129,13 @@ def test_a_machine_killed_mid_cycle_resumes_from_the_store(tmp_path, proc, law, 
         server.wait(10)
     np.testing.assert_array_equal(again.rms[:4], first.rms)     # read back, not run again
     np.testing.assert_allclose(again.rms, whole.rms, rtol=1e-10)
+    plant = OpcUaPlant(machine.address)                         # a run of 10 cycles never interrupted
+    try:
+        never = ilc.Experiment(law, proc, plant, **LIMITS).run(10)
+    finally:
+        plant.close()
+    np.testing.assert_array_equal(again.rms, never.rms)         # bit for bit
+    np.testing.assert_array_equal(again.inputs, never.inputs)
 
 
 def test_the_command_line_runs_a_saved_law_against_the_machine(tmp_path, machine, law):
