@@ -177,7 +177,7 @@ class ReactorCase:
                           u_max=T_MAX - self.T_nominal, **options)
 
     @property
-    def limits(self) -> dict[str, float]:
+    def limits(self) -> dict[str, Any]:
         """The temperature limits as command limits about the operating point (``u_min``, ``u_max``)."""
         return {"u_min": T_MIN - self.T_nominal, "u_max": T_MAX - self.T_nominal}
 
