@@ -11,6 +11,7 @@ import math
 import re
 import shutil
 import subprocess
+import tempfile
 import types
 from pathlib import Path
 
@@ -69,6 +70,9 @@ class _Compiled:
     """The exported C, compiled with the machine's compiler into a shared library, called by ctypes."""
 
     def __init__(self, files, c, folder):
+        # a folder of its own inside the test's: once (1 run in 6), pytest's fresh tmp_path of the first
+        # of these tests was gone when the files were written (pytest 9 under xdist); cause not found
+        folder = Path(tempfile.mkdtemp(prefix="ilc-export-", dir=folder if folder.is_dir() else None))
         for name, text in files.items():
             (folder / name).write_text(text)
         lib = folder / "libilc.so"
