@@ -22,6 +22,7 @@ import control as ct
 import numpy as np
 
 import ilc_control as ilc
+from bench_runtime import best     # the same timing as the runtime's benchmark (best of n)
 
 HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L  /* clock_gettime under -std=c99 */
@@ -69,15 +70,6 @@ def c_step_ns(law, proc, reps: int) -> float | None:
                         str(folder / "ilc_controller.c"), "-lm"], check=True)
         out = subprocess.run([str(folder / "bench")], capture_output=True, text=True, check=True).stdout
     return float(out.split()[0])
-
-
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:

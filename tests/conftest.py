@@ -14,6 +14,21 @@ import pytest
 
 
 @pytest.fixture(scope="session")
+def proc():
+    """The case study (the injection-molding plant, tau = 4): the ``proc`` of every test module that
+    does not define its own."""
+    import ilc_control as ilc
+    return ilc.cases.injection_molding(tau=4)
+
+
+@pytest.fixture(scope="session")
+def law():
+    """The paper's Case 1 indirect law (its published gains), with ``proc``."""
+    import ilc_control as ilc
+    return ilc.cases.paper_gains(1, "indirect")
+
+
+@pytest.fixture(scope="session")
 def quick_reproduction(tmp_path_factory):
     """One ``reproduce --quick --trials 10`` for the whole suite (it takes a minute or two)."""
     from ilc_control.__main__ import main

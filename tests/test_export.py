@@ -7,12 +7,10 @@ test_runtime.py) and, for the description, the same functions run in Python.
 """
 
 import ctypes
-import math
 import re
 import shutil
 import subprocess
 import tempfile
-import types
 from pathlib import Path
 
 import control as ct
@@ -20,7 +18,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.deploy.export import codegen, constants, description, state_fields
+from ilc_control.deploy.export import constants, python_controller, state_fields
 
 GOLDEN = Path(__file__).parent / "golden"
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -54,16 +52,6 @@ for _case, _kind, _tau in ((2, "indirect", 4), (2, "direct", 4), (3, "indirect",
                            (2, "direct", 10), (3, "indirect", 10), (3, "direct", 10)):
     CASES[f"case{_case}_{_kind}_tau{_tau}"] = (lambda c=_case, k=_kind, t=_tau: (
         ilc.cases.paper_gains(c, k), ilc.cases.injection_molding(tau=t), {}))
-
-
-def _description(c):
-    """The description's functions bound to the law's constants, and a fresh state."""
-    g = {**vars(description), **c, "isfinite": math.isfinite}
-    fns = {n: types.FunctionType(getattr(description, n).__code__, g) for n in codegen.FUNCTIONS}
-    g.update(fns)
-    state = types.SimpleNamespace(**{n: (np.zeros(k) if k else 0) for n, _, k in state_fields(c)})
-    fns["init"](state)
-    return fns, state
 
 
 class _Compiled:
@@ -131,7 +119,7 @@ def _cycles(name, run, trials=3):
 def test_the_description_run_in_python_is_the_runtime(name):
     class Py:
         def __init__(self, law, proc, limits):
-            self.fns, self.s = _description(constants(ilc.Runtime(law, proc, **limits)))
+            self.fns, self.s = python_controller(constants(ilc.Runtime(law, proc, **limits)))
             self.c = constants(ilc.Runtime(law, proc, **limits))
 
         def begin_cycle(self, profile, feedback):
@@ -267,3 +255,17 @@ def test_the_header_names_the_law_its_delay_and_its_certificate():
     inner = ilc.design_indirect_ilc(proc, design, disturbance="repetitive", objective="rate")
     st_text = ilc.export_controller(inner, proc, "st")["ILCController.st"]
     assert f"certificate: {inner.lmi}, radius {inner.radius:g}" in st_text
+
+
+def test_a_description_outside_the_subset_is_refused_with_what_is_allowed():
+    import ast
+
+    from ilc_control.deploy.export import codegen
+
+    law, proc, limits = CASES["indirect"]()
+    c = constants(ilc.Runtime(law, proc, **limits))
+    for lang in (codegen._C(c), codegen._ST(c)):
+        with pytest.raises(ValueError, match=r"the statement 'while x:' is outside .*for over range"):
+            lang.stmt(ast.parse("while x:\n    x = 0").body[0], 1)
+        with pytest.raises(ValueError, match=r"the expression 'x \*\* 2' is outside the description's subset"):
+            lang.expr(ast.parse("x ** 2", mode="eval").body)

@@ -16,16 +16,6 @@ import pytest
 import ilc_control as ilc
 
 
-@pytest.fixture(scope="module")
-def proc():
-    return ilc.cases.injection_molding(tau=4)
-
-
-@pytest.fixture(scope="module")
-def law():
-    return ilc.cases.paper_gains(1, "indirect")
-
-
 def _trial(rt, ys):
     rt.begin_trial()
     out = [rt.step([y]) for y in ys]

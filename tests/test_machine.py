@@ -22,16 +22,6 @@ LIMITS = dict(u_min=-50.0, u_max=50.0)
 
 
 @pytest.fixture(scope="module")
-def proc():
-    return ilc.cases.injection_molding(tau=4)
-
-
-@pytest.fixture(scope="module")
-def law():
-    return ilc.cases.paper_gains(1, "indirect")
-
-
-@pytest.fixture(scope="module")
 def machine(proc, law):
     with SimulatedMachine(proc, law, **LIMITS) as m:
         yield m

@@ -27,16 +27,6 @@ TRIALS = 6
 
 
 @pytest.fixture(scope="module")
-def proc():
-    return ilc.cases.injection_molding(tau=4)
-
-
-@pytest.fixture(scope="module")
-def law():
-    return ilc.cases.paper_gains(1, "indirect")
-
-
-@pytest.fixture(scope="module")
 def whole(proc, law):
     """The uninterrupted run, without a store: what every resumed one must equal bit for bit."""
     return ilc.Experiment(law, proc, proc.plant).run(80)

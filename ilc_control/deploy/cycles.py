@@ -41,7 +41,7 @@ def check_cycle_plant(plant: Any, rt: Runtime, **given: Any) -> None:
 
 def cycle_trial(rt: Runtime, plant: Any, k: int) -> dict:
     """Run trial ``k`` of ``rt``'s law on the cycle-level ``plant``; the experiment's trial record."""
-    T, p, m, lead = rt.T, rt.p, rt.m, int(rt._lead)
+    T, p, m, lead = rt.T, rt.p, rt.m, rt.law.design_tau(rt.process)    # lead: the commands before the cycle
     setpoint = rt.setpoint
     profile = setpoint if rt.kind == "indirect" else rt.feedforward
     assert profile is not None
@@ -70,10 +70,7 @@ def cycle_trial(rt: Runtime, plant: Any, k: int) -> dict:
                 " delay or limits; not learnt on"}
     # the learning reads what the machine did, not the replay: its commands (and, for the direct law,
     # its predicted states), which a controller unstable in itself may have drifted from by round-off
-    rt._hist[:] = u[:T]
-    if rt.kind == "direct":
-        rt._xp_now[:] = np.asarray(plant.predicted, dtype=float).reshape(T, -1)
-    rms = rt.end_trial()
+    rms = rt.end_trial(issued=u[:T], predicted=getattr(plant, "predicted", None))
     # what acted on the plant at t: the command issued tau samples before (the first tau before the cycle)
     return {"trial": k, "rms": rms, "outputs": y.T.tolist(), "inputs": u[:T].T.tolist(),
             "setpoints": None if setpoint is None else setpoint.tolist(), "state": rt.state()}

@@ -29,17 +29,13 @@ these names are ours: :class:`~ilc_control.deploy.opcua.OpcUaPlant` maps them to
 from __future__ import annotations
 
 import asyncio
-import math
 import socket
 import threading
-import types
 from typing import Any
 
 import numpy as np
 
-from .export import constants, state_fields
-from .export import description
-from .export.codegen import FUNCTIONS
+from .export import constants, python_controller
 from .plants import as_plant
 from .runtime import Runtime
 
@@ -77,12 +73,8 @@ class _Controller:
     """The law within a cycle as the machine runs it: the exported code's description, in Python."""
 
     def __init__(self, rt: Runtime) -> None:
-        self.c = c = constants(rt)
-        g = {**vars(description), **c, "isfinite": math.isfinite}
-        self.fns = {n: types.FunctionType(getattr(description, n).__code__, g) for n in FUNCTIONS}
-        g.update(self.fns)
-        self.s = types.SimpleNamespace(**{n: (np.zeros(k) if k else 0) for n, _, k in state_fields(c)})
-        self.fns["init"](self.s)
+        self.c = constants(rt)
+        self.fns, self.s = python_controller(self.c)
 
 
 class SimulatedMachine:

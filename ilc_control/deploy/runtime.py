@@ -262,12 +262,17 @@ class Runtime:
         self._xhp[:] = self._Mf @ buf
         return hist[jc].copy()
 
-    def end_trial(self) -> float:
-        """End the trial (every sample stepped): record its RMS and learn. Returns the trial's RMS (57)."""
+    def end_trial(self, *, issued: Any = None, predicted: Any = None) -> float:
+        """End the trial (every sample stepped): record its RMS and learn; returns its RMS (57). ``issued``
+        ``(T, m)``, ``predicted`` ``(T, n)``: a machine's own commands and predicted states, learnt from instead."""
         if self.t is None:
             raise RuntimeError("end_trial: no trial is running")
         if self.t != self.T:
             raise RuntimeError(f"end_trial: the trial has {self.T} samples; {self.t} were stepped")
+        if issued is not None:
+            self._hist[:] = np.asarray(issued, dtype=float).reshape(self._hist.shape)
+        if predicted is not None and self.kind == "direct":
+            self._xp_now[:] = np.asarray(predicted, dtype=float).reshape(self._xp_now.shape)
         e = self._e[1:]
         rms = float(np.sqrt(np.sum(e * e) / (self.T - 1)))
         self._rms.append(rms)

@@ -18,15 +18,18 @@ IEC 61131-3's third edition after the block's declaration); the tests parse it w
 
 from __future__ import annotations
 
+import math
+import types
 from typing import Any
 
 import numpy as np
 
 from ..._validation import choice
 from ..runtime import Runtime
+from . import description
 from .codegen import FUNCTIONS, PUBLIC, emit
 
-__all__ = ["export_controller", "constants", "state_fields", "LANGUAGES"]
+__all__ = ["export_controller", "constants", "state_fields", "python_controller", "LANGUAGES"]
 
 #: what :func:`export_controller` writes
 LANGUAGES = ("c", "st")
@@ -61,6 +64,17 @@ def state_fields(c: dict[str, Any]) -> list[tuple[str, str, int]]:
             ("V", "float", M), ("UU", "float", M), ("U", "float", M), ("YM", "float", P), ("INNOV", "float", P),
             ("FF", "float", T * M), ("XPT", "float", T * N if c["DIRECT"] else 1),
             ("TT", "int", 0), ("RUN", "int", 0), ("FB", "int", 0)]
+
+
+def python_controller(c: dict[str, Any]) -> tuple[dict[str, Any], types.SimpleNamespace]:
+    """The description's functions bound to the law's constants ``c``, and a fresh state (``init`` run):
+    the exported code run in Python, as the simulated machine's controller and the tests' reference."""
+    g = {**vars(description), **c, "isfinite": math.isfinite}
+    fns = {n: types.FunctionType(getattr(description, n).__code__, g) for n in FUNCTIONS}
+    g.update(fns)                   # the functions call each other by name
+    state = types.SimpleNamespace(**{n: (np.zeros(k) if k else 0) for n, _, k in state_fields(c)})
+    fns["init"](state)
+    return fns, state
 
 
 def _size(expr: str, c: dict[str, Any]) -> int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import inspect
 import re
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -39,7 +40,7 @@ def _is_const(name: str) -> bool:
     return name.isupper() or name in ("True", "False")
 
 
-class _Lang:
+class _Lang(ABC):
     """The spelling of one language; subclasses fill it in."""
 
     ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
@@ -66,7 +67,7 @@ class _Lang:
             base = self.expr(e.value)
             idx = e.slice.elts if isinstance(e.slice, ast.Tuple) else [e.slice]
             return self.index(base, [self.expr(i) for i in idx])
-        if isinstance(e, ast.BinOp):
+        if isinstance(e, ast.BinOp) and (isinstance(e.op, ast.Mod) or type(e.op) in self.ops):
             if isinstance(e.op, ast.Mod):
                 return self.mod(self.expr(e.left), self.expr(e.right))
             return f"({self.expr(e.left)} {self.ops[type(e.op)]} {self.expr(e.right)})"
@@ -81,7 +82,8 @@ class _Lang:
             if e.func.id == "isfinite":
                 return self.isfinite(self.expr(e.args[0]))
             return self.call(e.func.id, [self.expr(a) for a in e.args])
-        raise NotImplementedError(f"codegen: {ast.dump(e)} is outside the description's subset")
+        raise ValueError(f"codegen: the expression {ast.unparse(e)!r} is outside the description's subset"
+                         " (constants, names, s.FIELD, subscripts, + - * / %, not, comparisons, isfinite, calls)")
 
     def decided(self, test: ast.expr) -> bool | None:
         """The value of a test on constants only (decided when the code is generated), else None."""
@@ -129,22 +131,34 @@ class _Lang:
         if isinstance(st, ast.Return):
             assert st.value is not None
             return [pad + x for x in self.return_(self.expr(st.value))]
-        raise NotImplementedError(f"codegen: {ast.dump(st)[:80]} is outside the description's subset")
+        raise ValueError(f"codegen: the statement {ast.unparse(st).splitlines()[0]!r} is outside the description's"
+                         " subset (annotated and plain assignments, if/else, for over range, return)")
 
-    # the spelling, per language
+    # the spelling, per language (each subclass gives all of it)
     cmp: dict = {}
 
-    def literal(self, v: Any) -> str: raise NotImplementedError
-    def field(self, name: str) -> str: raise NotImplementedError
-    def index(self, base: str, idx: list[str]) -> str: raise NotImplementedError
-    def mod(self, a: str, b: str) -> str: raise NotImplementedError
-    def not_(self, a: str) -> str: raise NotImplementedError
-    def isfinite(self, a: str) -> str: raise NotImplementedError
-    def call(self, name: str, args: list[str]) -> str: raise NotImplementedError
-    def assign(self, target: str, value: str) -> str: raise NotImplementedError
-    def if_(self, pad: str, test: str, then: list[str], other: list[str]) -> list[str]: raise NotImplementedError
-    def for_(self, pad: str, var: str, lo: str, hi: str, body: list[str]) -> list[str]: raise NotImplementedError
-    def return_(self, value: str) -> list[str]: raise NotImplementedError
+    @abstractmethod
+    def literal(self, v: Any) -> str: ...
+    @abstractmethod
+    def field(self, name: str) -> str: ...
+    @abstractmethod
+    def index(self, base: str, idx: list[str]) -> str: ...
+    @abstractmethod
+    def mod(self, a: str, b: str) -> str: ...
+    @abstractmethod
+    def not_(self, a: str) -> str: ...
+    @abstractmethod
+    def isfinite(self, a: str) -> str: ...
+    @abstractmethod
+    def call(self, name: str, args: list[str]) -> str: ...
+    @abstractmethod
+    def assign(self, target: str, value: str) -> str: ...
+    @abstractmethod
+    def if_(self, pad: str, test: str, then: list[str], other: list[str]) -> list[str]: ...
+    @abstractmethod
+    def for_(self, pad: str, var: str, lo: str, hi: str, body: list[str]) -> list[str]: ...
+    @abstractmethod
+    def return_(self, value: str) -> list[str]: ...
 
 
 def _float(v: float) -> str:
