@@ -25,6 +25,7 @@ import importlib
 from .exceptions import (CertificateError, DelayMismatchError, DesignError, DimensionError, DivergenceWarning,
                          InsufficientDataError,
                          InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
+                         SlowSolveWarning,
                          NumericalFailureError, SolverNotAvailableError, StoreError, StoreLockedError,
                          StoreTamperedError, StoreWarning, TooLargeError, UnsafeCommandError)
 
@@ -84,6 +85,7 @@ _LAZY = {
     "SweepResult": "sweep.result",
     "reproduce": "paper.reproduce",
     "set_memory_limit": "_validation",
+    "set_progress": "_progress",
 }
 # public submodule name -> module path (the first four are shorthands kept from the flat layout)
 _SUBMODULES = {
@@ -102,7 +104,7 @@ _SUBMODULES = {
     "paper": "paper",
 }
 _EXCEPTIONS = ["CertificateError", "DelayMismatchError", "InsufficientDataError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
-               "InfeasibleDesignError", "ModelWarning", "NotDiscreteTimeError", "NumericalFailureError",
+               "InfeasibleDesignError", "ModelWarning", "SlowSolveWarning", "NotDiscreteTimeError", "NumericalFailureError",
                "SolverNotAvailableError", "StoreError", "StoreLockedError", "StoreTamperedError", "StoreWarning",
                "TooLargeError", "UnsafeCommandError"]
 

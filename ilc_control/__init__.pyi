@@ -56,6 +56,7 @@ from .model.uncertainty import NormBoundedUncertainty as NormBoundedUncertainty
 from .model.uncertainty import kappa_grid as kappa_grid
 from .paper.reproduce import reproduce as reproduce
 from ._validation import set_memory_limit as set_memory_limit
+from ._progress import set_progress as set_progress
 from .sim.loop import DirectILCLoop as DirectILCLoop
 from .sim.loop import ILCLoop as ILCLoop
 from .sim.results import TrialResult as TrialResult
@@ -72,6 +73,7 @@ from .exceptions import (CertificateError as CertificateError, DelayMismatchErro
                          InsufficientDataError as InsufficientDataError, DesignError as DesignError,
                          DimensionError as DimensionError, NumericalFailureError as NumericalFailureError,
                          DivergenceWarning as DivergenceWarning, ModelWarning as ModelWarning,
+                         SlowSolveWarning as SlowSolveWarning,
                          InaccurateSolutionWarning as InaccurateSolutionWarning,
                          InfeasibleDesignError as InfeasibleDesignError,
                          NotDiscreteTimeError as NotDiscreteTimeError,

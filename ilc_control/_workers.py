@@ -29,6 +29,10 @@ def _exit_with_parent() -> None:
 
 
 def pool_initializer() -> None:
-    """A pool's initializer: one BLAS thread, and exit with the parent."""
+    """A pool's initializer: one BLAS thread, no progress bars (the parent shows its own), and exit
+    with the parent."""
+    from ._progress import set_progress
+
     single_blas_thread()
+    set_progress(False)
     threading.Thread(target=_exit_with_parent, name="ilc-exit-with-parent", daemon=True).start()

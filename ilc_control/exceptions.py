@@ -22,6 +22,7 @@ __all__ = [
     "InaccurateSolutionWarning",
     "DivergenceWarning",
     "ModelWarning",
+    "SlowSolveWarning",
     "TooLargeError",
     "UnsafeCommandError",
     "StoreError",
@@ -128,6 +129,13 @@ class ModelWarning(UserWarning):
     """A model the toolbox accepts but with which a law or a measure cannot work as intended."""
 
 
+class SlowSolveWarning(UserWarning):
+    """An LMI whose solve is estimated, before it starts, to take longer than half a minute (the message
+    gives its size and the estimate); a program whose solve would not fit in memory is refused instead
+    (:class:`TooLargeError`)."""
+
+
 class TooLargeError(MemoryError):
     """A request whose memory estimate is above :data:`ilc_control.memory_limit` (checked before
-    anything is allocated; the message says how much and what to do)."""
+    anything is allocated; the message says how much and what to do): a simulation's arrays, or the
+    dense arrays of an LMI's solve (estimated from its size before PICOS builds it)."""

@@ -15,7 +15,7 @@ PACKAGE = Path(ilc.__file__).parent
 
 #: the layers, lowest first; a module may import from its own layer or a lower one
 LAYERS = [
-    {"exceptions", "_validation", "_blas", "_workers", "_jsonl"},
+    {"exceptions", "_validation", "_blas", "_workers", "_jsonl", "_progress"},
     {"plot"},
     {"model"},
     {"laws"},

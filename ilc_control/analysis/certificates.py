@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_seed
 from ..exceptions import CertificateError
 from ..lmi.program import Certificate
@@ -27,6 +28,7 @@ from .robust import RobustCertificate, _certify_one, _learning, _prepare, destab
 __all__ = ["certify"]
 
 
+@long_running("certify")
 def certify(process: Any, gains: Any, *, radius: float | None = None, model: str = "causal", part: str = "all",
             search: bool = True, seed: int = 0) -> RobustCertificate:
     """Certify a law on the loop that runs (default) or on the paper's delay-free model.

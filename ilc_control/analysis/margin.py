@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._progress import long_running
 from .._validation import as_int
 from .certificates import certify
 from .delay import DelayVerdict
@@ -38,6 +39,7 @@ class DelayMargin:
                 + (f"; {', '.join(edge)}" if edge else "") + ")")
 
 
+@long_running("delay_margin")
 def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies: str = "constant",
                  part: str = "all", limit: int | None = None, seed: int = 0) -> DelayMargin:
     """The largest interval of plant delays ``[lo, hi]`` containing the law's own over which the law

@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_positive_float, as_seed, as_tolerance
 from ..exceptions import InfeasibleDesignError, NumericalFailureError
 from ..laws.causal import uncertainty_of
@@ -160,6 +161,7 @@ def _tol(tol: Any) -> float:
     return as_tolerance("tol", tol)
 
 
+@long_running("certified_radius")
 def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: str = "all",
                      tol: float = 1e-3) -> float:
     """The largest radius for which :func:`~ilc_control.certify`'s LMIs hold, to ``tol`` relative.
@@ -266,6 +268,7 @@ def _stabilisable(Aa: np.ndarray, Ba: np.ndarray, Fx: np.ndarray, Fu: np.ndarray
     return _solve(prog) is not None
 
 
+@long_running("stabilisability_radius")
 def stabilisability_radius(process: Any, *, tol: float = 1e-3) -> float:
     """The largest radius for which the delayed plant is quadratically stabilisable by full information.
 
@@ -327,6 +330,7 @@ def _ray_root(measure: Callable[[np.ndarray], float], Delta: np.ndarray, tol: fl
     return float(hi * np.linalg.norm(Delta, 2))
 
 
+@long_running("destabilising_radius")
 def destabilising_radius(process: Any, gains: Any, *, model: str = "causal", part: str = "all",
                          radius: float | None = None, tol: float = 1e-3, seed: int = 0) -> float | None:
     """The smallest radius at which a destabilising constant Delta was found (an upper bound), or None.

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_positive_float, as_tolerance
 from .causal_lmis import _solve, robust_stability_lmi, trial_lmi
 from .radii import MAX_HALVINGS
@@ -93,6 +94,7 @@ def _pass_constant(S2: np.ndarray) -> float:
     return float(np.sqrt(w[-1] / w[0])) if w[0] > 0 else float("inf")
 
 
+@long_running("certified_rate")
 def certified_rate(process: Any, gains: Any, *, radius: float | None = None, model: str = "causal",
                    tol: float = 1e-3) -> Rate:
     """The smallest trial-to-trial rate a learning law is certified for, over ``||Delta|| <= radius``.

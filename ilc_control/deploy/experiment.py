@@ -20,6 +20,7 @@ refuses a store of another experiment.
 from __future__ import annotations
 
 from collections import deque
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable
 
@@ -29,6 +30,7 @@ import warnings
 
 from .._validation import as_int, as_positive_float, choice
 from .._jsonl import Lock
+from .._progress import quiet
 from ..exceptions import DelayMismatchError, DimensionError, ModelWarning, StoreWarning, UnsafeCommandError
 from ..sim.results import TrialResult
 from .plants import as_plant, fingerprint, profile
@@ -312,6 +314,8 @@ class Experiment:
         if progress and len(todo):
             from tqdm.auto import tqdm
             bar = tqdm(total=len(todo), desc="experiment", unit="trial")
+        muted = quiet() if bar is not None else nullcontext()   # a design inside (adapt) shows no bar of its own
+        muted.__enter__()
         try:
             for _ in todo:
                 rec = self._one_trial()
@@ -338,6 +342,7 @@ class Experiment:
                 if bar is not None:
                     bar.update(1)
         finally:
+            muted.__exit__(None, None, None)
             if bar is not None:
                 bar.close()
         return self.result(trials)

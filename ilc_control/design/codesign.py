@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_positive_float, choice, refuse_complex
 from ..exceptions import InfeasibleDesignError
 from ..model import BatchProcess
@@ -73,6 +74,7 @@ def _key(objective: str) -> str:
     return "certified_radius" if objective == "radius" else objective
 
 
+@long_running("codesign_indirect")
 def codesign_indirect(process: BatchProcess, *, radius: float | None = None, objective: str = "rate",
                       disturbance: str = "repetitive", inner_radii: Any = None, w_bound: float = W_BOUND,
                       solver: str = "cvxopt") -> CoDesign:

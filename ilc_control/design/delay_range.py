@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._blas import blas_threads_limited
 from .._validation import as_int
 from ..analysis.certificates import certify
@@ -82,6 +83,7 @@ class RangeDesign:
                            for d, row in self.delays.items()}}
 
 
+@long_running("design_over_delays")
 def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> RangeDesign:
     """An indirect law certified for every delay of ``process.tau_range`` (see the module's text).
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_positive_float, choice
 from ..laws import MODELS, DirectLaw
 from ..laws.causal import learning_loop
@@ -109,6 +110,7 @@ def direct_ilc_lmi(process: BatchProcess, *, disturbance: str, radius: float,
 
 
 @recorded
+@long_running("design_direct_ilc")
 def design_direct_ilc(process: BatchProcess, *, disturbance: str = "none", radius: float | None = None,
                       model: str = "causal", w_bound: float = W_BOUND, solver: str = "cvxopt",
                       objective: str = "feasible") -> Design:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from .._progress import long_running
 from .._validation import as_positive_float, choice
 from ..laws import MODELS, IndirectLaw, InnerLaw, as_law
 from ..exceptions import DesignError
@@ -32,6 +33,7 @@ from .result import Design
 __all__ = ["design_indirect_ilc"]
 
 @recorded
+@long_running("design_indirect_ilc")
 def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str = "none",
                         radius: float | None = None, model: str = "causal", w_bound: float = W_BOUND,
                         solver: str = "cvxopt", objective: str = "feasible") -> Design:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_int, as_positive_float, choice
 from ..exceptions import DesignError, InfeasibleDesignError
 from ..analysis import hinf_norm
@@ -38,6 +39,7 @@ STRUCTURE_CHOICES = ("auto", "predictor", "augmented")
 
 
 @recorded
+@long_running("design_inner_loop")
 def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: float | None = None,
                       model: str = "causal", structure: str = "auto", objective: str = "gamma",
                       formulation: str = "corrected", w_bound: float = W_BOUND, solver: str = "cvxopt",
@@ -115,6 +117,8 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
             return _at_largest_radius(process, formulation, w_bound, solver, points)
         return _theorem1(process, radius_of(process, radius, robust), formulation, w_bound, solver, points)
     choice("structure", structure, STRUCTURE_CHOICES)
+    if objective == "gamma":
+        _within_bound(process, radius_of(process, radius, robust))
     aug = process.augmented()
     if objective == "gamma" and structure != "augmented":
         r = radius_of(process, radius, robust)
@@ -148,6 +152,27 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     law = InnerLaw(g.L, g.K1, g.K2, structure="augmented",
                    source=f"designed: Theorem 1 (14) {formulation} on the delayed plant, tau {process.tau}, radius {r:g}")
     return dataclasses.replace(d, law=law, lmi=d.lmi + f", delayed plant (tau = {process.tau})")
+
+
+#: the tolerance of the full-information bound checked before a design: the bound returned lies within
+#: it below the supremum, so a radius above ``bound / (1 - BOUND_TOL)`` is beyond every causal law
+BOUND_TOL = 1e-2
+
+
+def _within_bound(process: BatchProcess, r: float) -> None:
+    """Refuse at once a radius that no causal controller can certify: the full-information bound is
+    two small SDPs (0.5 s at tau = 10), where the design fails only after its own solves (16-37 s)."""
+    if r <= 0 or process.uncertainty is None:
+        return
+    from ..analysis import stabilisability_radius
+
+    bound = stabilisability_radius(process, tol=BOUND_TOL)
+    if r > bound / (1 - BOUND_TOL):
+        raise InfeasibleDesignError(
+            f"Theorem 1 on the delayed plant (tau = {process.tau}): no causal controller can certify radius"
+            f" {r:g}: the full-information bound is stabilisability_radius = {bound:.4g} (to {BOUND_TOL:g});"
+            " ask for a smaller radius, or objective='radius' for the largest this structure reaches",
+            status="beyond the full-information bound")
 
 
 def _predictor_design(process: BatchProcess, r: float, formulation: str, w_bound: float, solver: str,

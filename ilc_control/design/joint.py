@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import as_int, as_positive_float, as_tolerance, choice
 from ..analysis import certified_radius, certified_rate, certify
 from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
@@ -283,6 +284,7 @@ def _line_search(process: BatchProcess, aff: _Affine, g: np.ndarray, change: np.
     return best, best_step
 
 
+@long_running("joint_design")
 def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "radius", radius: float | None = None,
                  iterations: int = 25, tol: float = 1e-3, solver: str = "cvxopt") -> JointDesign:
     """All the gains of a learning law (within the trial and the learning gains) improved together on the

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import long_running
 from .._validation import choice, refuse_complex
 from ..exceptions import InfeasibleDesignError
 from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
@@ -49,6 +50,7 @@ class Tradeoff:
         return control_plot(ax)
 
 
+@long_running("tradeoff")
 def tradeoff(process: BatchProcess, law: Any, radii: Any, *, model: str = "causal") -> Tradeoff:
     """The fastest learning rate certified at each radius, for a fixed loop within a trial.
 

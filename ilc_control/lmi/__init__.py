@@ -3,6 +3,7 @@
 from .blocks import NumericOps, PicosOps
 from .program import (Certificate, LMIProgram, LMISolution, MAX_ITERATIONS, available_solvers,
                       import_picos)
+from .size import LMISize, lmi_size
 
-__all__ = ["Certificate", "LMIProgram", "LMISolution", "MAX_ITERATIONS", "NumericOps", "PicosOps",
-           "available_solvers", "import_picos"]
+__all__ = ["Certificate", "LMIProgram", "LMISize", "LMISolution", "MAX_ITERATIONS", "NumericOps", "PicosOps",
+           "available_solvers", "import_picos", "lmi_size"]

@@ -28,6 +28,7 @@ from .solution import Certificate, LMISolution
 from .solvers import available_solvers, import_picos
 from .assemble import picos_problem
 from .run import broke_down, check_status, run_solve
+from .size import check_size
 
 #: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
 Builder = Callable[[Any, Any], Any]
@@ -200,6 +201,9 @@ class LMIProgram:
             The solver's certificate of infeasibility.
         NumericalFailureError
             The solver broke down, or ended other than optimal.
+        TooLargeError
+            The solve's dense arrays, estimated before anything is built (:mod:`.size`), would not fit
+            in the memory limit (a solve estimated above half a minute warns, SlowSolveWarning).
         """
         picos = import_picos()
         if solver not in picos.available_solvers():
@@ -207,6 +211,7 @@ class LMIProgram:
                 f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
         if sense not in ("min", "max"):
             raise ValueError(f"sense: expected 'min' or 'max', got {sense!r}")
+        check_size(self)
         # not capped as a minimisation is: at 60 iterations the full-information bound at tau = 0 ended
         # 'unknown' at 7.7633, at 200 'optimal' at 7.8300 (0.9 % more)
         sol, _, P, _, _ = self._run(
@@ -251,11 +256,14 @@ class LMIProgram:
             The solver broke down with every KKT solver tried: nothing is known.
         CertificateError
             The solver reported a solution that fails the numpy re-check.
+        TooLargeError
+            As for :meth:`optimum`: refused before anything is built.
         """
         picos = import_picos()
         if solver not in picos.available_solvers():
             raise SolverNotAvailableError(
                 f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
+        check_size(self)
         cap = MINIMISE_ITERATIONS if minimise is not None and self.n_scalars > MINIMISE_CAP_ABOVE else None
         try:
             return self._solve(picos, minimise, solver, margin, backoff, polish, fallback, cap)

@@ -14,6 +14,7 @@ import threading
 import time
 from typing import Any
 
+from .._progress import starting
 from ..exceptions import InfeasibleDesignError, NumericalFailureError
 
 __all__ = ["run_solve", "check_status", "broke_down", "QR_ABOVE", "KKT_ORDER_SMALL", "KKT_ORDER_LARGE"]
@@ -45,6 +46,7 @@ def run_solve(picos: Any, P: Any, solver: str, label: str, stages: list, *, fall
     """
     import cvxopt
 
+    starting(f"{title}: {label}")
     # cvxopt.solvers.options is one global dict that PICOS writes on every solve: save, solve
     # and restore under one lock, or designs in threads leave each other's options behind
     with _SOLVER_LOCK:

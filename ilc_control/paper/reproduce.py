@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._blas import blas_threads_limited
+from .._progress import quiet
 from .._workers import pool_initializer
 from .._validation import as_int
 from ..sim import DirectILCLoop, ILCLoop, TrialResult
@@ -174,6 +175,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         return value
 
     pool = limit = None
+    muted = quiet()     # the reproduction's bar counts its steps; the designs inside show none of their own
+    muted.__enter__()
     try:
         pool, submitted = _start(bound_tasks(quick=settings.quick), workers)
         if pool is not None:
@@ -226,5 +229,6 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             pool.shutdown(cancel_futures=True)
         if limit is not None:
             limit.restore_original_limits()
+        muted.__exit__(None, None, None)
         bar.close()
     return clean

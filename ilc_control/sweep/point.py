@@ -10,9 +10,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._progress import quiet
 from ..analysis import certificates, radii
 from ..design import design_direct_ilc, design_indirect_ilc, design_inner_loop
 from ..exceptions import (DimensionError, DivergenceWarning, InaccurateSolutionWarning, InfeasibleDesignError,
+                          SlowSolveWarning,
                           ModelWarning, NumericalFailureError)
 from ..sim import DirectILCLoop, ILCLoop, metrics
 
@@ -78,9 +80,10 @@ def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
     rec.update(point.identity)          # the measures' names never hide the point's own
     try:
         proc = _process(factory, point)
-        with warnings.catch_warnings():
-            # what these warn of is recorded instead: the status, the divergence, the certificate
-            for w in (InaccurateSolutionWarning, DivergenceWarning, ModelWarning):
+        # a sweep shows its own bar (of points), and what these warn of is recorded instead: the status,
+        # the divergence, the certificate, the seconds
+        with warnings.catch_warnings(), quiet():
+            for w in (InaccurateSolutionWarning, DivergenceWarning, ModelWarning, SlowSolveWarning):
                 warnings.simplefilter("ignore", w)
             rec["stabilisability_radius"] = _bound(factory, tuple(sorted(point.process.items())),
                                                    settings.tolerance)
