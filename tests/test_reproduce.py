@@ -51,6 +51,14 @@ def test_results_schema(run):
         assert re.fullmatch(r"holds|holds only .+|does not hold", c["verdict"])
 
 
+def test_pooled_tasks_report_their_work_not_the_wait(run):
+    _, _, r = run
+    pooled = {k: v for k, v in r["timings_s"].items() if k.startswith(("certified radius", "stabilisability radius"))}
+    assert pooled, sorted(r["timings_s"])
+    # each is at least one SDP solved in a worker; the wait for a task already done read 0.0
+    assert all(v > 0 for v in pooled.values()), pooled
+
+
 def test_verdicts_follow_from_the_numbers(run):
     _, _, r = run
     assert claims.evaluate(r) == r["claims"]

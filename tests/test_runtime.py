@@ -176,7 +176,9 @@ def test_actuator_limits_hold_and_bad_measurements_change_nothing():
 def test_the_controller_as_a_statespace_issues_the_runtimes_commands(law):
     proc = ilc.cases.injection_molding(tau=4)
     ctrl = ilc.Runtime(law, proc).controller()
-    assert ctrl.input_labels == ["y", "w"] and ctrl.output_labels == ["u"] and ctrl.isdtime(strict=True)
+    learnt = "y_r" if isinstance(law, ilc.IndirectLaw) else "u_ff"
+    assert ctrl.input_labels == ["y[0]", f"{learnt}(t+4)[0]"] and ctrl.output_labels == ["u[0]"]
+    assert ctrl.isdtime(strict=True)
     # trial 0 through the runtime, the measured outputs arbitrary; the StateSpace started tau samples
     # early with y = 0 there, w = 0 (trial 0: no set-point learnt, no feed-forward)
     # (the direct law's trial 0 is the open loop u_0 = 0 unless it runs its feedback from trial 0)

@@ -17,9 +17,8 @@ Two exact realisations of the same loop, with ``[dA dB] = D Delta [Fa Fb]`` for 
   the measurement channel (registers of the last ``tau`` outputs and applied inputs). The
   learning laws update ``y_r(t)`` from ``e_k(t)`` and ``e_k(t + 1)``: in this frame the
   trial-to-trial dynamics are a repetitive process of the paper's form (28), exact for a
-  Delta repeated on every trial.
-
-Both have ``x(t+1) = A x + B v + D Delta (Fa x + Fb v) + Bd d``, ``v = u(t - tau)``.
+  Delta repeated on every trial. Both have ``x(t+1) = A x + B v + D Delta (Fa x + Fb v) + Bd d``,
+  ``v = u(t - tau)``.
 """
 
 from __future__ import annotations
@@ -32,10 +31,10 @@ import control as ct
 import numpy as np
 
 from .._validation import as_int
+from .labels import applied_label
 
-__all__ = ["Controller", "UncertainLoop", "natural_loop", "plant_time_loop", "predictor_controller",
-           "augmented_controller", "uncertainty_of", "observable_part", "controller_delay", "plant_delay",
-           "learning_loop"]
+__all__ = ["Controller", "UncertainLoop", "natural_loop", "plant_time_loop", "predictor_controller", "augmented_controller",
+           "uncertainty_of", "observable_part", "controller_delay", "plant_delay", "learning_loop"]
 
 
 @dataclass(frozen=True)
@@ -54,9 +53,8 @@ class Controller:
 class UncertainLoop:
     """``z(t+1) = (A + D0 Delta F) z + (Bw + D0 Delta G) w + Bd d``, ``y = C z``.
 
-    ``D0`` is the unscaled uncertainty input (``||Delta|| <= radius`` is applied by the
-    analyses); ``v = Cv z + Dv w`` is the input as it reaches the plant, ``u(t - tau)``.
-    """
+    ``D0`` is the unscaled uncertainty input (``||Delta|| <= radius`` is applied by the analyses);
+    ``v = Cv z + Dv w`` is the input as it reaches the plant, ``u(t - tau)``."""
 
     A: np.ndarray
     Bw: np.ndarray
@@ -71,6 +69,7 @@ class UncertainLoop:
     name: str = ""
     states: tuple[str, ...] = ()
     w_name: str = "w"
+    v_name: str = "u"       # the label of v (ilc_control.laws.labels)
 
     @property
     def n_states(self) -> int:
@@ -93,7 +92,7 @@ class UncertainLoop:
             m = self.Cv.shape[0]
             C = np.vstack([C, self.Cv])
             D = np.vstack([D, np.hstack([self.Dv, np.zeros((m, nd))])])
-            outputs += [f"u[{i}]" for i in range(m)]
+            outputs += [f"{self.v_name}[{i}]" for i in range(m)]
         return ct.ss(self.A_at(Delta), B, C, D, self.dt, name=self.name, outputs=outputs,
                      inputs=[f"{self.w_name}[{i}]" for i in range(nw)] + [f"d[{i}]" for i in range(nd)],
                      **({"states": list(self.states)} if self.states else {}))
@@ -225,7 +224,7 @@ def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name
                          C=np.hstack([C, np.zeros((p, N - n + nc))]),
                          D0=np.vstack([D, np.zeros((N - n, D.shape[1])), zeros_c]),
                          F=Fz, G=Fb_a @ ctrl.Dw, Cv=Cv, Dv=Dv, dt=process.plant.dt, name="causal closed loop",
-                         states=tuple(states), w_name=w_name)
+                         states=tuple(states), w_name=w_name, v_name=applied_label(tau))
 
 
 def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> UncertainLoop:
@@ -285,7 +284,8 @@ def plant_time_loop(process: Any, ctrl: Controller, *, w_name: str = "w") -> Unc
     D0 = np.zeros((N, D.shape[1]))
     D0[:n] = D
     return UncertainLoop(A=Az, Bw=Bw, Bd=Bdz, C=Cz, D0=D0, F=Fz, G=Fb @ ctrl.Dw, Cv=Kv, Dv=ctrl.Dw,
-                         dt=process.plant.dt, name=f"causal loop at plant time, tau={tau}", w_name=w_name)
+                         dt=process.plant.dt, name=f"causal loop at plant time, tau={tau}", w_name=w_name,
+                         v_name=applied_label(tau))
 
 
 def _mismatched_loop(process: Any, ctrl: Controller, d: int, *, w_name: str, ctrl_name: str,
@@ -333,7 +333,7 @@ def _mismatched_loop(process: Any, ctrl: Controller, d: int, *, w_name: str, ctr
                          D0=np.vstack([D, np.zeros((N - n + nc, D.shape[1]))]), F=Fz, G=Fb @ Vw,
                          Cv=np.hstack([Vz, Vc]), Dv=Vw, dt=process.plant.dt,
                          name=f"causal closed loop, plant delay {d}, controller built for {tc}",
-                         states=tuple(states), w_name=w_name)
+                         states=tuple(states), w_name=w_name, v_name=applied_label(d))
 
 
 def delay_free_uncertain(process: Any, Ktilde: np.ndarray, Ltilde: np.ndarray, W: np.ndarray, *,

@@ -14,9 +14,10 @@ import numpy as np
 
 from .._validation import Matrix, as_real, choice
 from .base import Law
-from .causal import (Controller, UncertainLoop, delay_free_uncertain, natural_loop, plant_time_loop,
-                     predictor_controller)
+from .causal import (Controller, UncertainLoop, controller_delay, delay_free_uncertain,
+                     natural_loop, plant_time_loop, predictor_controller)
 from .closedloop import time_varying_loop
+from .labels import learnt_label
 from .composite import Composite, observer_term
 from .indirect import MODELS, _with_delay
 from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
@@ -92,7 +93,7 @@ class DirectLaw(Law):
 
     def uncertain_loop(self, process: Any, model: str = "causal", frame: str = "natural", *,
                        delay: int | None = None) -> UncertainLoop:
-        """The loop within one trial with its uncertainty (input: the feed-forward ``w``), for certificates.
+        """The loop within one trial with its uncertainty (input: the feed-forward ``u_ff``), for certificates.
 
         ``delay``: the plant's true delay (default the process's nominal ``tau``)."""
         choice("model", model, MODELS)
@@ -100,11 +101,12 @@ class DirectLaw(Law):
         if model == "delay_free":
             self.check(process)
             return delay_free_uncertain(process, self.Ktilde(process.C), self.Ltilde(process.C),
-                                        np.eye(process.n_inputs), name="delay-free closed loop (61)")
+                                        np.eye(process.n_inputs), name="delay-free closed loop (61)", w_name="u_ff")
         ctrl = self.controller(process)
         if frame == "natural":
-            return natural_loop(process, ctrl, delay=delay)
-        return plant_time_loop(_with_delay(process, delay), ctrl)
+            return natural_loop(process, ctrl, w_name=learnt_label("u_ff", controller_delay(process, ctrl)),
+                                delay=delay)
+        return plant_time_loop(_with_delay(process, delay), ctrl, w_name="u_ff")
 
     @property
     def learning_gains(self) -> tuple[np.ndarray, np.ndarray]:

@@ -6,6 +6,8 @@ import control as ct
 import numpy as np
 
 from .base import as_law
+from .causal import controller_delay
+from .labels import learnt_label
 from .direct import DirectLaw
 from .indirect import IndirectLaw, InnerLaw
 from .repetitive import RepetitiveProcess
@@ -54,7 +56,10 @@ def inner_closed_loop(process: Any, gains: Any, *, model: str = "causal") -> ct.
 
 def controller_statespace(process: Any, gains: Any) -> ct.StateSpace:
     """A learning law within a trial as a discrete ``control.StateSpace``: inputs ``[y; w]``, output ``u``
-    (the command issued at ``t``), labelled, for deployment outside the toolbox.
+    (the command issued at ``t``), for deployment outside the toolbox. Labelled as every loop of the
+    toolbox (:mod:`ilc_control.laws.labels`): ``y[i]``, then ``w`` as ``y_r(t+tau)[i]`` (indirect) or
+    ``u_ff(t+tau)[i]`` (direct), and ``u[i]``, the plant's own input label, so that ``ct.interconnect``
+    with ``process.delayed_plant`` closes the loop by name.
 
     ``w`` is what the learning law updates: the set-point ``y_r(t + tau)`` of the indirect law (read
     ``tau`` samples ahead, as the command acts then), the feed-forward input ``u_k(t + tau)`` of the
@@ -81,8 +86,9 @@ def controller_statespace(process: Any, gains: Any) -> ct.StateSpace:
         states += [f"u(t-{process.tau - j // m})[{j % m}]" for j in range(nr)]
 
     def names(base: str, k: int) -> list[str]:
-        return [base] if k == 1 else [f"{base}[{i}]" for i in range(k)]
+        return [f"{base}[{i}]" for i in range(k)]       # python-control's own labelling, one channel too
 
     kind = "indirect" if isinstance(law, IndirectLaw) else "direct"
-    return ct.ss(A, B, Cm, D, process.plant.dt, inputs=names("y", p) + names("w", c.Bw.shape[1]),
+    learnt = learnt_label("y_r" if kind == "indirect" else "u_ff", controller_delay(process, c))
+    return ct.ss(A, B, Cm, D, process.plant.dt, inputs=names("y", p) + names(learnt, c.Bw.shape[1]),
                  outputs=names("u", m), states=states, name=f"{kind} ILC controller")

@@ -17,9 +17,10 @@ import numpy as np
 
 from .._validation import Matrix, as_int, as_real, choice
 from .base import Law
-from .causal import (Controller, UncertainLoop, augmented_controller, delay_free_uncertain, natural_loop,
-                     plant_time_loop, predictor_controller)
+from .causal import (Controller, UncertainLoop, augmented_controller, controller_delay, delay_free_uncertain,
+                     natural_loop, plant_time_loop, predictor_controller)
 from .closedloop import time_varying_loop
+from .labels import learnt_label
 from .composite import Composite, observer_term
 from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
 
@@ -138,7 +139,8 @@ class InnerLaw(Law):
                      outputs=[f"e_r[{i}]" for i in range(loop.C.shape[0])], name="causal inner loop, d -> e_r")
 
     def closed_loop(self, process: Any, model: str = "causal", *, delay: int | None = None) -> ct.StateSpace:
-        """The nominal inner loop as a ``control.StateSpace``, inputs ``[y_r; d]``, outputs ``[y; u]``.
+        """The nominal inner loop as a ``control.StateSpace``, inputs ``[y_r; d]``, outputs ``[y; u(t-tau)]``
+        (labelled ``y_r(t+tau)[i]`` where the loop reads the set-point ahead, :mod:`~ilc_control.laws.labels`).
 
         ``model="causal"``: the loop that runs, on a plant with the delay ``delay`` (default the
         process's nominal ``tau``) under the law's controller, built for :attr:`tau` (states
@@ -179,7 +181,8 @@ class InnerLaw(Law):
         ctrl = self.controller(process)
         if frame == "plant":
             return plant_time_loop(_with_delay(process, delay), ctrl, w_name="y_r")
-        return natural_loop(process, ctrl, w_name="w", ctrl_name="xh_a" if self.augmented else "xh", delay=delay)
+        return natural_loop(process, ctrl, w_name=learnt_label("y_r", controller_delay(process, ctrl)),
+                            ctrl_name="xh_a" if self.augmented else "xh", delay=delay)
 
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
         """The causal loop on the uncertain plant for one realisation ``kappa(t)``, as a ``ct.nlsys``.

@@ -3,6 +3,8 @@ delay-free model and on the causal loop with the true delay, beside the full-inf
 
 from __future__ import annotations
 
+import time
+
 import warnings
 from functools import partial
 from typing import Any, Callable
@@ -13,7 +15,8 @@ from ..design.inner_radius import largest_radius
 from ..exceptions import InaccurateSolutionWarning
 from . import cases
 
-__all__ = ["bound_tasks", "certified_tasks", "radius_map_tasks", "run_tasks", "longest_first", "TAUS", "MAP_TAUS"]
+__all__ = ["bound_tasks", "certified_tasks", "radius_map_tasks", "run_tasks", "timed", "longest_first", "TAUS",
+           "MAP_TAUS"]
 
 TAUS = (4, 10)
 #: the delays of the radius map: (every curve, the augmented design's too) in quick and full mode;
@@ -113,10 +116,28 @@ def certified_tasks(objects: dict, *, quick: bool) -> tuple[list[Task], Callable
     return tasks, assemble
 
 
-def run_tasks(tasks: list[Task], step: Callable[[str, Callable[[], Any]], Any], submitted: dict) -> dict:
-    """Each task's value by name, through ``step``; ``submitted`` holds futures of the tasks already
-    running in a pool (their step then waits for the result)."""
-    return {name: step(name, submitted[name].result if name in submitted else fn) for name, fn in tasks}
+def timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    """``fn()`` and the seconds it worked: what a pool's task sends back, so that the reproduction's
+    timings say the work of a pooled task, not the moment its result was waited for."""
+    t = time.perf_counter()
+    value = fn()
+    return value, time.perf_counter() - t
+
+
+def run_tasks(tasks: list[Task], step: Callable[[str, Callable[[], Any]], Any], submitted: dict,
+              worked: dict[str, float] | None = None) -> dict:
+    """Each task's value by name, through ``step``; ``submitted`` holds futures (of :func:`timed`) of the
+    tasks already running in a pool: their step waits for the result, and ``worked`` gets the seconds
+    the worker spent on it."""
+    def pooled(name: str) -> Callable[[], Any]:
+        def wait() -> Any:
+            value, seconds = submitted[name].result()
+            if worked is not None:
+                worked[name] = seconds
+            return value
+        return wait
+
+    return {name: step(name, pooled(name) if name in submitted else fn) for name, fn in tasks}
 
 
 def _map_point(tau: int, inner: Any, augmented: bool, tol: float) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from ..sim import DirectILCLoop, ILCLoop, TrialResult
 from ..sim.metrics import trials_to
 from . import cases, claims
 from ..exceptions import DivergenceWarning
-from .certified import MAP_TAUS, bound_tasks, certified_tasks, longest_first, radius_map_tasks, run_tasks
+from .certified import MAP_TAUS, bound_tasks, certified_tasks, longest_first, radius_map_tasks, run_tasks, timed
 from .delay_errors import DELAY_TRIALS, delay_errors
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
@@ -127,7 +127,7 @@ def _start(tasks: list, workers: int) -> tuple[Any, dict]:
 
 def _submit(pool: Any, tasks: list, submitted: dict) -> dict:
     if pool is not None:
-        submitted.update({name: pool.submit(fn) for name, fn in longest_first(tasks) if name not in submitted})
+        submitted.update({name: pool.submit(timed, fn) for name, fn in longest_first(tasks) if name not in submitted})
     return submitted
 
 
@@ -186,6 +186,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
                                                             radius_map_tasks(objects, quick=settings.quick))
         _submit(pool, cert_tasks + map_tasks, submitted)
         started: list[str] = []
+        worked: dict[str, float] = {}
 
         def one_simulation(text: str) -> None:
             if started:                 # the one before has finished
@@ -209,8 +210,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             "designs": designs,
             "paper": {"gains": paper, "levels": {f"case{c}": v for c, v in cases.PAPER_LEVELS.items()}},
             "simulations": summaries,
-            "certified": cert_table(run_tasks(cert_tasks, step, submitted)),
-            "radius_map": map_table(run_tasks(map_tasks, step, submitted)),
+            "certified": cert_table(run_tasks(cert_tasks, step, submitted, worked)),
+            "radius_map": map_table(run_tasks(map_tasks, step, submitted, worked)),
             "delay_errors": step("the laws on plants of other delays", lambda: delay_errors(objects, max(settings.trials, DELAY_TRIALS))),
         }
         clean = _finite(results)
@@ -219,7 +220,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
         if drawing is not None:
             from .figures import finish_figures
             clean["figures"] = finish_figures(drawing, clean["radius_map"], clean["delay_errors"])
-        clean["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+        # a pooled task's time is its worker's, not the wait for its result (near 0 when it finished early)
+        clean["timings_s"] = {k: round(worked.get(k, v), 4) for k, v in timings.items()}
         clean["elapsed_s"] = round(time.perf_counter() - t0, 3)
         (out / "results.json").write_text(json.dumps(clean, indent=1, allow_nan=False))
         from .report import write_report

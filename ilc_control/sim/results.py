@@ -12,6 +12,7 @@ import numpy as np
 
 from .._validation import as_int, as_positive_float
 from ..exceptions import DivergenceWarning
+from ..laws.labels import applied_label
 from . import metrics
 
 #: a last-trial RMS above this many times the reference level is reported as diverged
@@ -178,9 +179,10 @@ class TrialResult:
             return found
         return metrics.trials_to(rms.mean(axis=0), thr, sustained=sustained)
 
-    def response(self, trial: int, realisation: int | None = None) -> ct.TimeResponseData:
-        """One trial as a ``control.TimeResponseData`` (outputs y, inputs u as applied); the trial
-        must be one the run kept (:attr:`kept_trials`)."""
+    def response(self, trial: int, realisation: int | None = None) -> TrialResponse:
+        """One trial as a :class:`TrialResponse`, a ``control.TimeResponseData`` (outputs ``y[i]``, inputs
+        as they reach the plant, ``u(t-tau)[i]``: the labels of :mod:`ilc_control.laws.labels`) that also
+        carries the reference ``r[i]``; the trial must be one the run kept (:attr:`kept_trials`)."""
         index = self.kept_index(trial)
         assert self.outputs is not None and self.inputs is not None
         if self.multiple:
@@ -193,10 +195,10 @@ class TrialResult:
                 raise IndexError(f"realisation: this run has a single realisation, got {realisation}")
             y, u = self.outputs[index], self.inputs[index]
         y, u = np.atleast_2d(y), np.atleast_2d(u)
-        return ct.TimeResponseData(
-            self.time, y, inputs=u,
-            output_labels=[f"y[{i}]" for i in range(y.shape[0])] if y.shape[0] > 1 else ["y"],
-            input_labels=[f"u[{i}]" for i in range(u.shape[0])] if u.shape[0] > 1 else ["u"],
+        return TrialResponse(
+            self.time, y, inputs=u, reference=np.atleast_2d(self.reference),
+            output_labels=[f"y[{i}]" for i in range(y.shape[0])],
+            input_labels=[f"{applied_label(self.tau)}[{i}]" for i in range(u.shape[0])],
             title=f"{self.law} ILC, trial {trial}", sysname=f"{self.law} ILC ({self.model})",
             issiso=y.shape[0] == 1 and u.shape[0] == 1)
 
@@ -205,3 +207,48 @@ class TrialResult:
         :func:`ilc_control.plot.plot_result`."""
         from ..plot import plot_result  # matplotlib only when a picture is asked for
         return plot_result(self, **kwargs)
+
+
+class TrialResponse(ct.TimeResponseData):
+    """One trial's signals: a ``control.TimeResponseData`` (``outputs``, ``inputs`` and everything
+    python-control does with them) with the reference it tracked.
+
+    Attributes
+    ----------
+    reference : ndarray
+        ``r[i](t)``, shaped as :attr:`outputs` (squeezed the same way for a single channel).
+    reference_labels : list of str
+        ``["r[0]", ...]``, the output labels' counterparts.
+    error : ndarray
+        ``reference - outputs``.
+    """
+
+    def __init__(self, time: Any, outputs: Any, *, reference: Any, **kwargs: Any) -> None:
+        super().__init__(time, outputs, **kwargs)
+        self._reference = np.asarray(reference, dtype=float).reshape(np.shape(self.y))
+        self.reference_labels = [f"r[{i}]" for i in range(len(self._reference))]
+
+    @property
+    def reference(self) -> np.ndarray:
+        return self._reference[0] if self.issiso and self.squeeze is not False else self._reference
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.reference - np.asarray(self.outputs)
+
+    def to_pandas(self) -> Any:
+        """python-control's data frame (time, inputs, outputs) with the reference's columns."""
+        frame = super().to_pandas()
+        for i, name in enumerate(self.reference_labels):
+            frame[name] = self._reference[i]
+        return frame
+
+    def plot(self, *args: Any, **kwargs: Any) -> Any:
+        """python-control's time-response plot, the reference drawn dashed on each output's axes."""
+        cplt = super().plot(*args, **kwargs)
+        axes = np.atleast_2d(cplt.axes)
+        for i, name in enumerate(self.reference_labels):
+            ax = next((a for a in axes.ravel() if self.output_labels[i] in a.get_ylabel()), None)
+            if ax is not None:
+                ax.plot(self.time, self._reference[i], "k--", linewidth=1, label=name)
+        return cplt
