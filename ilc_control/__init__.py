@@ -74,6 +74,8 @@ _LAZY = {
     "design_indirect_ilc": "design.indirect",
     "design_direct_ilc": "design.direct",
     "design_over_delays": "design.delay_range",
+    "delay_tradeoff": "design.delay_tradeoff",
+    "DelayTradeoff": "design.delay_tradeoff",
     "RangeDesign": "design.delay_range",
     "tradeoff": "design.tradeoff",
     "Tradeoff": "design.tradeoff",

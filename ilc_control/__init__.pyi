@@ -65,6 +65,8 @@ from .sweep.result import SweepResult as SweepResult
 from .analysis.margin import DelayMargin as DelayMargin
 from .design.delay_range import RangeDesign as RangeDesign
 from .design.delay_range import design_over_delays as design_over_delays
+from .design.delay_tradeoff import DelayTradeoff as DelayTradeoff
+from .design.delay_tradeoff import delay_tradeoff as delay_tradeoff
 from .analysis.margin import delay_margin as delay_margin
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay

@@ -195,3 +195,55 @@ def test_the_designs_of_one_delay_refuse_a_range_they_do_not_cover(proc4):
     inner = ilc.design_inner_loop(proc4, radius=0.0)
     with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\].*3..6.*design_over_delays"):
         ilc.design_indirect_ilc(wide, inner, objective="rate")
+
+
+@pytest.fixture(scope="module")
+def delay_costs(proc4):
+    return ilc.delay_tradeoff(proc4, ilc.cases.paper_gains(1, "indirect"), widths=(0, 1, 2), trials=30)
+
+
+def test_the_delay_tradeoff_rows_are_the_kernels_numbers(proc4, delay_costs):
+    # each row's figures from the lifted map, checked against the kernel run at each delay of its range
+    assert [r["delays"] for r in delay_costs.rows] == [(4, 4), (3, 5), (2, 6)]
+    assert delay_costs.widest == 2
+    for row in delay_costs.rows:
+        lo, hi = row["delays"]
+        proc = dataclasses.replace(proc4, tau_range=(lo, hi))
+        law = row["design"].law
+        finals, settle = [], []
+        for d in range(lo, hi + 1):
+            rms = ilc.ILCLoop(proc, law).run(trials=31, delay=d).rms
+            np.testing.assert_allclose(rms[:31], row["design"].delays[d]["rms"], rtol=1e-8)
+            finals.append(rms[30])
+            floor = row["design"].delays[d]["converged_rms"]
+            settle.append(int(np.argmax(rms <= 1.1 * floor)))
+        assert row["rms_after"] == pytest.approx(max(finals), rel=1e-8)
+        assert row["settled"] == max(settle)
+        assert row["converged"] == max(r["converged_rms"] for r in row["design"].delays.values())
+    # what the robustness costs, as measured: a wider range leaves more error and settles later
+    conv = [r["converged"] for r in delay_costs.rows]
+    assert conv == sorted(conv) and conv[-1] > 1.5 * conv[0]
+    assert [r["settled"] for r in delay_costs.rows] == sorted(r["settled"] for r in delay_costs.rows)
+
+
+def test_the_delay_tradeoff_plot_and_record(delay_costs):
+    import json
+
+    import matplotlib
+    matplotlib.use("Agg")
+    cplt = delay_costs.plot(unit="bar")
+    assert cplt.axes.shape == (1, 2) and "[bar]" in cplt.axes[0, 0].get_ylabel()
+    line = cplt.axes[0, 0].get_lines()[0]
+    np.testing.assert_array_equal(line.get_xdata(), [0, 1, 2])
+    np.testing.assert_allclose(line.get_ydata(), [r["converged"] for r in delay_costs.rows])
+    back = json.loads(json.dumps(delay_costs.to_dict()))
+    assert [r["width"] for r in back["rows"]] == [0, 1, 2] and back["rows"][1]["design"]["certified"] is True
+
+
+@pytest.mark.parametrize("widths, err, words", [
+    ("0,1", TypeError, "sequence of half-widths"), ((1, 0), ValueError, "increasing"),
+    ((0, 0), ValueError, "without repeats"), ((0, 300), ValueError, "longer than the trial"),
+    ((-1,), ValueError, "widths")])
+def test_the_delay_tradeoff_refuses_bad_widths(proc4, widths, err, words):
+    with pytest.raises(err, match=words):
+        ilc.delay_tradeoff(proc4, ilc.cases.paper_gains(1, "indirect"), widths=widths)
