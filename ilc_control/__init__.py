@@ -25,7 +25,7 @@ import importlib
 from .exceptions import (CertificateError, DelayMismatchError, DesignError, DimensionError, DivergenceWarning,
                          InsufficientDataError,
                          InaccurateSolutionWarning, InfeasibleDesignError, ModelWarning, NotDiscreteTimeError,
-                         SlowSolveWarning,
+                         SlowSolveWarning, Status, StrictlyInfeasibleError,
                          NumericalFailureError, SolverNotAvailableError, StoreError, StoreLockedError,
                          StoreTamperedError, StoreWarning, TooLargeError, UnsafeCommandError)
 
@@ -106,7 +106,7 @@ _SUBMODULES = {
     "paper": "paper",
 }
 _EXCEPTIONS = ["CertificateError", "DelayMismatchError", "InsufficientDataError", "DesignError", "DimensionError", "DivergenceWarning", "InaccurateSolutionWarning",
-               "InfeasibleDesignError", "ModelWarning", "SlowSolveWarning", "NotDiscreteTimeError", "NumericalFailureError",
+               "InfeasibleDesignError", "ModelWarning", "SlowSolveWarning", "Status", "StrictlyInfeasibleError", "NotDiscreteTimeError", "NumericalFailureError",
                "SolverNotAvailableError", "StoreError", "StoreLockedError", "StoreTamperedError", "StoreWarning",
                "TooLargeError", "UnsafeCommandError"]
 

@@ -164,7 +164,8 @@ def test_an_infeasible_minimisation_is_said_to_be_infeasible():
         warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
         with pytest.raises(ilc.InfeasibleDesignError, match="strict LMI has no solution found") as exc:
             prog.solve(minimise=lambda v, o: v.rho)
-        assert exc.value.status == "infeasible (no strict margin)"
+        assert exc.value.status == "infeasible (no strict margin)" == ilc.Status.NO_STRICT_MARGIN
+        assert isinstance(exc.value, ilc.StrictlyInfeasibleError)   # the diagnosis: the LMI alone has none
         # the margin problem alone, to its end, agrees: a negative largest margin
         with pytest.raises(ilc.InfeasibleDesignError, match="largest strict margin is -"):
             prog.solve()

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import as_seed
-from ..exceptions import CertificateError
+from ..exceptions import CertificateError, Status
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
 from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
@@ -158,7 +158,7 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
     if inner_ok and bad_in is not None:
         raise CertificateError(f"certify: the LMI certifies the loop within a trial at plant delay {d}, radius {r:g},"
                                f" but Delta = {bad_in.tolist()} gives a spectral radius of {rho_in:.6f} >= 1: the"
-                               " certificate is wrong", status="contradiction")
+                               " certificate is wrong", status=Status.CONTRADICTION)
     rho_lift = lifted_radius(process, law, d) if learning else 0.0
     worst = max(rho_in, rho_lift)
     bad = bad_in if bad_in is not None else (np.zeros((loop.D0.shape[1],) * 2) if rho_lift >= 1 else None)
@@ -211,7 +211,7 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
     if inner_ok and bad is not None:
         raise CertificateError(f"certify: the switched LMI certifies every delay sequence in {delays[0]}..{delays[-1]}"
                                f" but the periodic sequence {list(bad)} has a spectral radius {worst:.6f} >= 1: the"
-                               " certificate is wrong", status="contradiction")
+                               " certificate is wrong", status=Status.CONTRADICTION)
     learning = _learning(law, part)
     certs = {"switched robust stability": sol.certificate} if inner_ok else {}
     reason = ("" if not learning else "no certificate along the trial is built for a delay that moves within a"

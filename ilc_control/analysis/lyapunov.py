@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..exceptions import DimensionError, InfeasibleDesignError
+from ..exceptions import NOT_CERTIFIED, DimensionError
 from ..lmi import LMIProgram
 from ..lmi.program import Builder
 
@@ -61,7 +61,7 @@ def lyapunov_test(Xis: np.ndarray | Sequence[np.ndarray], n_state: int, *, block
     prog.bound("S <= I", S, 1.0)
     try:
         sol = prog.solve(solver=solver)
-    except InfeasibleDesignError:
+    except NOT_CERTIFIED:
         return False, 0.0
     return True, sol.certificate.margin
 

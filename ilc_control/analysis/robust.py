@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_positive_float, as_seed, choice
-from ..exceptions import CertificateError, InaccurateSolutionWarning
+from ..exceptions import CertificateError, InaccurateSolutionWarning, Status
 from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
@@ -215,7 +215,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
     certified = bool(inner_ok and trial_ok is not False)
     if certified and bad is not None:
         raise CertificateError(f"certify: the LMIs certify radius {r:g} but Delta = {bad.tolist()} gives a stability"
-                               f" measure of {worst:.6f} >= 1: the certificate is wrong", status="contradiction")
+                               f" measure of {worst:.6f} >= 1: the certificate is wrong", status=Status.CONTRADICTION)
     return RobustCertificate(certified=certified, radius=r, model=model, part=part,
                              margin=min(margins) if certified else None, gamma=gamma if certified else None,
                              inner=inner_ok, trial=trial_ok, worst_rho=worst, destabilising=bad,

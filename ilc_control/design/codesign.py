@@ -27,7 +27,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import as_positive_float, choice, refuse_complex
-from ..exceptions import InfeasibleDesignError
+from ..exceptions import NOT_CERTIFIED, InfeasibleDesignError, Status
 from ..model import BatchProcess
 from .common import W_BOUND, check_process
 from .indirect import design_indirect_ilc
@@ -139,7 +139,7 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
             inner = design_inner_loop(process, radius=rho, structure="predictor", w_bound=w_bound, solver=solver)
             law = design_indirect_ilc(process, inner, disturbance=disturbance, w_bound=w_bound, solver=solver,
                                       objective=objective, **({} if objective == "radius" else {"radius": r}))
-        except InfeasibleDesignError as exc:
+        except NOT_CERTIFIED as exc:
             row["reason"] = str(exc)
             history.append(row)
             if stop_at_first_failure:
@@ -155,5 +155,5 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     if best is None:
         raise InfeasibleDesignError(
             f"no inner loop among those tried (design radii {', '.join(f'{c:.4g}' for c in candidates)}) has"
-            f" certified learning gains: {history[0]['reason']}", status="infeasible")
+            f" certified learning gains: {history[0]['reason']}", status=Status.INFEASIBLE)
     return CoDesign(inner=best[1], law=best[2], objective=objective, history=tuple(history))

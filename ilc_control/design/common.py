@@ -15,7 +15,7 @@ import numpy as np
 
 from .._validation import as_positive_float
 from ..analysis import stability_along_trial
-from ..exceptions import CertificateError, InfeasibleDesignError
+from ..exceptions import CertificateError, InfeasibleDesignError, Status
 from ..lmi import LMISolution
 from ..model import BatchProcess
 from .result import Design
@@ -61,7 +61,7 @@ def require_checks(checks: dict[str, bool], name: str) -> None:
     if not all(checks.values()):
         failed = ", ".join(k for k, ok in checks.items() if not ok)
         raise CertificateError(f"{name}: the certified design fails its independent checks: {failed}",
-                               status="check failed")
+                               status=Status.CHECK_FAILED)
 
 
 def _module_of(filename: str) -> str:
@@ -86,7 +86,7 @@ def _covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
             f"{name}: the law designed for the nominal delay {process.tau} is not certified on the delays {bad} of"
             f" the process's range {process.delays[0]}..{process.delays[-1]} (radius {radius:g}); the paper's"
             " structure has no law for a delay error: ilc.design_over_delays designs one over the range",
-            status="delay range not covered")
+            status=Status.RANGE_NOT_COVERED)
 
 
 def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:

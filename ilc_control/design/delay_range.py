@@ -39,7 +39,7 @@ from .._validation import as_int
 from ..analysis.certificates import certify
 from ..analysis.delay import _update_matrix, filter_matrix, setpoint_map
 from ..analysis.robust import RobustCertificate
-from ..exceptions import InfeasibleDesignError
+from ..exceptions import InfeasibleDesignError, Status
 from ..laws import IndirectLaw, InnerLaw, as_law
 from ..laws.causal import natural_loop
 
@@ -178,7 +178,7 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     failing = "" if best_fail is None else ("; the best candidate's " + ("norms " if switching else "radii ") + ", ".join(
         f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
     raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
-                                f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status="infeasible")
+                                f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status=Status.INFEASIBLE)
 
 
 def _inner_stable(process: Any, law: IndirectLaw, d: int) -> bool:

@@ -21,7 +21,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import as_int, as_positive_float, choice
-from ..exceptions import DesignError, InfeasibleDesignError
+from ..exceptions import DesignError, InfeasibleDesignError, Status
 from ..analysis import hinf_norm
 from ..laws import MODELS, InnerLaw
 from ..lmi import NumericOps
@@ -172,7 +172,7 @@ def _within_bound(process: BatchProcess, r: float) -> None:
             f"Theorem 1 on the delayed plant (tau = {process.tau}): no causal controller can certify radius"
             f" {r:g}: the full-information bound is stabilisability_radius = {bound:.4g} (to {BOUND_TOL:g});"
             " ask for a smaller radius, or objective='radius' for the largest this structure reaches",
-            status="beyond the full-information bound")
+            status=Status.BEYOND_BOUND)
 
 
 def _predictor_design(process: BatchProcess, r: float, formulation: str, w_bound: float, solver: str,
@@ -196,7 +196,7 @@ def _predictor_design(process: BatchProcess, r: float, formulation: str, w_bound
                 f"structure='predictor': Theorem 1 on the delay-free model solves at radius {r:g}, but the"
                 f" loop that runs (tau = {process.tau}) is not certified there; use structure='augmented',"
                 " or certified_radius(process, design, part='inner') for the radius it reaches",
-                status="not certified on the loop that runs")
+                status=Status.NOT_CERTIFIED_ON_LOOP)
         return None
     base: Any = d.law
     law: InnerLaw = dataclasses.replace(base, source=d.law.source + f", observer and {process.tau}-step predictor,"

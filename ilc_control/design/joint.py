@@ -47,7 +47,8 @@ from .._progress import long_running
 from .._validation import as_int, as_positive_float, as_tolerance, choice
 from ..analysis import certified_radius, certified_rate, certify
 from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
-from ..exceptions import DesignError, InaccurateSolutionWarning, InfeasibleDesignError, NumericalFailureError
+from ..exceptions import (NOT_CERTIFIED, DesignError, InaccurateSolutionWarning, InfeasibleDesignError,
+                          NumericalFailureError, Status)
 from ..laws import DirectLaw, IndirectLaw, as_law
 from ..laws.causal import learning_loop
 from ..laws.repetitive import trial_process
@@ -138,7 +139,7 @@ class _Affine:
             scale = 1.0 + float(np.max(np.abs(exact[k])))
             if np.max(np.abs(exact[k] - predicted[k])) > 1e-9 * scale:
                 raise DesignError(f"joint_design: the certificate's {k} is not affine in the gains"
-                                  f" {', '.join(self.names)} of this law", status="not affine")
+                                  f" {', '.join(self.names)} of this law", status=Status.NOT_AFFINE)
 
 
 def _lyapunov(aff: _Affine, r: float, solver: str, rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -261,7 +262,7 @@ def _iterate(process: BatchProcess, aff: _Affine, value: float, goal: _Goal, sol
     for inside in INSIDE:       # a stall just inside the certified value is retried from deeper inside
         try:
             change = goal.step(aff, value, inside, solver) - g
-        except (InfeasibleDesignError, NumericalFailureError) as exc:
+        except (*NOT_CERTIFIED, NumericalFailureError) as exc:
             reason = f"a step has no solution: {exc}"
             continue
         best, step = _line_search(process, aff, g, change, goal)
@@ -349,7 +350,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
     if not np.isfinite(value) or value <= 0:
         where = "at any radius" if objective == "radius" else f"at radius {r:g}"
         raise InfeasibleDesignError(f"start: the law is not certified {where} on the loop that runs; joint_design"
-                                    " improves a certified law", status="infeasible")
+                                    " improves a certified law", status=Status.INFEASIBLE)
     groups = _groups(process, law)
     history: list[dict] = [{"iteration": 0, objective: value, "steps": (), "improved": False, "reason": "start"}]
     for it in range(1, iterations + 1):
@@ -379,7 +380,7 @@ def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iteration
     trial = trial_process(learning_loop(law, process, "causal"), *law.learning_gains)
     try:
         sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
-    except InfeasibleDesignError:   # certified at the value itself; its margin may be thinner than this solve's
+    except NOT_CERTIFIED:   # certified at the value itself; its margin may be thinner than this solve's
         if goal.objective == "radius":
             r *= 1 - INSIDE[0]
         else:

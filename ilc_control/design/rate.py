@@ -40,7 +40,7 @@ from ..analysis import certified_radius, certified_rate
 from ..analysis.causal_lmis import RADIUS_BOUND, S_CAP
 from ..analysis.radii import Optimum, radius_optimum
 from ..analysis.rate import rate_bisection, rate_certificate
-from ..exceptions import InfeasibleDesignError, NumericalFailureError
+from ..exceptions import NOT_CERTIFIED, InfeasibleDesignError, NumericalFailureError, Status
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import UncertainLoop, learning_loop
 from ..lmi import LMIProgram, LMISolution
@@ -158,7 +158,7 @@ def fastest_gains(loop: UncertainLoop, radius: float, tol: float, solver: str = 
     def feasible(lam: float) -> LMISolution | None:
         try:
             return program(loop, radius, lam).solve(solver=solver)
-        except InfeasibleDesignError:
+        except NOT_CERTIFIED:
             return None
         except NumericalFailureError:
             if lam == 1.0:
@@ -168,7 +168,7 @@ def fastest_gains(loop: UncertainLoop, radius: float, tol: float, solver: str = 
     found = rate_bisection(feasible, tol)
     if found is None:
         raise InfeasibleDesignError(f"no learning gains make this loop stable along the trial at radius {radius:g}"
-                                    " (the rate LMI has no solution at rate 1)", status="infeasible")
+                                    " (the rate LMI has no solution at rate 1)", status=Status.INFEASIBLE)
     lam, sol = found
     K, K4 = _gains(sol)
     return K, K4, float(lam), sol
@@ -207,7 +207,7 @@ def objective_gains(loop: UncertainLoop, *, objective: str, radius: float, inner
         try:
             K, K4, lam, sol = fastest_gains(loop, r, tol, solver)
             return K, K4, r, lam, sol
-        except InfeasibleDesignError as exc:    # the strict LMI thins next to the optimum
+        except NOT_CERTIFIED as exc:    # the strict LMI thins next to the optimum
             last = exc
     assert last is not None
     raise last

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import choice, refuse_complex
-from ..exceptions import InfeasibleDesignError
+from ..exceptions import NOT_CERTIFIED
 from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop
 from ..model import BatchProcess
@@ -98,7 +98,7 @@ def tradeoff(process: BatchProcess, law: Any, radii: Any, *, model: str = "causa
     for radius in r:
         try:
             K, K4, lam, _ = fastest_gains(loop, float(radius), RATE_TOL)
-        except InfeasibleDesignError:
+        except NOT_CERTIFIED:
             rates.append(np.nan)
             laws.append(None)
             continue

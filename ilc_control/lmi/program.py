@@ -21,8 +21,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..exceptions import (CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
-                          NumericalFailureError, SolverNotAvailableError)
+from ..exceptions import (NOT_CERTIFIED, CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
+                          NumericalFailureError, SolverNotAvailableError, Status, StrictlyInfeasibleError)
 from .blocks import NumericOps
 from .solution import Certificate, LMISolution
 from .solvers import available_solvers, import_picos
@@ -49,10 +49,6 @@ MINIMISE_CAP_ABOVE = 20
 # A largest strict margin below this means the strict LMI has no solution: the
 # solver only found the boundary of the (closed) feasible set.
 MIN_MARGIN = 1e-9
-
-
-class _CappedTooSoon(Exception):
-    """A capped minimisation's back-off failed while the LMI itself may be feasible (see solve)."""
 
 
 class LMIProgram:
@@ -265,12 +261,12 @@ class LMIProgram:
                 f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
         check_size(self)
         cap = MINIMISE_ITERATIONS if minimise is not None and self.n_scalars > MINIMISE_CAP_ABOVE else None
-        try:
-            return self._solve(picos, minimise, solver, margin, backoff, polish, fallback, cap)
-        except _CappedTooSoon:
+        solution = self._solve(picos, minimise, solver, margin, backoff, polish, fallback, cap)
+        if solution is None:
             # the capped minimisation's value may lie below the optimum (its iterate was not feasible):
             # the back-off failed there, so the full minimisation decides, as without the cap
-            return self._solve(picos, minimise, solver, margin, backoff, polish, fallback, None)
+            solution = self._solve(picos, minimise, solver, margin, backoff, polish, fallback, None)
+        return solution
 
     def _solve(self, picos, minimise, solver, margin, backoff, polish, fallback, cap):
         stages: list[tuple] = []
@@ -316,9 +312,9 @@ class LMIProgram:
         try:
             return self._maximise_margin(picos, margin_problem, solver, stages, fallback, minimise,
                                          None if minimise is None else first, build, solve_time)
-        except InfeasibleDesignError as exc:
-            if cap is not None and not getattr(exc, "lmi_infeasible", False):
-                raise _CappedTooSoon() from exc
+        except NOT_CERTIFIED as exc:
+            if cap is not None and not isinstance(exc, StrictlyInfeasibleError):
+                return None         # solve() runs the minimisation again without the cap
             raise
 
     def _maximise_margin(self, picos, margin_problem, solver, stages, fallback, minimise, first, build, solve_time):
@@ -349,7 +345,7 @@ class LMIProgram:
         if imposed < MIN_MARGIN:
             raise InfeasibleDesignError(
                 f"{self.title}: the largest strict margin is {imposed:.2e} (<= {MIN_MARGIN:g}):"
-                " the strict LMI has no solution", status="infeasible (no strict margin)")
+                " the strict LMI has no solution", status=Status.NO_STRICT_MARGIN)
         objective = None
         if minimise is not None:
             objective = float(np.asarray(minimise(self.numeric(values), NumericOps())).reshape(-1)[0])
@@ -357,7 +353,7 @@ class LMIProgram:
         if not cert.holds:
             raise CertificateError(
                 f"{self.title}: the solver reported '{status}' but the re-check fails: {cert}",
-                status="certificate failed")
+                status=Status.CERTIFICATE_FAILED)
         return LMISolution(values=values, objective=objective, status=status, certificate=cert,
                            build_time=build, solve_time=solve_time, stages=tuple(stages))
 
@@ -372,21 +368,17 @@ class LMIProgram:
             status = self._check_status(sol, "feasibility (diagnosis)")
             margin = float(t.value) if t.value is not None else float("nan")
         except InfeasibleDesignError as inner:
-            err = InfeasibleDesignError(
+            raise StrictlyInfeasibleError(
                 f"{self.title}: no solution: the minimisation ended short of optimal, the back-off solve"
-                f" failed ({exc}), and the LMI alone has none either ({inner})", status=inner.status)
-            err.lmi_infeasible = True   # type: ignore[attr-defined]
-            raise err from exc
+                f" failed ({exc}), and the LMI alone has none either ({inner})", status=inner.status) from exc
         if not margin >= MIN_MARGIN:
             found = ("the largest strict margin is" if status == "optimal"
                      else f"the margin problem ended '{status}' at margin")
-            err = InfeasibleDesignError(
+            raise StrictlyInfeasibleError(
                 f"{self.title}: {found} {margin:.2e} (<= {MIN_MARGIN:g}): the strict LMI has no solution"
                 f" found (the minimisation ended short of optimal and its back-off solve reported"
                 f" '{exc.status}', which is how the solver ends on an infeasible LMI)",
-                status="infeasible (no strict margin)")
-            err.lmi_infeasible = True   # type: ignore[attr-defined]
-            raise err from exc
+                status=Status.NO_STRICT_MARGIN) from exc
 
     def _check_status(self, sol, label):
         return check_status(sol, label, self.title)

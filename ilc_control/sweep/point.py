@@ -13,9 +13,8 @@ import numpy as np
 from .._progress import quiet
 from ..analysis import certificates, radii
 from ..design import design_direct_ilc, design_indirect_ilc, design_inner_loop
-from ..exceptions import (DimensionError, DivergenceWarning, InaccurateSolutionWarning, InfeasibleDesignError,
-                          SlowSolveWarning,
-                          ModelWarning, NumericalFailureError)
+from ..exceptions import (CertificateError, DimensionError, DivergenceWarning, InaccurateSolutionWarning,
+                          InfeasibleDesignError, ModelWarning, NumericalFailureError, SlowSolveWarning)
 from ..sim import DirectILCLoop, ILCLoop, metrics
 
 if TYPE_CHECKING:       # for the annotations only: grid.Sweep.run -> run -> this module (no import cycle)
@@ -91,6 +90,9 @@ def evaluate(factory: Any, point: Point, settings: Settings) -> dict:
                 design = _design(proc, point)
             except InfeasibleDesignError as exc:
                 rec.update(status="infeasible", message=str(exc))
+                return rec
+            except CertificateError as exc:       # an answer that failed its check: neither "no solution" nor a design
+                rec.update(status="certificate failed", message=str(exc))
                 return rec
             except NumericalFailureError as exc:     # not infeasible: nothing is known
                 rec.update(status="numerical failure", message=str(exc))

@@ -11,9 +11,10 @@ class SweepResult:
     """One record per point: its parameters, and every measure of :data:`ilc_control.sweep.point.MEASURES`.
 
     ``status`` is ``"designed"``, ``"infeasible"`` (the LMI has no solution: the message says which and
-    the solver's status), ``"numerical failure"`` (the solver broke down on every KKT solver tried: nothing
-    is known about the point), ``"refused"`` (the toolbox refuses the input) or ``"error"`` (anything else;
-    the sweep goes on). ``certified`` is the certificate of the loop that runs at the point's radius;
+    the solver's status), ``"certificate failed"`` (an answer failed its independent check: the solver's
+    solution its re-check, or a design its own checks), ``"numerical failure"`` (the solver broke down on
+    every KKT solver tried: nothing is known about the point), ``"refused"`` (the toolbox refuses the
+    input) or ``"error"`` (anything else; the sweep goes on). ``certified`` is the certificate of the loop that runs at the point's radius;
     ``converged`` says the mean RMS stays below 1 % of the reference level from ``trials_to_1pct`` on.
     """
 
