@@ -5,7 +5,9 @@ done (a bisection's total is not known in advance).
 
 One bar per thread, opened by the outermost public call (:func:`long_running`); the calls it makes
 add to it. A run with its own bar (the reproduction, a sweep, an experiment) mutes these with
-:func:`quiet`. Plain ``tqdm.std``: ``tqdm.auto`` warns in a Jupyter kernel without ipywidgets.
+:func:`quiet`. By default a bar is drawn only on a terminal: a log, a pipe or a notebook's stored
+output would keep every redraw (``set_progress(True)`` draws it there too). Plain ``tqdm.std``:
+``tqdm.auto`` warns in a Jupyter kernel without ipywidgets.
 """
 
 from __future__ import annotations
@@ -20,27 +22,36 @@ __all__ = ["DELAY", "long_running", "quiet", "set_progress", "starting", "task"]
 
 #: seconds of work before a bar is shown
 DELAY = 3.0
-_SETTINGS = {"enabled": True}
+_SETTINGS: dict[str, bool | None] = {"enabled": None}     # None: on a terminal only
 _local = threading.local()
 _MUTED = object()
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def set_progress(enabled: bool) -> bool:
-    """Show (True, the default) or never show the bars of long designs and certificates; returns the
-    previous setting."""
-    if not isinstance(enabled, bool):
-        raise TypeError(f"enabled: expected True or False, got {enabled!r}")
+def set_progress(enabled: bool | None) -> bool | None:
+    """Show the progress of designs and certificates that run past 3 s: always (True), never (False),
+    or, the default (None), when standard error is a terminal (not in a log, a pipe or a notebook,
+    whose stored output would keep every redraw); returns the previous setting."""
+    if enabled is not None and not isinstance(enabled, bool):
+        raise TypeError(f"enabled: expected True, False or None, got {enabled!r}")
     old = _SETTINGS["enabled"]
     _SETTINGS["enabled"] = enabled
     return old
 
 
+def _shown() -> bool:
+    enabled = _SETTINGS["enabled"]
+    if enabled is None:
+        isatty = getattr(sys.stderr, "isatty", None)
+        return bool(isatty is not None and isatty())
+    return enabled
+
+
 @contextmanager
 def task(name: str) -> Iterator[None]:
     """The bar of the computation ``name``, unless one is open in this thread (or muted)."""
-    if not _SETTINGS["enabled"] or getattr(_local, "bar", None) is not None:
+    if getattr(_local, "bar", None) is not None or not _shown():
         yield
         return
     from tqdm.std import tqdm

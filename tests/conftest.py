@@ -56,7 +56,10 @@ class _Labs:
     def __init__(self, tmp_path_factory):
         # the kernels use their inline backend, as in Jupyter: the suite's MPLBACKEND=Agg is not theirs
         self.env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
-        self.tmp = tmp_path_factory
+        # pytest's factory makes its base folder lazily and not thread-safely (two lab threads asking at
+        # once: FileExistsError on popen-gw0): made here, in the main thread, and the labs' folders in it
+        # by tempfile, which is
+        self.base = tmp_path_factory.getbasetemp()
         self.futures: dict = {}
         self.pools: list = []
 
@@ -66,7 +69,9 @@ class _Labs:
         import nbformat
         from nbclient import NotebookClient
 
-        work = self.tmp.mktemp(path.stem)
+        import tempfile
+
+        work = tempfile.mkdtemp(prefix=f"{path.stem}-", dir=self.base)
         nb = nbformat.read(path, as_version=4)
         t0 = time.perf_counter()
         NotebookClient(nb, timeout=180, kernel_name="python3", resources={"metadata": {"path": str(work)}},

@@ -59,7 +59,9 @@ class _Compiled:
 
     def __init__(self, files, c, folder):
         # a folder of its own inside the test's: once (1 run in 6), pytest's fresh tmp_path of the first
-        # of these tests was gone when the files were written (pytest 9 under xdist); cause not found
+        # of these tests was gone when the files were written. The cause (found later): the labs' threads
+        # made pytest's base folder at the same time as this test (a worker's given base folder is removed
+        # and made again when it exists), mended in conftest; this guard costs nothing and stays
         folder = Path(tempfile.mkdtemp(prefix="ilc-export-", dir=folder if folder.is_dir() else None))
         for name, text in files.items():
             (folder / name).write_text(text)

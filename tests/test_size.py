@@ -82,7 +82,21 @@ def test_a_radius_beyond_the_full_information_bound_is_refused_after_the_bound_a
     assert solved == []                             # the bound was cached: not one solve more
 
 
-def test_progress_shows_one_line_for_a_long_call(monkeypatch, capsys):
+@pytest.fixture
+def shown():
+    old = ilc.set_progress(True)        # capsys's stderr is not a terminal, where the default draws nothing
+    yield
+    ilc.set_progress(old)
+
+
+def test_progress_is_drawn_on_a_terminal_only_by_default(monkeypatch, capsys):
+    monkeypatch.setattr(_progress, "DELAY", 0.0)
+    assert ilc.set_progress(None) is None
+    ilc.certify(ilc.cases.injection_molding(tau=4), ilc.cases.paper_gains(1, "indirect"))
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_shows_one_line_for_a_long_call(monkeypatch, capsys, shown):
     monkeypatch.setattr(_progress, "DELAY", 0.0)
     proc = ilc.cases.injection_molding(tau=4)
     law = ilc.cases.paper_gains(1, "indirect")
@@ -95,7 +109,7 @@ def test_progress_shows_one_line_for_a_long_call(monkeypatch, capsys):
     assert "certified_radius: " in err and "certify: " not in err
 
 
-def test_progress_can_be_turned_off_and_muted(monkeypatch, capsys):
+def test_progress_can_be_turned_off_and_muted(monkeypatch, capsys, shown):
     monkeypatch.setattr(_progress, "DELAY", 0.0)
     proc = ilc.cases.injection_molding(tau=4)
     law = ilc.cases.paper_gains(1, "indirect")
@@ -108,5 +122,5 @@ def test_progress_can_be_turned_off_and_muted(monkeypatch, capsys):
     with _progress.quiet():
         ilc.certify(proc, law)
     assert capsys.readouterr().err == ""
-    with pytest.raises(TypeError, match="expected True or False, got 'no'"):
+    with pytest.raises(TypeError, match="expected True, False or None, got 'no'"):
         ilc.set_progress("no")
