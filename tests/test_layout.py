@@ -218,3 +218,19 @@ def test_no_import_cycles():
               and (c := cycle_from(m)) and not any(any(x == p[:-1] for p in modules if p[-1] == "__init__")
                                                    for x in c)]
     assert not cycles, [" -> ".join(".".join(x) for x in c) for c in cycles]
+
+
+def test_every_top_level_name_is_in_its_sub_packages_all():
+    # a name the top level exports from a sub-package is exported there too (the public API agrees)
+    import importlib
+
+    from ilc_control import _LAZY
+    missing = []
+    for name, module in _LAZY.items():
+        package = module.split(".")[0]
+        if package.startswith("_") or "." not in module or module.endswith(f".{name}"):
+            continue    # (a function named as its module, paper.reproduce.reproduce: the module would shadow it)
+        sub = importlib.import_module(f"ilc_control.{package}")
+        if name not in getattr(sub, "__all__", ()) or getattr(sub, name) is not getattr(ilc, name):
+            missing.append(f"{package}.{name}")
+    assert not missing, missing
