@@ -26,7 +26,7 @@ def test_choosing_the_inner_loop_certifies_a_faster_rate(proc, rate_codesign):
     assert second["improved"] and second["rate"] < first["rate"] - 0.02
     assert cd.inner.radius == 0.55 and cd.iterations == 2
     # judged independently by the along-the-trial certificate of the loop that runs, at the law's radius
-    rate = ilc.certified_rate(proc, cd.law.law, radius=0.5, tol=1e-3)
+    rate = ilc.certified_rate(proc, cd.law, radius=0.5, tol=1e-3)
     assert rate.rate <= second["rate"] + 1e-9
     assert rate.rate < ilc.certified_rate(proc, plain.law, radius=0.5, tol=1e-3).rate - 0.02
     # the price is paid within the trial: the inner loop's d -> y level grows
@@ -46,18 +46,18 @@ def test_the_nominal_rate_objective_keeps_the_fastest_model_and_stays_certified(
     cd = ilc.codesign_indirect(proc, radius=0.5, objective="nominal_rate", inner_radii=[0.5, 0.55])
     first, second = cd.history
     rates = [first["nominal_rate"], second["nominal_rate"]]
-    assert cd.law.measures["nominal_rate"] == min(rates) and cd.inner.radius == [0.5, 0.55][int(np.argmin(rates))]
+    assert cd.design.measures["nominal_rate"] == min(rates) and cd.inner.radius == [0.5, 0.55][int(np.argmin(rates))]
     # the model's rate holds in the certificate's own LMI, and the ball stays stable along the trial
-    assert ilc.certified_rate(proc, cd.law.law, radius=0.0, tol=1e-3).rate <= min(rates) + 1e-3
-    assert ilc.certify(proc, cd.law.law, radius=0.5, search=False).certified
+    assert ilc.certified_rate(proc, cd.law, radius=0.0, tol=1e-3).rate <= min(rates) + 1e-3
+    assert ilc.certify(proc, cd.law, radius=0.5, search=False).certified
     assert set(first) == {"inner_radius", "nominal_rate", "gamma", "trials_to_1%", "improved", "reason"}
 
 
 def test_the_radius_objective_keeps_the_widest(proc):
     cd = ilc.codesign_indirect(proc, objective="radius", inner_radii=[0.5, 0.6])
-    radii = [h["certified_radius"] for h in cd.history]
-    assert cd.law.radius == max(radii)
-    assert ilc.certify(proc, cd.law.law, radius=cd.law.radius * (1 - 1e-3), search=False).certified
+    radii = [h["radius"] for h in cd.history]
+    assert cd.design.radius == max(radii)
+    assert ilc.certify(proc, cd.law, radius=cd.design.radius * (1 - 1e-3), search=False).certified
 
 
 @pytest.mark.parametrize("kwargs, match", [

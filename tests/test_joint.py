@@ -33,15 +33,15 @@ def test_the_direct_law_designed_jointly_is_certified_further(proc, start, joint
     assert np.all(np.diff(radii) > 0)                                   # monotone, each iterate kept
     assert joint.start_value == pytest.approx(ilc.certified_radius(proc, start), rel=1e-9)
     # measured: 0.7374 -> 0.763 after one iteration, 0.798 after three
-    assert joint.law.radius > 1.03 * joint.start_value
+    assert joint.design.radius > 1.03 * joint.start_value
     # certified by the certificate's LMIs, judged independently of the steps ...
-    assert ilc.certify(proc, joint.law, radius=joint.law.radius, search=False).certified
-    assert ilc.certified_radius(proc, joint.law, tol=1e-3) >= joint.law.radius * (1 - 1e-3)
+    assert ilc.certify(proc, joint.law, radius=joint.design.radius, search=False).certified
+    assert ilc.certified_radius(proc, joint.law, tol=1e-3) >= joint.design.radius * (1 - 1e-3)
     # ... and no further than any causal controller can be
-    assert joint.law.radius < ilc.stabilisability_radius(proc, tol=1e-2)
+    assert joint.design.radius < ilc.stabilisability_radius(proc, tol=1e-2)
     # the loop within the trial moved too: past what the delay-free joint LMI's loop is certified for
     assert ilc.certified_radius(proc, joint.law, part="inner") > ilc.certified_radius(proc, start, part="inner")
-    assert isinstance(joint.law.law, ilc.DirectLaw) and "jointly" in joint.law.law.source
+    assert isinstance(joint.law, ilc.DirectLaw) and "jointly" in joint.law.source
     assert "3 iterations" in repr(joint)
 
 
@@ -63,8 +63,8 @@ def test_the_indirect_law_steps_its_two_groups_in_turn(proc):
     start = ilc.design_indirect_ilc(proc, ilc.design_inner_loop(proc), disturbance="repetitive", objective="radius")
     jd = ilc.joint_design(proc, start, iterations=1)
     assert len(jd.history[1]["steps"]) == 2 and jd.history[1]["improved"]
-    assert jd.law.radius > jd.start_value
-    assert ilc.certify(proc, jd.law, radius=jd.law.radius, search=False).certified
+    assert jd.design.radius > jd.start_value
+    assert ilc.certify(proc, jd.law, radius=jd.design.radius, search=False).certified
 
 
 def test_the_rate_objective_is_certified_faster():
@@ -74,7 +74,7 @@ def test_the_rate_objective_is_certified_faster():
     assert jd.objective == "rate" and jd.history[1]["improved"] and jd.value < jd.start_value - 1e-3
     # judged apart from the steps: the certificate's bisection and certify, at the radius asked
     judged = ilc.certified_rate(proc, jd.law, radius=0.5, tol=1e-4)
-    assert judged.rate <= jd.law.measures["rate"] + 1e-4 and jd.law.radius == 0.5
+    assert judged.rate <= jd.design.measures["rate"] + 1e-4 and jd.design.radius == 0.5
     assert ilc.certify(proc, jd.law, radius=0.5, search=False).certified
     # no faster than the learning-gains-only design could be improved on: it started there
     assert jd.start_value == pytest.approx(ilc.certified_rate(
@@ -111,9 +111,9 @@ def test_bad_input(proc, start):
 
 def test_every_door_that_takes_a_law_takes_the_joint_design(proc, joint):
     # the JointDesign carries a Design, which carries the law: certify, the radii and the loops open both
-    law = joint.law.law
-    by_joint = ilc.certify(proc, joint, radius=joint.law.radius, search=False)
-    by_law = ilc.certify(proc, law, radius=joint.law.radius, search=False)
+    law = joint.law
+    by_joint = ilc.certify(proc, joint, radius=joint.design.radius, search=False)
+    by_law = ilc.certify(proc, law, radius=joint.design.radius, search=False)
     assert by_joint.certified and by_joint.margin == pytest.approx(by_law.margin, rel=1e-9)
     assert ilc.certified_radius(proc, joint, tol=1e-2) == pytest.approx(ilc.certified_radius(proc, law, tol=1e-2))
     assert ilc.destabilising_radius(proc, joint) == ilc.destabilising_radius(proc, law)

@@ -47,15 +47,20 @@ class CoDesign:
     """The best inner loop and learning gains found, and every candidate tried.
 
     ``history[i]``: ``inner_radius``, ``rate`` (``objective="rate"``), ``nominal_rate``
-    (``"nominal_rate"``) or ``certified_radius``
-    (``"radius"``), ``gamma`` (the inner loop's level), ``trials_to_1%``, ``improved`` (whether it
+    (``"nominal_rate"``) or ``radius`` (the certified radius,
+    ``"radius"``), ``gamma`` (the inner loop's level), ``trials_to_1%``, ``improved`` (whether it
     beat every candidate before it) and ``reason`` (None, or why the candidate has no design).
     """
 
     inner: Design
-    law: Design
+    design: Design
     objective: str
     history: tuple
+
+    @property
+    def law(self) -> Any:
+        """The law found (``design.law``)."""
+        return self.design.law
 
     @property
     def iterations(self) -> int:
@@ -70,8 +75,8 @@ class CoDesign:
 
 
 def _key(objective: str) -> str:
-    """The history's column for the objective."""
-    return "certified_radius" if objective == "radius" else objective
+    """The history's column for the objective: the objective's own name, as in a joint design's history."""
+    return objective
 
 
 @long_running("codesign_indirect")
@@ -103,7 +108,7 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     >>> import ilc_control as ilc
     >>> cd = ilc.codesign_indirect(ilc.cases.injection_molding(tau=4), radius=0.5, inner_radii=[0.5, 0.55])
     >>> h = cd.history
-    >>> h[1]["rate"] < h[0]["rate"] and cd.law.measures["rate"] == h[1]["rate"]
+    >>> h[1]["rate"] < h[0]["rate"] and cd.design.measures["rate"] == h[1]["rate"]
     True
     """
     check_process(process)
@@ -156,4 +161,4 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
         raise InfeasibleDesignError(
             f"no inner loop among those tried (design radii {', '.join(f'{c:.4g}' for c in candidates)}) has"
             f" certified learning gains: {history[0]['reason']}", status=Status.INFEASIBLE)
-    return CoDesign(inner=best[1], law=best[2], objective=objective, history=tuple(history))
+    return CoDesign(inner=best[1], design=best[2], objective=objective, history=tuple(history))

@@ -73,13 +73,19 @@ class JointDesign:
     ``history[0]`` is the starting law; then one row per iteration: ``iteration``, ``radius`` or
     ``rate`` (the objective's certified value after it), ``steps`` (per group of gains stepped, the
     line search's factor on the gains step's change; 0 for a group that did not improve),
-    ``improved`` and ``reason`` (None, or why a group did not improve).
+    ``improved`` and ``reason`` (None, or why a group did not improve). ``design`` is the
+    :class:`Design` found, ``law`` its law (as every design result exposes them).
     """
 
-    law: Design
+    design: Design
     start_value: float
     objective: str
     history: tuple
+
+    @property
+    def law(self) -> Any:
+        """The law found (``design.law``)."""
+        return self.design.law
 
     @property
     def iterations(self) -> int:
@@ -324,7 +330,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
     >>> import ilc_control as ilc
     >>> proc = ilc.cases.injection_molding(tau=4)
     >>> jd = ilc.joint_design(proc, iterations=2)
-    >>> jd.law.radius > jd.start_value and jd.iterations == 2
+    >>> jd.design.radius > jd.start_value and jd.iterations == 2
     True
     """
     check_process(process)
@@ -365,7 +371,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
         history.append(row)
         if not row["improved"]:
             break
-    return JointDesign(law=_final(process, law, goal, value, len(history) - 1, solver),
+    return JointDesign(design=_final(process, law, goal, value, len(history) - 1, solver),
                        start_value=history[0][objective], objective=objective, history=tuple(history))
 
 

@@ -146,8 +146,8 @@ def law_from_dict(data: dict[str, Any]) -> Law:
 
 
 def as_law(obj: Any, kinds: type | tuple[type, ...], name: str = "gains") -> Any:
-    """``obj`` itself if it is one of ``kinds``, or the law a design result carries (a ``JointDesign`` or
-    ``CoDesign`` carries a ``Design``, which carries the law: every layer is opened)."""
+    """``obj`` itself if it is one of ``kinds``, or the law a design result carries (a ``Design``, a
+    ``JointDesign``, a ``CoDesign``: each exposes ``.law``)."""
     law = obj
     for _ in range(3):
         if isinstance(law, Law):
