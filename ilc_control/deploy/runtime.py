@@ -24,6 +24,7 @@ from scipy.signal import lfilter
 from ..exceptions import DimensionError, UnsafeCommandError
 from ..laws import DirectLaw, IndirectLaw, as_law
 from ..sim.engine import Prepared, controller_process
+from ..sim.forms import IndirectForm
 from .state import STATE_SCHEMA  # noqa: F401  (the layout of state(), importable from here as before)
 
 __all__ = ["Runtime", "process_fingerprint"]
@@ -95,20 +96,19 @@ class Runtime:
         self.feedback_trial0 = feedback_trial0
         # the controller is the law's, built for the delay it was designed for (the plant's own is the
         # plant's business): its model of the process has the law's delay
-        prep = Prepared(self.kind, controller_process(process, self.law, "Runtime"), self.law,
-                        feedback_trial0=feedback_trial0)
+        prep = Prepared(controller_process(process, self.law, "Runtime"), self.law, feedback_trial0=feedback_trial0)
         self.m, self.p, self.T = process.n_inputs, process.n_outputs, process.samples
         self.u_min, self.u_max = _bound("u_min", u_min, self.m), _bound("u_max", u_max, self.m)
         if self.u_min is not None and self.u_max is not None and np.any(self.u_min > self.u_max):
             raise ValueError(f"u_min, u_max: expected u_min <= u_max, got {u_min!r} and {u_max!r}")
-        h = prep.head
-        if self.kind == "indirect":
-            (self._A, self._B, self._C, _, _, _, self._L, self._K1, self._K2, self._G, self._K3, self._K4,
-             self._elead, self._qpole, self._Atau, self._Phi, self._AtL, self._measured, self._lead, self._start,
-             r) = h
+        f = prep.form
+        self._A, self._B, self._C, self._Atau, self._Phi, self._AtL, r = f.A, f.B, f.C, f.Atau, f.Phi, f.AtL, f.r
+        if isinstance(f, IndirectForm):
+            self._L, self._K1, self._K2, self._G, self._K3, self._K4 = f.L, f.K1, f.K2, f.G, f.K3, f.K4
+            self._elead, self._qpole, self._measured = f.elead, f.qpole, f.measured
+            self._lead, self._start = f.lead, f.start
         else:
-            (self._A, self._B, self._C, _, _, _, self._L, self._Kd1, self._Kd2, self._Kd3, self._Atau,
-             self._Phi, self._AtL, _, r) = h
+            self._L, self._Kd1, self._Kd2, self._Kd3 = f.Ld, f.Kd1, f.Kd2, f.Kd3
             self._lead, self._start, self._measured = self.law.design_tau(process), 0, False
         self._tau = self._Phi.shape[0]          # the predictor's horizon (0: none, augmented or tau = 0)
         self._r = np.array(r, dtype=float)      # (p, T)

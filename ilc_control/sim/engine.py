@@ -9,10 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from .kernel import BLOCK, KEEP, _direct_block, _indirect_block, block_work
+from .forms import DirectForm, IndirectForm, kernels_of
+from .kernel import BLOCK, KEEP, block_work
 from .results import kept_count
 from .pcg import no_draws
-from .serial import SERIAL_BELOW, _direct_serial, _indirect_serial, serial_work
+from .serial import SERIAL_BELOW, serial_work
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "serial_kernels",
            "default_threads", "require_one_delay", "controller_process", "delays_for",
@@ -143,15 +144,19 @@ def _signals(M, trials, keep, channels, T):
 
 
 class Prepared:
-    """One law on one process in the kernel's form: every array that does not change from run to
-    run (the model's arrays are read-only, so the kernels get writable C-ordered copies), made
-    once per loop (:class:`ilc_control.ILCLoop` keeps it)."""
+    """One law on one process in the kernel's form (:attr:`form`, an :class:`~.forms.IndirectForm` or
+    :class:`~.forms.DirectForm`): every array that does not change from run to run (the model's arrays
+    are read-only, so the kernels get writable C-ordered copies), made once per loop
+    (:class:`ilc_control.ILCLoop` keeps it). :attr:`kind` is ``"indirect"`` or ``"direct"``, for messages
+    and the work arrays; what runs is chosen by the form's type."""
 
-    def __init__(self, law: str, process: Any, gains: Any, *, delay_free: bool = False,
-                 feedback_trial0: bool = False) -> None:
+    def __init__(self, process: Any, law: Any, *, delay_free: bool = False, feedback_trial0: bool = False) -> None:
+        from ..laws import IndirectLaw
+
         # the kernels run the plant and the law's controller with one delay: the law's
-        require_one_delay(gains, process, "the compiled kernel")
-        augmented = law == "indirect" and getattr(gains, "augmented", False)
+        require_one_delay(law, process, "the compiled kernel")
+        indirect = isinstance(law, IndirectLaw)
+        augmented = indirect and law.augmented
         lead = process.tau if not delay_free else 0
         if augmented:
             process = process.augmented()
@@ -160,8 +165,8 @@ class Prepared:
         self.p, self.T = r.shape
         self.n, self.m = B.shape
         self.nd = Bd.shape[1]
-        self.law = law
-        self.head: tuple
+        self.kind = "indirect" if indirect else "direct"
+        self.form: IndirectForm | DirectForm
         self.channels: tuple[int, ...]
         tau = 0 if delay_free or augmented else process.tau
         Atau, Phi = predictor_matrices(A, B, tau)
@@ -170,17 +175,19 @@ class Prepared:
         self.delays = np.full((1, 1), tau, dtype=np.int64)
         self.own_delay = tau
         self.structure_fixed = bool(delay_free or augmented)
-        if law == "indirect":
-            L, K1, K2 = _c(gains.L), _c(gains.K1), _c(gains.K2)
-            G, K3, K4 = _c(K2 - K1 @ C), _c(gains.K3), _c(gains.K4)
-            measured, start = bool(delay_free or augmented), -lead if augmented else 0
-            self.head = (A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, int(gains.error_lead), float(gains.filter_pole),
-                         Atau, Phi, Atau @ L, measured, lead, start, r)
+        if indirect:
+            L, K1, K2 = _c(law.L), _c(law.K1), _c(law.K2)
+            self.form = IndirectForm(A=A, B=B, C=C, Bd=Bd, dA1=dA1, dB1=dB1, L=L, K1=K1, K2=K2, G=_c(K2 - K1 @ C),
+                                     K3=_c(law.K3), K4=_c(law.K4), elead=int(law.error_lead),
+                                     qpole=float(law.filter_pole), Atau=Atau, Phi=Phi, AtL=Atau @ L,
+                                     measured=bool(delay_free or augmented), lead=lead,
+                                     start=-lead if augmented else 0, r=r)
             self.channels = (self.p, self.m, self.p)
         else:
-            Ld = _c(gains.Ld)
-            self.head = (A, B, C, Bd, dA1, dB1, Ld, _c(gains.Kd1), _c(gains.Kd2), _c(gains.Kd3), Atau, Phi,
-                         Atau @ Ld, bool(feedback_trial0), r)
+            Ld = _c(law.Ld)
+            self.form = DirectForm(A=A, B=B, C=C, Bd=Bd, dA1=dA1, dB1=dB1, Ld=Ld, Kd1=_c(law.Kd1), Kd2=_c(law.Kd2),
+                                   Kd3=_c(law.Kd3), Atau=Atau, Phi=Phi, AtL=Atau @ Ld,
+                                   feedback0=bool(feedback_trial0), r=r)
             self.channels = (self.p, self.m)
 
 
@@ -226,7 +233,7 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     (views of realisation-innermost arrays) or None when ``keep="rms"``.
     """
     code = KEEP[keep]
-    law, head, T = prep.law, prep.head, prep.T
+    kind, form, T = prep.kind, prep.form, prep.T
     dl = prep.delays if delays is None else delays
     dims = (prep.n, prep.m, prep.p)
     rms = np.empty((M, trials))
@@ -234,26 +241,23 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     serial = serial_kernels(M)
     kappa_out = getattr(blocks, "kappa_out", _NOTHING_KEPT)
     block = getattr(blocks, "block", BLOCK)
-    if serial:
-        kernel = _indirect_serial if law == "indirect" else _direct_serial
-    else:
-        kernel = _indirect_block if law == "indirect" else _direct_block
+    kernel = kernels_of(form)[0 if serial else 1]
 
     def call(i0, kappa, dist, gen, genf):
         if serial:
-            kernel(*head, dl, _c(kappa), _c(dist), trials, code, i0, *signals, rms, serial_work(law, *dims, T))
+            kernel(*form, dl, _c(kappa), _c(dist), trials, code, i0, *signals, rms, serial_work(kind, *dims, T))
             return
         # a block's realisations: those of its arrays, or when the kernel draws, a whole block
         # (the last one: what is left)
         rows = min(block, M - i0) if gen[0] or gen[1] else max(kappa.shape[0], dist.shape[0])
-        kernel(*head, dl, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
-               block_work(law, *dims, prep.nd, T, rows))
+        kernel(*form, dl, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
+               block_work(kind, *dims, prep.nd, T, rows))
 
     _each(call, blocks, threads)
     if code == 0:
         return rms, None, None, None
     view = [a.transpose(3, 0, 1, 2) for a in signals]     # (M, K kept, ch, T) views
-    return (rms, *view, None) if law == "direct" else (rms, *view)
+    return (rms, *view) if len(view) == 3 else (rms, *view, None)     # the direct law keeps no set-points
 
 
 def _one_block(kappa, dist):
@@ -270,7 +274,7 @@ def simulate_indirect(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndar
     ``t = -tau`` and reading ``y_r(t + tau)``.
     """
     blocks, M = _one_block(kappa, dist)
-    _, y, u, s = run_blocks(Prepared("indirect", process, gains, delay_free=delay_free), blocks, M, trials)
+    _, y, u, s = run_blocks(Prepared(process, gains, delay_free=delay_free), blocks, M, trials)
     return y, u, s
 
 
@@ -281,6 +285,6 @@ def simulate_direct(process: Any, gains: Any, kappa: np.ndarray, dist: np.ndarra
     ``feedback_trial0``: trial 0 runs ``u_0 = Kd1 x_p`` instead of the open loop ``u_0 = 0``.
     """
     blocks, M = _one_block(kappa, dist)
-    prep = Prepared("direct", process, gains, delay_free=delay_free, feedback_trial0=feedback_trial0)
+    prep = Prepared(process, gains, delay_free=delay_free, feedback_trial0=feedback_trial0)
     _, y, u, _ = run_blocks(prep, blocks, M, trials)
     return y, u

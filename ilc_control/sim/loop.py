@@ -233,7 +233,7 @@ class ILCLoop(_Loop):
     _law_type = IndirectLaw
 
     def _prepare(self, delay_free):
-        return Prepared("indirect", controller_process(self.process, self.law, "ILCLoop"), self.law,
+        return Prepared(controller_process(self.process, self.law, "ILCLoop"), self.law,
                         delay_free=delay_free)
 
 
@@ -263,5 +263,5 @@ class DirectILCLoop(_Loop):
         self.feedback_trial0 = feedback_trial0
 
     def _prepare(self, delay_free):
-        return Prepared("direct", controller_process(self.process, self.law, "DirectILCLoop"), self.law,
+        return Prepared(controller_process(self.process, self.law, "DirectILCLoop"), self.law,
                         delay_free=delay_free, feedback_trial0=self.feedback_trial0)
