@@ -137,6 +137,18 @@ def as_tolerance(name: str, value: Any) -> float:
     return tol
 
 
+def as_limits(name: str, value: Any, m: int) -> np.ndarray | None:
+    """An actuator limit: None, one number for every input, or ``m`` numbers (NaN refused)."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size == 1:
+        arr = np.full(m, float(arr[0]))
+    if arr.shape != (m,) or np.any(np.isnan(arr)):
+        raise ValueError(f"{name}: expected a number or {m} numbers (one per input), got {value!r}")
+    return arr
+
+
 def choice(name: str, value: Any, options: tuple[str, ...] | list[str]) -> str:
     """Check that ``value`` is one of ``options`` (strings)."""
     if not isinstance(value, str) or value not in options:

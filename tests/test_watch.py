@@ -131,6 +131,57 @@ def test_bad_watch_settings(proc, law):
         ilc.estimate_delay(np.ones(50), np.ones(50), proc, cross_check="yes")
 
 
+def _runtime_trials(rt, sys, trials):
+    """``rt`` on a plant that delays its input itself (``sys``), as a rig would run it: each trial the
+    commands issued before it sent at rest, then one command per measured output."""
+    flags = []
+    for _ in range(trials):
+        x = np.zeros(sys.nstates)
+        for u in rt.begin_trial():
+            x = sys.A @ x + sys.B @ u
+        for _t in range(rt.T):
+            u = rt.step(sys.C @ x)
+            x = sys.A @ x + sys.B @ u
+        rt.end_trial()
+        flags.append(len(rt.delay_flags))
+    return flags
+
+
+@pytest.mark.parametrize("d", [2, 5, 6])
+def test_the_runtime_watches_as_the_experiment_does(proc, law, d):
+    sys = ilc.add_input_delay(proc.plant, d)
+    ex = ilc.Experiment(law, proc, sys, contains_delay=True, watch_delay="warn")
+    rt = ilc.Runtime(law, proc, watch_delay=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ex.run(2)
+        counts = _runtime_trials(rt, sys, 2)
+    assert counts == [0, 1]                                  # trial 0 (set-point 0) has no commands to judge
+    flag, theirs = rt.delay_flags[0], ex.flags[0]
+    assert flag.trial == 1 and flag.estimate.delay == d and flag.estimate.interval == (d, d)
+    if d >= 4:      # no command reaches the plant before the trial: the two see the same records
+        assert flag.t == theirs["t"]
+    else:           # the runtime takes the outputs before the trial as y(0); the experiment measured them
+        assert abs(flag.t - theirs["t"]) <= 10
+    messages = [str(w.message) for w in caught if issubclass(w.category, ilc.ModelWarning)]
+    assert sum(f"looks like {d} samples" in m for m in messages) == 2      # the experiment's and the runtime's
+
+
+def test_the_runtime_watch_is_silent_on_the_laws_own_delay_and_refuses_bad_settings(proc, law):
+    rt = ilc.Runtime(law, proc, watch_delay=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ilc.ModelWarning)
+        assert _runtime_trials(rt, ilc.add_input_delay(proc.plant, 4), 3) == [0, 0, 0]
+    with pytest.raises(TypeError, match="watch_delay: expected True or False, got 'warn'"):
+        ilc.Runtime(law, proc, watch_delay="warn")
+    two = ilc.BatchProcess(plant=ct.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), 1),
+                           Bd=np.zeros((2, 1)), tau=1, alpha=20, reference=np.ones((2, 21)), name="2x2")
+    zero = ilc.IndirectLaw(L=np.zeros((2, 2)), K1=np.zeros((2, 2)), K2=np.zeros((2, 2)), K3=np.eye(2),
+                           K4=np.zeros((2, 2)))
+    with pytest.raises(ilc.DimensionError, match="SISO plants"):
+        ilc.Runtime(zero, two, watch_delay=True)
+
+
 # -- the experiment that adapts to the delay it measures ---------------------------------------------
 
 @pytest.fixture(scope="module")

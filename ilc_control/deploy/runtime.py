@@ -1,9 +1,8 @@
 """A designed law as a runtime controller: sample by sample within a trial, learning between trials.
 
 The simulation kernels (:mod:`ilc_control.sim.kernel`) run the plant and the law together. A real
-repeated process, a nonlinear simulator or a rig runs the plant itself: :class:`Runtime` is the law
-alone, the same operations in the same order as the kernels, so that on the toolbox's own model it
-gives the same numbers (``tests/test_runtime.py`` compares them to 1e-10).
+repeated process, a nonlinear simulator or a rig runs the plant itself: :class:`Runtime` is the law alone,
+the same operations in the same order as the kernels: on the toolbox's own model, the same numbers (1e-10).
 
 Time within a trial is plant time ``t = 0..alpha``. A command issued at ``t`` reaches the plant at
 ``t + tau`` (the input delay), so the first ``tau`` commands of a trial are issued before it starts,
@@ -21,11 +20,13 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
+from .._validation import as_limits
 from ..exceptions import DimensionError, UnsafeCommandError
 from ..laws import DirectLaw, IndirectLaw, as_law
 from ..sim.engine import Prepared, controller_process
 from ..sim.forms import IndirectForm
 from .state import STATE_SCHEMA  # noqa: F401  (the layout of state(), importable from here as before)
+from .watch import DelayFlag, TrialWatch, check_watch
 
 __all__ = ["Runtime", "process_fingerprint"]
 
@@ -39,17 +40,6 @@ def process_fingerprint(process: Any) -> str:
         h.update(a.tobytes())
     h.update(f"tau={process.tau};alpha={process.alpha}".encode())
     return h.hexdigest()[:16]
-
-
-def _bound(name: str, value: Any, m: int) -> np.ndarray | None:
-    if value is None:
-        return None
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(m, float(arr[0]))
-    if arr.shape != (m,) or np.any(np.isnan(arr)):
-        raise ValueError(f"{name}: expected a number or {m} numbers (one per input), got {value!r}")
-    return arr
 
 
 class Runtime:
@@ -68,6 +58,10 @@ class Runtime:
     feedback_trial0 : bool
         Direct law: trial 0 runs the law's feedback term ``u_0 = Kd1 x_p`` instead of ``u_0 = 0``
         (as :class:`~ilc_control.DirectILCLoop`).
+    watch_delay : bool
+        Watch each trial for a plant whose delay contradicts the law's (:mod:`~ilc_control.deploy.watch`,
+        SISO, the plant at rest before each trial): a :class:`~ilc_control.ModelWarning` naming the likely
+        delay, and the :class:`~ilc_control.deploy.watch.DelayFlag` in :attr:`delay_flags`.
 
     Examples
     --------
@@ -83,7 +77,7 @@ class Runtime:
     """
 
     def __init__(self, law: Any, process: Any, *, u_min: Any = None, u_max: Any = None,
-                 feedback_trial0: bool = False) -> None:
+                 feedback_trial0: bool = False, watch_delay: bool = False) -> None:
         from ..model import BatchProcess
 
         if not isinstance(process, BatchProcess):
@@ -94,11 +88,13 @@ class Runtime:
         if not isinstance(feedback_trial0, bool):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
+        self.watch_delay, self.delay_flags = check_watch(watch_delay, process), list[DelayFlag]()
+        self._watch: TrialWatch | None = None
         # the controller is the law's, built for the delay it was designed for (the plant's own is the
         # plant's business): its model of the process has the law's delay
         prep = Prepared(controller_process(process, self.law, "Runtime"), self.law, feedback_trial0=feedback_trial0)
         self.m, self.p, self.T = process.n_inputs, process.n_outputs, process.samples
-        self.u_min, self.u_max = _bound("u_min", u_min, self.m), _bound("u_max", u_max, self.m)
+        self.u_min, self.u_max = as_limits("u_min", u_min, self.m), as_limits("u_max", u_max, self.m)
         if self.u_min is not None and self.u_max is not None and np.any(self.u_min > self.u_max):
             raise ValueError(f"u_min, u_max: expected u_min <= u_max, got {u_min!r} and {u_max!r}")
         f = prep.form
@@ -207,7 +203,10 @@ class Runtime:
         for t in range(-self._lead, 0):
             self._advance_time(t, None)
         self.t = 0
-        return self._hist[:self._lead].copy()
+        early = self._hist[:self._lead].copy()
+        self._watch = (TrialWatch(self.process, self.law.design_tau(self.process), self.trial, early)
+                       if self.watch_delay else None)
+        return early
 
     def abort_trial(self) -> None:
         """Abandon the running trial: nothing is learnt from it, the state is the one before
@@ -244,6 +243,8 @@ class Runtime:
         else:
             issued = self._advance_time(t, yv)
         self.t = t + 1
+        if self._watch is not None and (flag := self._watch.look(t, yv, issued)) is not None:
+            self.delay_flags.append(flag)
         return issued
 
     def _fast(self, t: int, jc: int, y: np.ndarray) -> np.ndarray:

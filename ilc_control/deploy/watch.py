@@ -12,15 +12,16 @@ law's own and the law's delay fits the data markedly worse than the best (``WATC
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..analysis.estimate import DelayEstimate, estimate_delay
-from ..exceptions import InsufficientDataError
+from ..exceptions import DimensionError, InsufficientDataError, ModelWarning
 
-__all__ = ["DelayFlag", "DelayWatch", "WATCH_EVERY", "WATCH_LEVEL", "WATCH_EVIDENCE"]
+__all__ = ["DelayFlag", "DelayWatch", "TrialWatch", "check_watch", "WATCH_EVERY", "WATCH_LEVEL", "WATCH_EVIDENCE"]
 
 #: samples between two looks at the data
 WATCH_EVERY = 5
@@ -92,3 +93,37 @@ class DelayWatch:
         best = min(est.rss.values())
         strong = est.rss[self.tau_c] >= WATCH_EVIDENCE * best if best > 0 else est.rss[self.tau_c] > 0
         return est if strong and not lo <= self.tau_c <= hi else None
+
+
+def check_watch(watch: Any, process: Any) -> bool:
+    """``Runtime(watch_delay=...)``: a bool, and a SISO process (the estimate is of one input's delay)."""
+    if not isinstance(watch, bool):
+        raise TypeError(f"watch_delay: expected True or False, got {watch!r}")
+    if watch and (process.n_inputs != 1 or process.n_outputs != 1):
+        raise DimensionError(f"watch_delay: the delay is watched on SISO plants, this process has"
+                             f" {process.n_inputs} inputs and {process.n_outputs} outputs")
+    return watch
+
+
+class TrialWatch:
+    """The watch as a :class:`~ilc_control.Runtime` runs it, one trial: the commands issued before the
+    trial, then each sample's measured output and command. A runtime does not see the plant before the
+    trial; it is at rest there, so its outputs at ``t = -tau .. -1`` are taken as ``y(0)``."""
+
+    def __init__(self, process: Any, law_tau: int, trial: int, early: np.ndarray) -> None:
+        self.watch, self.trial, self.early = DelayWatch(process, law_tau), trial, early
+        self.flag: DelayFlag | None = None
+
+    def look(self, t: int, y: np.ndarray, u: np.ndarray) -> DelayFlag | None:
+        """Record sample ``t``; the flag, the first time the data contradict the law's delay (a
+        :class:`ModelWarning` then), else None."""
+        if t == 0:
+            self.watch.begin(self.early, np.repeat(y.reshape(1, -1), self.early.shape[0], axis=0))
+        if self.flag is not None:
+            return None
+        est = self.watch.sample(t, y, u)
+        if est is None:
+            return None
+        self.flag = DelayFlag(trial=self.trial, t=t, law_tau=self.watch.tau_c, estimate=est, action="warn")
+        warnings.warn(self.flag.message, ModelWarning, stacklevel=3)
+        return self.flag
