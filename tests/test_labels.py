@@ -60,6 +60,8 @@ def test_a_trial_response_carries_the_reference(tmp_path):
     np.testing.assert_array_equal(r.reference, proc.reference)
     np.testing.assert_allclose(r.error, proc.reference - res.outputs[2], atol=0)
     np.testing.assert_array_equal(r.outputs, res.outputs[2])     # python-control's fields unchanged
+    import matplotlib.pyplot as plt
+    plt.close("all")        # python-control draws into the current figure: not another test's
     frame = r.to_pandas()
     assert list(frame.columns) == ["time", "u(t-4)[0]", "y[0]", "r[0]"]
     np.testing.assert_array_equal(frame["r[0]"].to_numpy(), proc.reference)

@@ -24,14 +24,9 @@ from the steps). For the rate at a given radius: the Lyapunov step at the certif
 the gains step minimising ``t = rate^2`` on the pass block, the line search on
 :func:`~ilc_control.certified_rate`. A new law is kept only if it is certified further (faster): the
 objective is monotone and every iterate is certified. The line search is what makes the method useful:
-the gains step alone moves the radius by about 1e-4 relative per iteration (the injection-molding
-direct law at tau = 4: 0.73738, 0.73747, 0.73755, ...), the known slowness of alternating
-Lyapunov-gain iterations, but its direction is good.
-
-Measured on the injection-molding case (direct law, from its "radius" / "rate" designs):
-the certified radius 0.737 -> 0.841 at tau = 4 (10 iterations, 25 s), 0.291 -> 0.317 at tau = 10;
-the certified rate at tau = 4, radius 0.5, only 0.860 -> 0.855 (the direct law's learning gains, not
-its loop within a trial, set its rate).
+the gains step alone moves the radius very little per iteration (the known slowness of alternating
+Lyapunov-gain iterations), but its direction is good. What it reaches on the case study is measured in
+``benchmarks/RESULTS.md`` (section "Joint design").
 """
 
 from __future__ import annotations
