@@ -211,3 +211,15 @@ def test_direct_law_with_its_learning_gains_designed_on_the_loop_that_runs(procs
     rms = ilc.DirectILCLoop(procs[4], causal).run(trials=25, uncertainty="fixed", kappa=0.3,
                                                   disturbance="repetitive").rms
     assert rms[-1] < rms[1]
+
+
+def test_a_certificate_without_the_search_does_not_report_a_worst_rho():
+    # "worst rho found 0.0000" read as a search that found a stable worst case (issue: labs that say
+    # what their cells show); without the search there is no worst case to report
+    proc = ilc.cases.injection_molding(tau=4)
+    law = ilc.cases.paper_gains(2, "indirect")
+    quick = ilc.certify(proc, law, search=False)
+    assert not quick.searched and "no search for a destabilising Delta" in repr(quick) and "worst rho" not in repr(quick)
+    assert quick.to_dict()["worst_rho"] is None
+    full = ilc.certify(proc, law)
+    assert full.searched and f"worst rho found {full.worst_rho:.4f}" in repr(full) and full.worst_rho > 1

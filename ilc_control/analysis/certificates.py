@@ -133,7 +133,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
         worst_rho=max(v.rho for v in verdicts.values()),
         destabilising=None if witness is None else witness[1].witness, certificates=certs,
         elapsed=time.perf_counter() - t0, law_tau=tau_c, delays=verdicts,
-        witness_delay=None if witness is None else witness[0])
+        witness_delay=None if witness is None else witness[0], searched=search)
 
 
 def _mismatched(process: Any, law: Any, r: float, part: str, search: bool,
@@ -229,4 +229,4 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
         trial=False if learning else None, worst_rho=worst,
         destabilising=None if bad is None else np.zeros((loops[delays[0]].D0.shape[1],) * 2), certificates=certs,
         elapsed=time.perf_counter() - t0, law_tau=law.tau, delays=verdicts,
-        witness_delay=None if bad is None else int(bad[0]))
+        witness_delay=None if bad is None else int(bad[0]), searched=search)

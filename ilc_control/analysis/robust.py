@@ -65,7 +65,9 @@ class RobustCertificate:
     worst_rho : float
         The largest stability measure found by the search over constant Delta: the spectral radius
         of the loop within a trial, or for the learning laws the largest of that and of
-        ``rho(D)``, ``max_w rho(G(e^jw))`` of the repetitive process.
+        ``rho(D)``, ``max_w rho(G(e^jw))`` of the repetitive process (0.0 when ``searched`` is False).
+    searched : bool
+        Whether the search ran (``certify(..., search=False)``: the LMIs alone).
     destabilising : ndarray or None
         A constant Delta with ``||Delta|| <= radius`` whose measure is ``>= 1``, if one was found.
     certificates : dict
@@ -89,11 +91,12 @@ class RobustCertificate:
     law_tau: int | None = None
     delays: dict[int, DelayVerdict] = field(default_factory=dict)
     witness_delay: int | None = None
+    searched: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {"certified": self.certified, "radius": self.radius, "model": self.model, "part": self.part,
                 "margin": self.margin, "gamma": self.gamma, "inner": self.inner, "trial": self.trial,
-                "worst_rho": self.worst_rho,
+                "worst_rho": self.worst_rho if self.searched else None,
                 "destabilising": None if self.destabilising is None else self.destabilising.tolist(),
                 "elapsed_s": self.elapsed, "law_tau": self.law_tau, "witness_delay": self.witness_delay,
                 "delays": {str(d): v.to_dict() for d, v in self.delays.items()}}
@@ -106,8 +109,9 @@ class RobustCertificate:
         where = ""
         if self.law_tau is not None and set(self.delays) != {self.law_tau}:
             where = f", law designed for tau={self.law_tau}, plant delays {sorted(self.delays)}"
+        found = f"worst rho found {self.worst_rho:.4f}" if self.searched else "no search for a destabilising Delta"
         return (f"RobustCertificate({state}, {self.model} loop, part={self.part!r}, radius={self.radius:g}{where},"
-                f" worst rho found {self.worst_rho:.4f}{extra})")
+                f" {found}{extra})")
 
 
 # -- the search for a destabilising Delta -----------------------------------------------------
@@ -219,7 +223,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
     return RobustCertificate(certified=certified, radius=r, model=model, part=part,
                              margin=min(margins) if certified else None, gamma=gamma if certified else None,
                              inner=inner_ok, trial=trial_ok, worst_rho=worst, destabilising=bad,
-                             certificates=certs, elapsed=time.perf_counter() - t0)
+                             certificates=certs, elapsed=time.perf_counter() - t0, searched=search)
 
 
 def _measure(process: Any, law: Any, model: str, learning: bool, frequencies: int = 256) -> Any:
