@@ -53,6 +53,8 @@ _LAZY = {
     "TrialResult": "sim.results",
     "Runtime": "deploy.runtime",
     "Experiment": "deploy.experiment",
+    "Plant": "deploy.plants",
+    "plant_from_functions": "deploy.plants",
     "export_controller": "deploy.export",
     "stability_along_trial": "analysis.stability",
     "finite_trial_convergence": "analysis.stability",

@@ -48,6 +48,8 @@ from .laws.indirect import InnerLaw as InnerLaw
 from .model.plant import add_input_delay as add_input_delay
 from .model.plant import plant_from_tf as plant_from_tf
 from .deploy.experiment import Experiment as Experiment
+from .deploy.plants import Plant as Plant
+from .deploy.plants import plant_from_functions as plant_from_functions
 from .deploy.runtime import Runtime as Runtime
 from .deploy.export import export_controller as export_controller
 from .model.process import BatchProcess as BatchProcess

@@ -174,3 +174,49 @@ def test_a_complex_disturbance_is_refused():
     proc = ilc.cases.injection_molding(tau=4)
     with pytest.raises(TypeError, match="disturbance: expected real numbers"):
         ilc.ILCLoop(proc, ilc.cases.paper_gains(1, "indirect")).run(2, disturbance=np.ones(proc.samples) * 1j)
+
+
+# -- a plant of two functions (the Plant protocol) --------------------------------------------------
+
+def _functions(proc, gain=1.0):
+    state = {}
+
+    def reset():
+        state["x"] = np.zeros(proc.A.shape[0])
+        return proc.C @ state["x"]
+
+    def step(u):
+        state["x"] = proc.A @ state["x"] + gain * (proc.B @ np.asarray(u, dtype=float))
+        return proc.C @ state["x"]
+
+    return reset, step
+
+
+def test_a_plant_of_two_functions_runs_as_the_statespace_it_writes(tmp_path):
+    proc = ilc.cases.injection_molding(tau=4)
+    law = ilc.cases.paper_gains(2, "indirect")
+    plant = ilc.plant_from_functions(*_functions(proc))
+    assert isinstance(plant, ilc.Plant) and isinstance(proc.plant, ct.StateSpace)
+    ours = ilc.Experiment(law, proc, plant).run(4)
+    theirs = ilc.Experiment(law, proc, proc.plant).run(4)
+    np.testing.assert_array_equal(ours.rms, theirs.rms)
+    np.testing.assert_array_equal(ours.outputs, theirs.outputs)
+    # its store: a plant rebuilt from the same functions resumes; another gain is another plant
+    store = tmp_path / "f.jsonl"
+    ilc.Experiment(law, proc, ilc.plant_from_functions(*_functions(proc)), store=store).run(2)
+    resumed = ilc.Experiment(law, proc, ilc.plant_from_functions(*_functions(proc)), store=store).run(4)
+    np.testing.assert_array_equal(resumed.rms, theirs.rms)
+    with pytest.raises(ilc.StoreError, match="plant"):
+        ilc.Experiment(law, proc, ilc.plant_from_functions(*_functions(proc, gain=1.01)), store=store).run(5)
+    named = ilc.plant_from_functions(*_functions(proc, gain=1.01), fingerprint="rig 7")
+    assert named.fingerprint() == "rig 7"
+
+
+def test_a_plant_of_two_functions_refuses_what_is_not_one():
+    with pytest.raises(TypeError, match="reset: expected a function, got int"):
+        ilc.plant_from_functions(1, lambda u: u)
+    with pytest.raises(TypeError, match="step: expected a function, got str"):
+        ilc.plant_from_functions(lambda: 0.0, "step")
+    with pytest.raises(TypeError, match="fingerprint: expected a string or None, got int"):
+        ilc.plant_from_functions(lambda: 0.0, lambda u: u, fingerprint=3)
+    assert not isinstance(object(), ilc.Plant)

@@ -8,9 +8,9 @@ from .experiment import Experiment
 from .export import export_controller
 from .machine import SimulatedMachine
 from .opcua import OpcUaPlant
-from .plants import as_plant
+from .plants import FunctionPlant, Plant, as_plant, plant_from_functions
 from .runtime import Runtime
 from .watch import DelayFlag, DelayWatch
 
-__all__ = ["DelayFlag", "DelayWatch", "Experiment", "OpcUaPlant", "Runtime", "SimulatedMachine", "as_plant",
-           "export_controller"]
+__all__ = ["DelayFlag", "DelayWatch", "Experiment", "FunctionPlant", "OpcUaPlant", "Plant", "Runtime",
+           "SimulatedMachine", "as_plant", "export_controller", "plant_from_functions"]

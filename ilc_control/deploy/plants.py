@@ -4,21 +4,87 @@
   sampled with a zero-order hold by python-control);
 * a python-control ``NonlinearIOSystem``, discrete, or continuous (integrated over each sample with
   the input held, by scipy's ``solve_ivp``);
-* any object with ``reset() -> y(0)`` and ``step(u) -> y(t + 1)`` (a rig's driver, a co-simulation).
+* any object with ``reset() -> y(0)`` and ``step(u) -> y(t + 1)`` (a rig's driver, a co-simulation):
+  the :class:`Plant` protocol; :func:`plant_from_functions` makes one of two functions.
 """
 
 from __future__ import annotations
 
 import hashlib
 import types
-from typing import Any
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import control as ct
 import numpy as np
 
 from ..exceptions import DimensionError
 
-__all__ = ["as_plant", "fingerprint", "value_digest", "profile"]
+__all__ = ["Plant", "FunctionPlant", "plant_from_functions", "as_plant", "fingerprint", "value_digest", "profile"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What :class:`~ilc_control.Experiment` drives: ``reset()`` starts a trial and returns ``y(0)``;
+    ``step(u)`` applies ``u`` for one sample and returns the next output. Optional: ``fingerprint()``, a
+    string that changes with the plant (the store checks it on resume), and ``close()``."""
+
+    def reset(self) -> Any:
+        ...
+
+    def step(self, u: Any) -> Any:
+        ...
+
+
+class FunctionPlant:
+    """A :class:`Plant` of two functions (:func:`plant_from_functions`)."""
+
+    def __init__(self, reset: Callable[[], Any], step: Callable[[Any], Any], fingerprint: str | None = None) -> None:
+        for name, fn in (("reset", reset), ("step", step)):
+            if not callable(fn):
+                raise TypeError(f"{name}: expected a function, got {type(fn).__name__}")
+        if fingerprint is not None and not isinstance(fingerprint, str):
+            raise TypeError(f"fingerprint: expected a string or None, got {type(fingerprint).__name__}")
+        self._reset, self._step = reset, step
+        # taken now: the functions may capture a state they change as they run
+        self._own = fingerprint if fingerprint is not None else f"{value_digest(reset)[0]}:{value_digest(step)[0]}"
+
+    def reset(self) -> Any:
+        return self._reset()
+
+    def step(self, u: Any) -> Any:
+        return self._step(u)
+
+    def fingerprint(self) -> str:
+        """The one given, else the two functions' code, defaults and captured values when it was made."""
+        return self._own
+
+
+def plant_from_functions(reset: Callable[[], Any], step: Callable[[Any], Any], *,
+                         fingerprint: str | None = None) -> FunctionPlant:
+    """A plant for :class:`~ilc_control.Experiment` from two functions: ``reset() -> y(0)`` and
+    ``step(u) -> y(t + 1)``. Its store identity is ``fingerprint`` if given, else what the functions
+    are when it is made (their code and the values they capture: a changed parameter is another plant;
+    make it before the functions run, so that a rebuilt one resumes the same store).
+
+    Examples
+    --------
+    >>> import numpy as np, ilc_control as ilc
+    >>> proc = ilc.cases.injection_molding(tau=0)
+    >>> state = {"x": np.zeros(2)}
+    >>> def reset():
+    ...     state["x"] = np.zeros(2)
+    ...     return proc.C @ state["x"]
+    >>> def step(u):
+    ...     state["x"] = proc.A @ state["x"] + proc.B @ u
+    ...     return proc.C @ state["x"]
+    >>> plant = ilc.plant_from_functions(reset, step)
+    >>> isinstance(plant, ilc.Plant)
+    True
+    >>> res = ilc.Experiment(ilc.cases.paper_gains(1, "indirect"), proc, plant).run(3)
+    >>> bool(res.rms[-1] < res.rms[0])
+    True
+    """
+    return FunctionPlant(reset, step, fingerprint)
 
 
 def _feed(h: Any, v: Any, depth: int = 0) -> bool:
