@@ -204,3 +204,23 @@ def test_a_slow_second_order_chain_learns_in_a_handful_of_trials_when_asked_for_
     assert ilc.metrics.trials_to(fast.rms.mean(axis=0), level, sustained=True) <= 15
     # and it is certified at the process's radius, judged independently of the design
     assert ilc.certified_rate(proc, fast_design.law, tol=1e-3).rate < 1
+
+
+def test_one_objective_vocabulary_names_what_each_design_accepts(inner):
+    from ilc_control.design import objectives
+
+    proc = ilc.cases.injection_molding(tau=4)
+    every = set(objectives.OBJECTIVES)
+    assert set(objectives.INNER) | set(objectives.LEARNING) | set(objectives.JOINT) | set(objectives.CODESIGN) == every
+    assert set(objectives.Objective.__args__) == every
+    # a name of the vocabulary given to a function that does not take it: what it accepts, and whose it is
+    with pytest.raises(ValueError, match=r"design_inner_loop accepts 'gamma', 'radius'; 'rate' \(the fastest"):
+        ilc.design_inner_loop(proc, objective="rate")
+    with pytest.raises(ValueError, match=r"joint_design accepts 'radius', 'rate'; 'gamma'"):
+        ilc.joint_design(proc, ilc.cases.paper_gains(2, "direct"), objective="gamma")
+    with pytest.raises(ValueError, match=r"codesign_indirect accepts 'rate', 'nominal_rate', 'radius'; 'feasible'"):
+        ilc.codesign_indirect(proc, objective="feasible")
+    # a name outside it: every valid one listed
+    with pytest.raises(ValueError, match=r"expected one of 'feasible', 'rate', 'nominal_rate', 'radius' for the"
+                                         r" learning designs, got 'fast'"):
+        ilc.design_indirect_ilc(proc, inner, objective="fast")

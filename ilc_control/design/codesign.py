@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .._progress import long_running
+from .objectives import CODESIGN, check_objective_name
 from .._validation import as_positive_float, choice, refuse_complex
 from ..exceptions import NOT_CERTIFIED, InfeasibleDesignError, Status
 from ..model import BatchProcess
@@ -112,7 +113,7 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     True
     """
     check_process(process)
-    choice("objective", objective, ("rate", "nominal_rate", "radius"))
+    check_objective_name(objective, CODESIGN, "codesign_indirect")
     choice("disturbance", disturbance, ("none", "repetitive"))
     if objective == "radius" and disturbance != "repetitive":
         raise ValueError('objective="radius": expected disturbance="repetitive" (the objective designs pose'

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._progress import long_running
+from .objectives import INNER, check_objective_name
 from .._validation import as_int, as_positive_float, choice
 from ..exceptions import DesignError, InfeasibleDesignError, Status
 from ..analysis import hinf_norm
@@ -106,7 +107,7 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     """
     check_process(process)
     choice("model", model, MODELS)
-    choice("objective", objective, ("gamma", "radius"))
+    check_objective_name(objective, INNER, "design_inner_loop")
     choice("formulation", formulation, FORMULATIONS)
     w_bound = as_positive_float("w_bound", w_bound)
     points = as_int("kappa_grid", kappa_grid, minimum=2)

@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 
 from .._progress import long_running
-from .._validation import as_int, as_positive_float, as_tolerance, choice
+from .objectives import JOINT, check_objective_name
+from .._validation import as_int, as_positive_float, as_tolerance
 from ..analysis import certified_radius, certified_rate, certify
 from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
 from ..exceptions import (NOT_CERTIFIED, DesignError, InaccurateSolutionWarning, InfeasibleDesignError,
@@ -329,7 +330,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
     True
     """
     check_process(process)
-    choice("objective", objective, ("radius", "rate"))
+    check_objective_name(objective, JOINT, "joint_design")
     if process.uncertainty is None:
         raise ValueError("process: joint_design improves a law over its uncertainty; this process has no uncertainty"
                          " description (D, Fa, Fb)")

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import choice
 from ..analysis import certified_radius, certified_rate
 from ..analysis.causal_lmis import RADIUS_BOUND, S_CAP
 from ..analysis.radii import Optimum, radius_optimum
@@ -45,11 +44,12 @@ from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import UncertainLoop, learning_loop
 from ..lmi import LMIProgram, LMISolution
 from .common import ilc_design
+from .objectives import LEARNING, check_objective_name
 
 __all__ = ["OBJECTIVES", "rate_design_lmi", "nominal_rate_design_lmi", "radius_design_lmi", "fastest_gains",
            "widest_radius", "objective_gains", "rate_checks", "with_learning_gains", "objective_design"]
 
-OBJECTIVES = ("feasible", "rate", "nominal_rate", "radius")
+OBJECTIVES = LEARNING        # the learning designs' part of the vocabulary (ilc_control.design.objectives)
 #: the absolute accuracy of a designed rate (its bisection's); 5e-3 moves the trials a rate implies
 #: by under 5 % at rate 0.9
 RATE_TOL = 5e-3
@@ -242,7 +242,7 @@ def rate_checks(process: Any, law: Any, radius: float, lam: float, model: str,
 
 def check_objective(objective: Any, disturbance: str, radius: Any) -> str:
     """``objective`` checked against the disturbance and radius it is asked with."""
-    choice("objective", objective, OBJECTIVES)
+    check_objective_name(objective, LEARNING, "the learning designs")
     if objective != "feasible" and disturbance == "nonrepetitive":
         raise ValueError(f"objective={objective!r}: designs for stability along the trial (disturbance 'none' or"
                          " 'repetitive'); Theorem 4's objective is its H-infinity level: use objective='feasible'")
