@@ -127,12 +127,13 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def ilc_design(process: BatchProcess, law: Any, sol: LMISolution, *, lmi: str, radius: float, disturbance: str,
-               level: str, checks: dict[str, bool] | None = None,
+               level: str | None = None, checks: dict[str, bool] | None = None,
                measures: dict[str, float] | None = None, model: str = "delay_free") -> Design:
     """The result of a learning-law design (Theorems 2-4, (66)/(68)/(70)), after its independent checks.
 
-    ``level`` names the certified level (``"gamma"`` or ``"gamma_d"``) that (45) / (70)
-    minimise; ``checks`` are the design's own checks, run before the common ones.
+    ``level`` names the certified level (``"gamma"`` or ``"gamma_d"``) that (45) / (70) minimise, for a
+    design against a non-repetitive disturbance (the only one that has one); ``checks`` are the design's
+    own checks, run before the common ones.
     """
     nonrep = disturbance == "nonrepetitive"
     gamma = float(np.sqrt(sol.values["rho"].reshape(-1)[0])) if nonrep else None

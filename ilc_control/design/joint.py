@@ -220,17 +220,20 @@ class _Goal:
     tol: float
 
     def value(self, process: BatchProcess, law: Any) -> float:
-        """The certified radius, or the certified rate; the worst value where the law is not a valid one
-        for the process, is not certified, or the solver fails."""
+        """The certified radius, or rate; the worst value for a law the process refuses, or a solver failure."""
+        worst = 0.0 if self.objective == "radius" else float("inf")
         try:
             law = law.check(process)
+        except ValueError:          # the step proposed gains this process cannot run (a typed refusal)
+            return worst
+        try:
             if self.objective == "radius":
                 return certified_radius(process, law, tol=self.tol)
             # finer than the improvement asked for, so that one is not lost between grid points
             rate = certified_rate(process, law, radius=self.radius, tol=self.tol / 4).rate
             return float("inf") if rate is None else rate
-        except (ValueError, NumericalFailureError):
-            return 0.0 if self.objective == "radius" else float("inf")
+        except NumericalFailureError:   # nothing is known of this law: not an improvement
+            return worst
 
     def better(self, new: float, old: float) -> bool:
         """``new`` beats ``old`` by more than ``tol`` (relative for a radius, absolute for a rate)."""
@@ -393,5 +396,5 @@ def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iteration
     if goal.objective == "rate":
         measures["rate"] = rate
     return ilc_design(process, law, sol, lmi=f"all gains jointly ({goal.objective}), alternating convex steps,"
-                      " causal loop", radius=r, disturbance="repetitive", level="gamma", checks=checks,
+                      " causal loop", radius=r, disturbance="repetitive", checks=checks,
                       measures=measures, model="causal")

@@ -288,5 +288,5 @@ def objective_design(process: Any, base: Any, objective: str, r: float, model: s
     more, rate = rate_checks(process, law, r, lam, model, nominal=objective == "nominal_rate")
     return ilc_design(process, law, sol, lmi=f"along the trial, {objective} objective"
                       + (", causal loop" if model == "causal" else ""), radius=r,
-                      disturbance="none" if r == 0 else "repetitive", level="gamma",
+                      disturbance="none" if r == 0 else "repetitive",
                       checks={**(checks or {}), **more}, measures={**(measures or {}), **rate}, model=model)

@@ -21,13 +21,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..exceptions import (NOT_CERTIFIED, CertificateError, InaccurateSolutionWarning, InfeasibleDesignError,
-                          NumericalFailureError, SolverNotAvailableError, Status, StrictlyInfeasibleError)
+from ..exceptions import (NOT_CERTIFIED, CertificateError, DesignError, InaccurateSolutionWarning,
+                          InfeasibleDesignError, NumericalFailureError, SolverNotAvailableError, Status,
+                          StrictlyInfeasibleError)
 from .blocks import NumericOps
 from .solution import Certificate, LMISolution
 from .solvers import available_solvers, import_picos
 from .assemble import picos_problem
-from .run import broke_down, check_status, run_solve
+from .run import Run as _Run, Solved as _Solved, broke_down, check_status, run_solve
 from .size import check_size
 
 #: A builder: ``fn(v, ops)`` of the variables ``v`` and the evaluation ``ops`` (numpy or PICOS).
@@ -150,35 +151,48 @@ class LMIProgram:
         return Certificate(max_eigenvalues=eig, margin=float(margin), bounds_ok=bounds_ok, holds=holds)
 
     # -- solving -----------------------------------------------------------
-    def _picos_problem(self, picos, **options):
+    def _picos_problem(self, picos: Any, **options: Any) -> tuple[Any, dict, Any]:
         return picos_problem(self, picos, **options)
 
-    def _run(self, picos, build, solver, label, stages, fallback=True, iterations=None):
-        """Solve the problem ``build(balanced)`` makes; returns ``(solution, seconds, P, pv, t)``.
+    def _start(self, solver: str, fallback: bool) -> _Run:
+        """The context of the solves of one call: PICOS, the solver checked once, the size checked."""
+        picos = import_picos()
+        if solver not in picos.available_solvers():
+            raise SolverNotAvailableError(
+                f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
+        check_size(self)
+        return _Run(picos=picos, solver=solver, fallback=fallback)
 
-        With ``fallback``, a breakdown of every KKT solver is retried once on the balanced problem
+    def _run(self, run: _Run, build: Callable[[bool], tuple[Any, dict, Any]], label: str,
+             iterations: int | None = None) -> _Solved:
+        """Solve the problem ``build(balanced)`` makes.
+
+        With ``run.fallback``, a breakdown of every KKT solver is retried once on the balanced problem
         (:meth:`_picos_problem`) before it is a :class:`NumericalFailureError`."""
         P, pv, t = build(False)
         try:
-            sol, el = self._solve_one(picos, P, solver, label, stages, fallback, iterations)
-            if not (fallback and broke_down(sol)):
-                return sol, el, P, pv, t
+            sol, el = self._solve_one(run, P, label, iterations)
+            if not (run.fallback and broke_down(sol)):
+                return _Solved(sol, el, P, pv, t)
             first: Exception = NumericalFailureError(f"{self.title}: {label}: primal status 'failure'")
         except NumericalFailureError as exc:
-            if not fallback:
+            if not run.fallback:
                 raise
             first = exc
         P, pv, t = build(True)
         try:
-            sol, el = self._solve_one(picos, P, solver, f"{label} (balanced)", stages, fallback, iterations)
+            sol, el = self._solve_one(run, P, f"{label} (balanced)", iterations)
         except NumericalFailureError as exc:
             raise NumericalFailureError(f"{exc}; before that, as posed: {first}", status=exc.status) from first
-        return sol, el, P, pv, t
+        return _Solved(sol, el, P, pv, t)
 
-    def _solve_one(self, picos, P, solver, label, stages, fallback, iterations):
-        return run_solve(picos, P, solver, label, stages, fallback=fallback,
+    def _solve_one(self, run: _Run, P: Any, label: str, iterations: int | None) -> tuple[Any, float]:
+        return run_solve(run.picos, P, run.solver, label, run.stages, fallback=run.fallback,
                          iterations=MAX_ITERATIONS if iterations is None else iterations,
                          n_scalars=self.n_scalars, title=self.title)
+
+    def _values(self, variables: dict) -> dict[str, np.ndarray]:
+        return {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in variables.items()}
 
     def optimum(self, objective: Builder, *, sense: str = "max", solver: str = "cvxopt",
                 margin: float = 0.0, iterations: int | None = None) -> tuple[float, str]:
@@ -201,18 +215,14 @@ class LMIProgram:
             The solve's dense arrays, estimated before anything is built (:mod:`.size`), would not fit
             in the memory limit (a solve estimated above half a minute warns, SlowSolveWarning).
         """
-        picos = import_picos()
-        if solver not in picos.available_solvers():
-            raise SolverNotAvailableError(
-                f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
         if sense not in ("min", "max"):
             raise ValueError(f"sense: expected 'min' or 'max', got {sense!r}")
-        check_size(self)
+        run = self._start(solver, fallback=True)
         # not capped as a minimisation is: at 60 iterations the full-information bound at tau = 0 ended
         # 'unknown' at 7.7633, at 200 'optimal' at 7.8300 (0.9 % more)
-        sol, _, P, _, _ = self._run(
-            picos, lambda b: self._picos_problem(picos, margin=margin, objective=objective, sense=sense, balanced=b),
-            solver, f"{sense}imise", [], True, iterations)
+        done = self._run(run, lambda b: self._picos_problem(run.picos, margin=margin, objective=objective, sense=sense,
+                                                            balanced=b), f"{sense}imise", iterations)
+        sol, P = done.solution, done.problem
         status = self._check_status(sol, f"{sense}imise")
         if status not in ("optimal", "unknown") or P.value is None or not np.isfinite(float(P.value)):
             raise NumericalFailureError(f"{self.title}: {sense}imise: the solver ended '{status}' (problem"
@@ -255,39 +265,37 @@ class LMIProgram:
         TooLargeError
             As for :meth:`optimum`: refused before anything is built.
         """
-        picos = import_picos()
-        if solver not in picos.available_solvers():
-            raise SolverNotAvailableError(
-                f"solver {solver!r} is not installed; PICOS finds: {', '.join(picos.available_solvers())}")
-        check_size(self)
+        run = self._start(solver, fallback)
         cap = MINIMISE_ITERATIONS if minimise is not None and self.n_scalars > MINIMISE_CAP_ABOVE else None
-        solution = self._solve(picos, minimise, solver, margin, backoff, polish, fallback, cap)
+        solution = self._solve(run.fresh(), minimise, margin, backoff, polish, cap)
         if solution is None:
             # the capped minimisation's value may lie below the optimum (its iterate was not feasible):
             # the back-off failed there, so the full minimisation decides, as without the cap
-            solution = self._solve(picos, minimise, solver, margin, backoff, polish, fallback, None)
+            solution = self._solve(run.fresh(), minimise, margin, backoff, polish, None)
+        assert solution is not None         # None only ever asks for the uncapped rerun
         return solution
 
-    def _solve(self, picos, minimise, solver, margin, backoff, polish, fallback, cap):
-        stages: list[tuple] = []
-        build = 0.0
-        solve_time = 0.0
-        objective = None
+    def _solve(self, run: _Run, minimise: Builder | None, margin: float, backoff: float, polish: bool,
+               cap: int | None) -> LMISolution | None:
+        """The minimisation (if any), then the margin problem; None asks :meth:`solve` to rerun a capped
+        minimisation whose back-off failed without the cap."""
+        build = solve_time = 0.0
+        first: str | None = None
         t0 = time.perf_counter()
         if minimise is not None:
-            sol, el, P, pv, _ = self._run(
-                picos, lambda b: self._picos_problem(picos, margin=margin, objective=minimise, balanced=b),
-                solver, "minimise", stages, fallback, cap)
-            build += time.perf_counter() - t0 - el
-            solve_time += el
-            first = self._check_status(sol, "minimise")
+            done = self._run(run, lambda b: self._picos_problem(run.picos, margin=margin, objective=minimise,
+                                                                balanced=b), "minimise", cap)
+            build += time.perf_counter() - t0 - done.seconds
+            solve_time += done.seconds
+            P = done.problem
+            first = self._check_status(done.solution, "minimise")
             if not polish and first == "optimal" and P.value is not None:
-                values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
+                values = self._values(done.variables)
                 cert = self.certify(values, margin)
                 if cert.holds:
                     objective = float(np.asarray(minimise(self.numeric(values), NumericOps())).reshape(-1)[0])
                     return LMISolution(values=values, objective=objective, status=first, certificate=cert,
-                                       build_time=build, solve_time=solve_time, stages=tuple(stages))
+                                       build_time=build, solve_time=solve_time, stages=tuple(run.stages))
             if first != "optimal":
                 # ERRATA A9: some minima are only approached (W growing without bound); the
                 # optimum found is used for the back-off, whose own solve must be optimal.
@@ -299,30 +307,32 @@ class LMIProgram:
                 # solver failed and nothing is known
                 failed = NumericalFailureError(f"{self.title}: minimise: the solver returned no value"
                                                f" (status '{first}')", status=first)
-                self._diagnose(picos, solver, stages, fallback, failed)
+                self._diagnose(run, failed)
                 raise failed
             best = float(P.value) / P.ilc_objective_scale
             limit = best * (1 + backoff) + 1e-9 * max(1.0, abs(best))
 
-            def margin_problem(b):
-                return self._picos_problem(picos, cap=(minimise, limit), balanced=b)
+            def margin_problem(b: bool) -> tuple[Any, dict, Any]:
+                return self._picos_problem(run.picos, cap=(minimise, limit), balanced=b)
         else:
-            def margin_problem(b):
-                return self._picos_problem(picos, balanced=b)
+            def margin_problem(b: bool) -> tuple[Any, dict, Any]:
+                return self._picos_problem(run.picos, balanced=b)
         try:
-            return self._maximise_margin(picos, margin_problem, solver, stages, fallback, minimise,
-                                         None if minimise is None else first, build, solve_time)
+            return self._maximise_margin(run, margin_problem, minimise, first, build, solve_time)
         except NOT_CERTIFIED as exc:
             if cap is not None and not isinstance(exc, StrictlyInfeasibleError):
                 return None         # solve() runs the minimisation again without the cap
             raise
 
-    def _maximise_margin(self, picos, margin_problem, solver, stages, fallback, minimise, first, build, solve_time):
-        """The last solve (the margin, with the objective capped after a minimisation) and its checks."""
+    def _maximise_margin(self, run: _Run, margin_problem: Callable[[bool], tuple[Any, dict, Any]],
+                         minimise: Builder | None, first: str | None, build: float, solve_time: float) -> LMISolution:
+        """The last solve (the margin, with the objective capped after a minimisation) and its checks;
+        ``first`` is the minimisation's status (None without one)."""
         t0 = time.perf_counter()
-        sol, el, P, pv, t = self._run(picos, margin_problem, solver, "maximise margin", stages, fallback)
-        solve_time += el
-        build += time.perf_counter() - t0 - el
+        done = self._run(run, margin_problem, "maximise margin")
+        sol, t = done.solution, done.margin
+        solve_time += done.seconds
+        build += time.perf_counter() - t0 - done.seconds
         try:
             status = self._check_status(sol, "maximise margin")
             if status != "optimal":
@@ -338,9 +348,9 @@ class LMIProgram:
             # A minimisation that ended short of optimal, then a back-off that fails: CVXOPT reports
             # an infeasible LMI this way ('unknown', then 'unbounded'; (70) on random plants of 4-10
             # states). The margin problem alone says which it is.
-            self._diagnose(picos, solver, stages, fallback, exc)
+            self._diagnose(run, exc)
             raise
-        values = {k: np.array(var.value, dtype=float).reshape(self._vars[k][1:]) for k, var in pv.items()}
+        values = self._values(done.variables)
         imposed = float(t.value)
         if imposed < MIN_MARGIN:
             raise InfeasibleDesignError(
@@ -355,18 +365,17 @@ class LMIProgram:
                 f"{self.title}: the solver reported '{status}' but the re-check fails: {cert}",
                 status=Status.CERTIFICATE_FAILED)
         return LMISolution(values=values, objective=objective, status=status, certificate=cert,
-                           build_time=build, solve_time=solve_time, stages=tuple(stages))
+                           build_time=build, solve_time=solve_time, stages=tuple(run.stages))
 
-    def _diagnose(self, picos, solver, stages, fallback, exc):
+    def _diagnose(self, run: _Run, exc: DesignError) -> None:
         """After a failed minimisation: raise the feasibility problem's verdict if the LMI has no
         strict solution at all; otherwise return (the caller re-raises the back-off failure)."""
         try:
             # capped like a minimisation: nothing is returned from here, only the reason for failing
             cap = MINIMISE_ITERATIONS if self.n_scalars > MINIMISE_CAP_ABOVE else None
-            sol, _, _, _, t = self._run(picos, lambda b: self._picos_problem(picos, balanced=b), solver,
-                                        "feasibility (diagnosis)", stages, fallback, cap)
-            status = self._check_status(sol, "feasibility (diagnosis)")
-            margin = float(t.value) if t.value is not None else float("nan")
+            done = self._run(run, lambda b: self._picos_problem(run.picos, balanced=b), "feasibility (diagnosis)", cap)
+            status = self._check_status(done.solution, "feasibility (diagnosis)")
+            margin = float(done.margin.value) if done.margin.value is not None else float("nan")
         except InfeasibleDesignError as inner:
             raise StrictlyInfeasibleError(
                 f"{self.title}: no solution: the minimisation ended short of optimal, the back-off solve"
@@ -380,5 +389,5 @@ class LMIProgram:
                 f" '{exc.status}', which is how the solver ends on an infeasible LMI)",
                 status=Status.NO_STRICT_MARGIN) from exc
 
-    def _check_status(self, sol, label):
+    def _check_status(self, sol: Any, label: str) -> str:
         return check_status(sol, label, self.title)

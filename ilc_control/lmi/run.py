@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 from .._progress import starting
 from ..exceptions import InfeasibleDesignError, NumericalFailureError
 
-__all__ = ["run_solve", "check_status", "broke_down", "QR_ABOVE", "KKT_ORDER_SMALL", "KKT_ORDER_LARGE"]
+__all__ = ["Run", "Solved", "run_solve", "check_status", "broke_down", "QR_ABOVE", "KKT_ORDER_SMALL", "KKT_ORDER_LARGE"]
 
 # Up to this many scalar unknowns the LMI is solved with CVXOPT's LDL KKT solver first, above with
 # QR first. LDL for the small LMIs of the paper (CVXOPT's default Cholesky first tries a
@@ -36,6 +37,30 @@ KKT_ORDER_LARGE = ("qr", "ldl", "ldl2", "chol")
 _SOLVER_LOCK = threading.RLock()
 
 _NO_SOLUTION = ("infeasible", "unbounded", "infeasible or unbounded")
+
+
+@dataclass
+class Run:
+    """What the solves of one call share: PICOS, the solver, whether a breakdown is retried, and the
+    stages solved so far (each ``(label, primal, problem, seconds, solver's seconds)``)."""
+
+    picos: Any
+    solver: str
+    fallback: bool
+    stages: list[tuple] = field(default_factory=list)
+
+    def fresh(self) -> Run:
+        return Run(self.picos, self.solver, self.fallback)
+
+
+class Solved(NamedTuple):
+    """One solve: PICOS's solution, its seconds, the problem, its variables by name, the margin variable."""
+
+    solution: Any
+    seconds: float
+    problem: Any
+    variables: dict
+    margin: Any
 
 
 def run_solve(picos: Any, P: Any, solver: str, label: str, stages: list, *, fallback: bool, iterations: int,
