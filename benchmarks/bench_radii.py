@@ -127,7 +127,7 @@ def main():
                 lambda: ilc.certified_radius(p[tau], law, tol=tol),
                 lambda: radii.bisect_radius(_law_holds(p[tau], law, "all"), tol), tol)
     for tau in ((4, 10) if args.quick else (4, 10, 20)):
-        mats = radii._full_information(p[tau])
+        mats = radii.full_information(p[tau])
         radii._BOUND_CACHE.clear()
         row(f"stabilisability_radius, tau {tau}", lambda: ilc.stabilisability_radius(p[tau], tol=tol),
             lambda: radii.bisect_radius(lambda r: radii._stabilisable(*mats, r), tol), tol)

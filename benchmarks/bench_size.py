@@ -16,7 +16,7 @@ import numpy as np
 
 import ilc_control as ilc
 from ilc_control.analysis.causal_lmis import stabilisability_radius_lmi
-from ilc_control.analysis.radii import _full_information
+from ilc_control.analysis.radii import full_information
 from ilc_control.lmi import lmi_size
 
 
@@ -38,7 +38,7 @@ def main():
           f" {'measured/estimate':>18} {'ct.dlyap ms':>12}")
     for tau in taus:
         proc = ilc.cases.injection_molding(tau=tau)
-        mats = _full_information(proc)
+        mats = full_information(proc)
         prog = stabilisability_radius_lmi(*mats)
         size = lmi_size(prog)
         measured = best_of(lambda: prog.optimum(lambda v, o: v.w, sense="min", iterations=60), 1 if tau >= 20 else 3)

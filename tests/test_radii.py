@@ -54,7 +54,7 @@ def test_one_solve_radius_is_the_bisections(procs, tau, part):
 def test_stabilisability_radius_is_the_bisections_and_is_cached(procs):
     proc, tol = procs[10], 1e-3
     r = ilc.stabilisability_radius(proc, tol=tol)
-    lo = radii.bisect_radius(lambda x: radii._stabilisable(*radii._full_information(proc), x), tol)
+    lo = radii.bisect_radius(lambda x: radii._stabilisable(*radii.full_information(proc), x), tol)
     assert lo * (1 - tol) <= r <= lo / (1 - tol)           # measured 0.46924 (bisection) / 0.46941 (SDP)
     calls = []
     real = radii.radius_optimum

@@ -14,7 +14,7 @@ import pytest
 import ilc_control as ilc
 from ilc_control import _progress
 from ilc_control.analysis.causal_lmis import stabilisability_radius_lmi
-from ilc_control.analysis.radii import _full_information
+from ilc_control.analysis.radii import full_information
 from ilc_control.lmi import lmi_size, size as size_module
 
 
@@ -26,7 +26,7 @@ def _expected(tau: int, n: int = 2, m: int = 1, q: int = 2) -> tuple[int, tuple[
 @pytest.mark.parametrize("tau", [0, 4, 10, 40])
 def test_the_size_is_counted_from_the_program(tau):
     proc = ilc.cases.injection_molding(tau=tau)
-    s = lmi_size(stabilisability_radius_lmi(*_full_information(proc)))
+    s = lmi_size(stabilisability_radius_lmi(*full_information(proc)))
     unknowns, blocks = _expected(tau)
     assert (s.unknowns, s.blocks) == (unknowns, blocks)
     entries = sum(b * (b + 1) // 2 for b in blocks)
@@ -58,14 +58,14 @@ def test_a_slow_solve_warns_with_its_size(monkeypatch):
     proc = ilc.cases.injection_molding(tau=4)
     unknowns, _ = _expected(4)
     with pytest.warns(ilc.SlowSolveWarning, match=f"{unknowns} unknowns"):
-        stabilisability_radius_lmi(*_full_information(proc)).optimum(lambda v, o: v.w, sense="min")
+        stabilisability_radius_lmi(*full_information(proc)).optimum(lambda v, o: v.w, sense="min")
 
 
 def test_the_paper_sized_programs_do_not_warn():
     proc = ilc.cases.injection_molding(tau=10)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ilc.SlowSolveWarning)
-        assert lmi_size(stabilisability_radius_lmi(*_full_information(proc))).seconds < size_module.SLOW_SECONDS
+        assert lmi_size(stabilisability_radius_lmi(*full_information(proc))).seconds < size_module.SLOW_SECONDS
         ilc.stabilisability_radius(proc, tol=1e-2)
 
 

@@ -33,7 +33,7 @@ from .causal_lmis import (S_CAP, _solve, robust_stability_lmi, stabilisability_r
 from .robust import _learning, _measure, _prepare, _trial, destabilising_search
 
 __all__ = ["certified_radius", "stabilisability_radius", "destabilising_radius", "radius_optimum",
-           "radius_from_optimum", "bisect_radius", "Optimum", "RADIUS_CAP"]
+           "radius_from_optimum", "bisect_radius", "full_information", "Optimum", "RADIUS_CAP"]
 
 #: the largest radius looked for; a value there means "at least this"
 RADIUS_CAP = float(np.sqrt(S_CAP))
@@ -228,7 +228,9 @@ _BOUND_LOCK = threading.Lock()
 _BOUND_CACHE_SIZE = 256
 
 
-def _full_information(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def full_information(process: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The delayed plant for full-information feedback: state ``[x; u(t-tau); ..; u(t-1)]``, its ``(Aa, Ba)``,
+    the uncertainty's ``(Fx, Fu, Da)`` on that state (what :func:`stabilisability_radius` certifies)."""
     A, B = process.A, process.B
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
@@ -296,7 +298,7 @@ def stabilisability_radius(process: Any, *, tol: float = 1e-3) -> float:
     if process.uncertainty is None:
         raise ValueError("process: it has no uncertainty description (D, Fa, Fb), so there is no radius to"
                          " bound")
-    mats = _full_information(process)
+    mats = full_information(process)
     key = tuple(M.tobytes() + bytes(str(M.shape), "ascii") for M in mats) + (tol,)
     with _BOUND_LOCK:
         if key in _BOUND_CACHE:
