@@ -54,7 +54,7 @@ CHECKS = [
      "ilc.destabilising_radius(proc(10), ilc.cases.paper_gains(3, 'indirect'))"),
     ("stabilisability_radius tau 4", 2e-3, "ilc.stabilisability_radius(proc(4))"),
     ("stabilisability_radius tau 20", 2e-3, "ilc.stabilisability_radius(proc(20))"),
-    # a rate is bisected to design.rate.RATE_TOL (5e-3): two kernels agree to one step of it
+    # a rate is bisected to design.optimal_gains.RATE_TOL (5e-3): two kernels agree to one step of it
     ("codesign_indirect, tau 4, r 0.5, certified rate", 5e-3,
      "ilc.codesign_indirect(proc(4), radius=0.5, inner_radii=[0.5, 0.55]).law.measures['rate']"),
     ("nominal_rate direct, tau 4, r 0.5, the model's certified rate", 5e-3,

@@ -21,7 +21,7 @@ from ..lmi import LMIProgram, NumericOps
 from ..model import DISTURBANCE_KINDS, BatchProcess
 from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
 from .learning import THEOREM, learning_gains
-from .rate import check_objective, objective_design
+from .optimal_gains import check_objective, objective_design
 from .result import Design
 from .structure import OutputStructure
 

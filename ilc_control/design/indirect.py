@@ -27,7 +27,7 @@ from ..laws.causal import learning_loop
 from ..model import DISTURBANCE_KINDS, BatchProcess
 from .common import W_BOUND, check_process, ilc_design, ilc_radius, recorded
 from .learning import THEOREM, learning_gains
-from .rate import check_objective, objective_design
+from .optimal_gains import check_objective, objective_design
 from .result import Design
 
 __all__ = ["design_indirect_ilc"]
@@ -58,7 +58,7 @@ def design_indirect_ilc(process: BatchProcess, inner: Any, *, disturbance: str =
         ``"feasible"`` (default): Theorem 2, 3 or 4 as the paper poses them, a feasibility problem
         whose solver returns a cautious interior point (the reproduction's). ``"rate"``: the gains
         of the fastest trial-to-trial contraction certified over the whole uncertainty ball
-        (:mod:`ilc_control.design.rate`; ``disturbance`` "none" or "repetitive").
+        (:mod:`ilc_control.design.optimal_gains`; ``disturbance`` "none" or "repetitive").
         ``"nominal_rate"``: the fastest contraction certified for the model (``Delta = 0``) among
         gains certified stable along the trial over the whole ball; it learns faster on most plants
         of the ball (injection molding, tau = 4, radius 0.5, the direct law: 8 trials to 1 % of the

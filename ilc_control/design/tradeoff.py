@@ -14,7 +14,7 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop
 from ..model import BatchProcess
 from .common import check_process
-from .rate import RATE_TOL, fastest_gains, with_learning_gains
+from .optimal_gains import RATE_TOL, fastest_gains, with_learning_gains
 
 __all__ = ["Tradeoff", "tradeoff"]
 
