@@ -18,13 +18,12 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .._validation import as_limits
 from ..exceptions import DimensionError, UnsafeCommandError
 from ..laws import DirectLaw, IndirectLaw, as_law
 from ..sim.engine import Prepared, controller_process
-from ..sim.forms import IndirectForm
+from .learning import steps_for
 from .state import STATE_SCHEMA  # noqa: F401  (the layout of state(), importable from here as before)
 from .watch import DelayFlag, TrialWatch, check_watch
 
@@ -84,7 +83,6 @@ class Runtime:
             raise TypeError(f"process: expected a BatchProcess, got {type(process).__name__}")
         self.law = as_law(law, (IndirectLaw, DirectLaw), "law").check(process)
         self.process = process
-        self.kind = "indirect" if isinstance(self.law, IndirectLaw) else "direct"
         if not isinstance(feedback_trial0, bool):
             raise TypeError(f"feedback_trial0: expected True or False, got {feedback_trial0!r}")
         self.feedback_trial0 = feedback_trial0
@@ -99,26 +97,15 @@ class Runtime:
             raise ValueError(f"u_min, u_max: expected u_min <= u_max, got {u_min!r} and {u_max!r}")
         f = prep.form
         self._A, self._B, self._C, self._Atau, self._Phi, self._AtL, r = f.A, f.B, f.C, f.Atau, f.Phi, f.AtL, f.r
-        if isinstance(f, IndirectForm):
-            self._L, self._K1, self._K2, self._G, self._K3, self._K4 = f.L, f.K1, f.K2, f.G, f.K3, f.K4
-            self._elead, self._qpole, self._measured = f.elead, f.qpole, f.measured
-            self._lead, self._start = f.lead, f.start
-        else:
-            self._L, self._Kd1, self._Kd2, self._Kd3 = f.Ld, f.Kd1, f.Kd2, f.Kd3
-            self._lead, self._start, self._measured = self.law.design_tau(process), 0, False
+        self.trial = 0
+        self.t: int | None = None               # plant time of the next step; None between trials
+        self._e = np.zeros((self.T, self.p))    # what the learning carries from trial to trial: the errors,
+        self._steps = steps_for(self, f)        # and the law's own profile (ilc_control.deploy.learning)
+        s = self._steps
+        self._L, self._lead, self._start, self._measured = s.L, s.lead, s.start, s.measured
         self._tau = self._Phi.shape[0]          # the predictor's horizon (0: none, augmented or tau = 0)
         self._r = np.array(r, dtype=float)      # (p, T)
         N = self._A.shape[0]
-        self.trial = 0
-        self.t: int | None = None               # plant time of the next step; None between trials
-        # what the learning carries from trial to trial
-        self._e = np.zeros((self.T, self.p))
-        if self.kind == "indirect":
-            self._yr = np.zeros((self.T, self.p))
-        else:
-            self._u_prev = np.zeros((self.T, self.m))
-            self._xp_prev = np.zeros((self.T, N))
-            self._xp_now = np.zeros((self.T, N))
         self._rms: list[float] = []
         self._hist_done = np.zeros((self.T, self.m))
         m, Z = self.m, np.zeros
@@ -131,18 +118,24 @@ class Runtime:
         self._rT = np.ascontiguousarray(self._r.T)
         self._reset_trial_state()
 
+    @property
+    def kind(self) -> str:
+        """``"indirect"`` or ``"direct"``: which law runs (its steps, :mod:`ilc_control.deploy.learning`)."""
+        return self._steps.kind
+
     # -- what the next trial will use -------------------------------------------------------------
     @property
     def setpoint(self) -> np.ndarray | None:
         """The set-point profile ``y_r(t)`` of the running trial, or between trials of the next one
         (indirect law; None for the direct law), shape ``(p, T)``."""
-        return None if self.kind != "indirect" else self._yr.T.copy()
+        yr = self._steps.setpoint()
+        return None if yr is None else yr.T.copy()
 
     @property
     def input(self) -> np.ndarray:
         """The feed-forward input profile of the last finished trial (direct law: what the next one
         starts from; indirect law: its commands), shape ``(m, T)``."""
-        return (self._u_prev if self.kind == "direct" else self._hist_done).T.copy()
+        return self._steps.input().T.copy()
 
     @property
     def errors(self) -> np.ndarray:
@@ -172,23 +165,15 @@ class Runtime:
         self._hist_pad = np.zeros((self.T + self._tau, m))
         self._hist = self._hist_pad[self._tau:]
         # the part of every command known before the trial (the learning's), per plant time
-        self._ff = self._known()
-
-    def _known(self) -> np.ndarray:
-        if self.kind == "indirect":
-            return self._yr @ self._K1.T
-        if self.trial > 0:
-            e = self._e_prev
-            en = np.vstack([e[1:], e[-1:]])
-            return self._u_prev - self._xp_prev @ self._Kd1.T + e @ self._Kd2.T + (en - e) @ self._Kd3.T
-        return np.zeros((self.T, self.m))
+        self._ff = self._steps.known()
 
     @property
     def feedforward(self) -> np.ndarray | None:
         """Direct law: the feed-forward input of the next trial (between trials) or the running one, the
         part of each command known before it, shape ``(m, T)`` (what a machine running the exported
         controller is sent; None for the indirect law, whose profile is :attr:`setpoint`)."""
-        return None if self.kind != "direct" else (self._ff if self.t is not None else self._known()).T.copy()
+        ff = self._steps.feedforward()
+        return None if ff is None else ff.T.copy()
 
     def begin_trial(self) -> np.ndarray:
         """Start a trial: returns the commands issued before it, shape ``(tau, m)`` (row ``j`` reaches
@@ -197,8 +182,7 @@ class Runtime:
             raise RuntimeError(f"begin_trial: trial {self.trial} is running (at t = {self.t}); end_trial() first")
         self._reset_trial_state()
         self._e_before = self._e.copy()     # what abort_trial restores: the last completed trial's errors
-        if self.kind == "indirect":
-            self._e[:] = 0.0        # the kernel's errors of the trial being run
+        self._steps.begin()
         self.t = -self._lead
         for t in range(-self._lead, 0):
             self._advance_time(t, None)
@@ -272,20 +256,11 @@ class Runtime:
             raise RuntimeError(f"end_trial: the trial has {self.T} samples; {self.t} were stepped")
         if issued is not None:
             self._hist[:] = np.asarray(issued, dtype=float).reshape(self._hist.shape)
-        if predicted is not None and self.kind == "direct":
-            self._xp_now[:] = np.asarray(predicted, dtype=float).reshape(self._xp_now.shape)
         e = self._e[1:]
         rms = float(np.sqrt(np.sum(e * e) / (self.T - 1)))
         self._rms.append(rms)
         self._hist_done = self._hist.copy()
-        if self.kind == "indirect":
-            # the next trial's set-point, learnt now (the kernels do it as the next trial starts: the
-            # same numbers), so that setpoint and state() between trials are what the next trial uses
-            self._learn_indirect()
-        if self.kind == "direct":
-            self._u_prev = self._hist.copy()
-            self._xp_prev = self._xp_now.copy()
-            self._e_prev = self._e.copy()
+        self._steps.end(predicted)
         self.trial += 1
         self.t = None
         return rms
@@ -306,17 +281,7 @@ class Runtime:
             # x_p from its definition: A^tau xh + sum_j Phi_j u(jc - tau + j) (commands before 0 are 0)
             window = self._hist_pad[jc:jc + self._tau].reshape(-1)
             self._xp[:] = self._Atau @ self._xh + self._Phi_flat @ window
-        if self.kind == "indirect":
-            if self._measured:
-                u = self._ff[jc] - self._K1 @ self._y + self._K2 @ self._xp
-            else:
-                u = self._ff[jc] + self._G @ self._xp
-        else:
-            self._xp_now[jc] = self._xp
-            if self.trial > 0 or self.feedback_trial0:
-                u = self._ff[jc] + self._Kd1 @ self._xp
-            else:
-                u = self._ff[jc]
+        u = self._steps.command(jc)
         # before the limits, which would turn a command gone to infinity into a finite one: NaN, infinity or
         # a size past 1e150 (the state overflowing; the kernels stop a realisation there too). One dot
         # product: NaN fails the comparison, and anything past 1.3e154 squares to infinity
@@ -358,19 +323,6 @@ class Runtime:
         if advance and t < 0:
             self._innov[:] = 0.0
         return self._hist[jc].copy() if issuing else np.zeros(self.m)
-
-    def _learn_indirect(self) -> None:
-        # y_r <- Q (y_r + K3 e(t + l) + K4 (e(t + l + 1) - e(t + l))), e of the trial just ended, both
-        # indices held at the last sample; Q the zero-phase learning filter (none for the paper's law)
-        T = self._e.shape[0]
-        ta = np.minimum(np.arange(T) + self._elead, T - 1)
-        e, en = self._e[ta], self._e[np.minimum(ta + 1, T - 1)]
-        yr = self._yr + e @ self._K3.T + (en - e) @ self._K4.T
-        if self._qpole > 0.0:
-            q = self._qpole
-            yr = lfilter([1.0 - q], [1.0, -q], yr, axis=0)
-            yr = lfilter([1.0 - q], [1.0, -q], yr[::-1], axis=0)[::-1]
-        self._yr = np.ascontiguousarray(yr)
 
     # -- the controller within a trial, for deployment elsewhere -----------------------------------
     def controller(self) -> Any:

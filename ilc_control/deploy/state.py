@@ -24,10 +24,7 @@ def runtime_state(rt: Any) -> dict[str, Any]:
         "commands": rt._hist_done.tolist(), "feedback_trial0": rt.feedback_trial0,
         "u_min": None if rt.u_min is None else rt.u_min.tolist(),
         "u_max": None if rt.u_max is None else rt.u_max.tolist()}
-    if rt.kind == "indirect":
-        data["setpoint"] = rt._yr.tolist()
-    else:
-        data["xp_prev"] = rt._xp_prev.tolist()
+    rt._steps.save(data)
     return data
 
 
@@ -56,10 +53,5 @@ def runtime_from_state(cls: Any, state: Any, process: Any) -> Any:
     rt._rms = [float(v) for v in rms]
     rt._e = as_matrix("state['errors']", state["errors"], (rt.T, rt.p)).copy()
     rt._hist_done = as_matrix("state['commands']", state["commands"], (rt.T, rt.m)).copy()
-    if rt.kind == "indirect":
-        rt._yr = as_matrix("state['setpoint']", state.get("setpoint"), (rt.T, rt.p)).copy()
-    else:
-        rt._u_prev = rt._hist_done.copy()
-        rt._xp_prev = as_matrix("state['xp_prev']", state.get("xp_prev"), (rt.T, rt._A.shape[0])).copy()
-        rt._e_prev = rt._e.copy()
+    rt._steps.restore(state)
     return rt

@@ -50,10 +50,11 @@ def constants(rt: Runtime) -> dict[str, Any]:
         "A": rt._A, "B": rt._B, "C": rt._C, "L": rt._L, "ATAU": rt._Atau, "PHI": rt._Phi_flat, "ATL": rt._AtL,
         "UMIN": rt.u_min if rt.u_min is not None else np.zeros(rt.m),
         "UMAX": rt.u_max if rt.u_max is not None else np.zeros(rt.m)}
+    s: Any = rt._steps            # the law's gains, by the law (ilc_control.deploy.learning)
     if direct:
-        c["KD1"] = rt._Kd1
+        c["KD1"] = s.Kd1
     else:
-        c.update(K1=rt._K1, K2=rt._K2, G=rt._G)
+        c.update(K1=s.K1, K2=s.K2, G=s.G)
     return {k: (np.ascontiguousarray(v, dtype=float) if isinstance(v, np.ndarray) else v) for k, v in c.items()}
 
 
