@@ -41,3 +41,37 @@ def test_readme_links_the_documentation():
     readme = (ROOT / "README.md").read_text()
     for page in ("docs/errata.md", "docs/conventions.md", "docs/README.md"):
         assert f"]({page})" in readme and (ROOT / page).exists()
+
+
+def test_the_tolerances_page_lists_every_tolerance_with_its_value():
+    # docs/tolerances.md is the one place listing the numerical thresholds: each row's value is the
+    # code's, and a module-level constant that looks like a tolerance is listed (or said here why not)
+    import ast
+    import importlib
+    import re
+
+    root = Path(__file__).parent.parent
+    page = (root / "docs" / "tolerances.md").read_text()
+    rows = re.findall(r"^\| `([a-z_.]+)\.([A-Z_]+)` \| ([^|]+) \|", page, flags=re.M)
+    assert len(rows) >= 25
+    for module, name, value in rows:
+        actual = getattr(importlib.import_module(f"ilc_control.{module}"), name)
+        assert float(actual) == float(value), (module, name, actual, value)
+    listed = {f"{m}.{n}" for m, n, _ in rows}
+    not_tolerances = {"_progress.DELAY": "said in the page's text", "analysis.radii._BOUND_CACHE_SIZE": "a cache",
+                      "paper.delay_errors.DELAY_TRIALS": "a number of trials"}
+    looks = re.compile(r"(TOL|MARGIN|CAP|BOUND|LEVEL|EVIDENCE|FACTOR|ITERATIONS|AGREEMENT|ABOVE|BELOW|RATE|SECONDS"
+                       r"|DELAY|HALVINGS|LIMIT|RADIUS)")
+    package = root / "ilc_control"
+    found = set()
+    for path in package.rglob("*.py"):
+        module = ".".join(path.relative_to(package).with_suffix("").parts)
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+                name = node.targets[0].id
+                value = getattr(importlib.import_module(f"ilc_control.{module}"), name, None)
+                if (name.isupper() and looks.search(name) and isinstance(value, (int, float))
+                        and not isinstance(value, bool)):
+                    found.add(f"{module}.{name}")
+    missing = found - listed - set(not_tolerances)
+    assert not missing, f"tolerances not on docs/tolerances.md: {sorted(missing)}"
