@@ -15,7 +15,7 @@ import pytest
 
 import ilc_control as ilc
 from ilc_control.analysis import lifted_error_map
-from ilc_control.laws.causal import _mismatched_loop, natural_loop
+from ilc_control.laws.causal import natural_loop
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,8 @@ def test_the_general_loop_is_the_matched_one_bitwise_at_the_laws_delay(case, kin
     for tau in (0, 4, 10):
         proc = ilc.cases.injection_molding(tau=tau)
         ctrl = ilc.cases.paper_gains(case, kind).controller(proc)
-        a, b = natural_loop(proc, ctrl), _mismatched_loop(proc, ctrl, tau, w_name="w", ctrl_name="xh")
+        # a register given: the general form (the one for a plant of another delay), at the law's own delay
+        a, b = natural_loop(proc, ctrl), natural_loop(proc, ctrl, register=tau)
         for f in ("A", "Bw", "Bd", "C", "D0", "F", "G", "Cv", "Dv"):
             assert np.array_equal(getattr(a, f), getattr(b, f)), (tau, f)
 

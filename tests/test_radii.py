@@ -13,8 +13,9 @@ import pytest
 
 import ilc_control as ilc
 from ilc_control.analysis import radii
-from ilc_control.analysis.causal_lmis import _solve, robust_stability_lmi, trial_lmi
-from ilc_control.analysis.robust import _trial
+from ilc_control.analysis.causal_lmis import robust_stability_lmi, trial_lmi
+from ilc_control.laws.causal import learning_loop
+from ilc_control.laws.repetitive import trial_process
 from ilc_control.design.inner_radius import largest_radius
 from ilc_control.lmi import LMIProgram
 from ilc_control.lmi import run as lmi_run
@@ -25,14 +26,21 @@ def procs():
     return {tau: ilc.cases.injection_molding(tau=tau) for tau in (4, 10)}
 
 
+def _solved(prog):
+    try:
+        return prog.solve(fallback=False)
+    except ilc.DesignError:         # nothing is certified by an infeasible LMI or a solver failure
+        return None
+
+
 def _bisection(proc, law, part, tol):
     loop = law.uncertain_loop(proc, "causal", "natural")
-    trial = _trial(proc, law, "causal") if part == "all" else None
+    trial = trial_process(learning_loop(law, proc, "causal"), *law.learning_gains) if part == "all" else None
 
     def holds(r):
-        if _solve(robust_stability_lmi(loop, r), fallback=False) is None:
+        if _solved(robust_stability_lmi(loop, r)) is None:
             return False
-        return trial is None or _solve(trial_lmi(*trial, r), fallback=False) is not None
+        return trial is None or _solved(trial_lmi(*trial, r)) is not None
 
     return radii.bisect_radius(holds, tol)
 
