@@ -65,7 +65,8 @@ def test_the_paper_sized_programs_do_not_warn():
     proc = ilc.cases.injection_molding(tau=10)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ilc.SlowSolveWarning)
-        assert lmi_size(stabilisability_radius_lmi(*full_information(proc))).seconds < size_module.SLOW_SECONDS
+        estimate = lmi_size(stabilisability_radius_lmi(*full_information(proc))).seconds    # a formula, not a clock
+        assert estimate < size_module.SLOW_SECONDS
         ilc.stabilisability_radius(proc, tol=1e-2)
 
 

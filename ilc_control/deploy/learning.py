@@ -10,6 +10,7 @@ runtime's.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..sim.forms import DirectForm, IndirectForm
 __all__ = ["LawSteps", "IndirectSteps", "DirectSteps", "steps_for"]
 
 
-class LawSteps:
+class LawSteps(ABC):
     """The law-specific part of a runtime (the base: what every law answers). ``L`` is the observer's gain,
     ``lead`` how far ahead a command is issued, ``start`` when the observer starts (``-lead`` for a plant
     whose state holds the input register), ``measured`` whether the inner law reads the measured output."""
@@ -45,20 +46,20 @@ class LawSteps:
         """The feed-forward profile of the last finished trial (``(T, m)``)."""
         return self.rt._hist_done
 
+    @abstractmethod
     def known(self) -> np.ndarray:
         """The part of every command of the next trial known before it, ``(T, m)``."""
-        raise NotImplementedError
 
     def begin(self) -> None:
         """A trial starts."""
 
+    @abstractmethod
     def command(self, jc: int) -> np.ndarray:
         """The command issued for plant time ``jc`` from the predicted state (before limits)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def end(self, predicted: Any) -> None:
         """The trial ended (its commands in the runtime's history): learn."""
-        raise NotImplementedError
 
     def save(self, data: dict[str, Any]) -> None:
         """Add this law's fields to a saved state."""
