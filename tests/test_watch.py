@@ -118,13 +118,19 @@ def test_the_correlation_check_misleads_on_closed_loop_records(proc, law):
     assert wide.interval[0] <= 4 <= wide.interval[1]     # widened to the law's own: a watch would miss it
 
 
-def test_bad_watch_settings(proc, law):
-    with pytest.raises(ValueError, match="watch_delay"):
-        ilc.Experiment(law, proc, proc.plant, watch_delay="loud")
+def _two_by_two():
+    """A 2 x 2 process and a law for it: what the SISO watch refuses."""
     two = ilc.BatchProcess(plant=ct.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), 1),
                            Bd=np.zeros((2, 1)), tau=1, alpha=20, reference=np.ones((2, 21)), name="2x2")
     zero = ilc.IndirectLaw(L=np.zeros((2, 2)), K1=np.zeros((2, 2)), K2=np.zeros((2, 2)), K3=np.eye(2),
                            K4=np.zeros((2, 2)))
+    return two, zero
+
+
+def test_bad_watch_settings(proc, law):
+    with pytest.raises(ValueError, match="watch_delay"):
+        ilc.Experiment(law, proc, proc.plant, watch_delay="loud")
+    two, zero = _two_by_two()
     with pytest.raises(ilc.DimensionError, match="SISO plants, this process has 2 inputs and 2 outputs"):
         ilc.Experiment(zero, two, two.plant, watch_delay="warn")
     with pytest.raises(TypeError, match="cross_check"):
@@ -174,11 +180,8 @@ def test_the_runtime_watch_is_silent_on_the_laws_own_delay_and_refuses_bad_setti
         assert _runtime_trials(rt, ilc.add_input_delay(proc.plant, 4), 3) == [0, 0, 0]
     with pytest.raises(TypeError, match="watch_delay: expected True or False, got 'warn'"):
         ilc.Runtime(law, proc, watch_delay="warn")
-    two = ilc.BatchProcess(plant=ct.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), 1),
-                           Bd=np.zeros((2, 1)), tau=1, alpha=20, reference=np.ones((2, 21)), name="2x2")
-    zero = ilc.IndirectLaw(L=np.zeros((2, 2)), K1=np.zeros((2, 2)), K2=np.zeros((2, 2)), K3=np.eye(2),
-                           K4=np.zeros((2, 2)))
-    with pytest.raises(ilc.DimensionError, match="SISO plants"):
+    two, zero = _two_by_two()
+    with pytest.raises(ilc.DimensionError, match="SISO plants, this process has 2 inputs and 2 outputs"):
         ilc.Runtime(zero, two, watch_delay=True)
 
 

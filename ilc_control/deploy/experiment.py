@@ -39,7 +39,7 @@ from .runtime import Runtime
 from .store import append_record, experiment_identity, read_store
 from .adapt import check_adaptable, switch_law
 from .cycles import check_cycle_plant, cycle_trial
-from .watch import DelayFlag, DelayWatch
+from .watch import DelayFlag, DelayWatch, require_siso
 
 #: what the delay watch does on a flag
 WATCH_ACTIONS = ("warn", "stop")
@@ -116,9 +116,7 @@ class Experiment:
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
         if watch_delay is not None:
             choice("watch_delay", watch_delay, WATCH_ACTIONS)
-            if process.n_inputs != 1 or process.n_outputs != 1:
-                raise DimensionError(f"watch_delay: the delay is watched on SISO plants, this process has"
-                                     f" {process.n_inputs} inputs and {process.n_outputs} outputs")
+            require_siso(process)
         self.watch_delay = watch_delay
         #: every trial the watch flagged, in order (a stored experiment's are read back with its trials)
         self.flags: list[dict[str, Any]] = []

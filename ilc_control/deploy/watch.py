@@ -21,7 +21,7 @@ import numpy as np
 from ..analysis.estimate import DelayEstimate, estimate_delay
 from ..exceptions import DimensionError, InsufficientDataError, ModelWarning
 
-__all__ = ["DelayFlag", "DelayWatch", "TrialWatch", "check_watch", "WATCH_EVERY", "WATCH_LEVEL", "WATCH_EVIDENCE"]
+__all__ = ["DelayFlag", "DelayWatch", "TrialWatch", "check_watch", "require_siso", "WATCH_EVERY", "WATCH_LEVEL", "WATCH_EVIDENCE"]
 
 #: samples between two looks at the data
 WATCH_EVERY = 5
@@ -95,13 +95,19 @@ class DelayWatch:
         return est if strong and not lo <= self.tau_c <= hi else None
 
 
-def check_watch(watch: Any, process: Any) -> bool:
-    """``Runtime(watch_delay=...)``: a bool, and a SISO process (the estimate is of one input's delay)."""
-    if not isinstance(watch, bool):
-        raise TypeError(f"watch_delay: expected True or False, got {watch!r}")
-    if watch and (process.n_inputs != 1 or process.n_outputs != 1):
+def require_siso(process: Any) -> None:
+    """The watch estimates one input's delay from one output: a SISO process, else a DimensionError."""
+    if process.n_inputs != 1 or process.n_outputs != 1:
         raise DimensionError(f"watch_delay: the delay is watched on SISO plants, this process has"
                              f" {process.n_inputs} inputs and {process.n_outputs} outputs")
+
+
+def check_watch(watch: Any, process: Any) -> bool:
+    """``Runtime(watch_delay=...)``: a bool, and a SISO process where it is True."""
+    if not isinstance(watch, bool):
+        raise TypeError(f"watch_delay: expected True or False, got {watch!r}")
+    if watch:
+        require_siso(process)
     return watch
 
 
