@@ -152,11 +152,13 @@ def _kernel_and_experiment(proc, law, kind, delay, schedule, trials=4):
     return float(np.max(np.abs(serial - exp) / scale)), float(np.max(np.abs(block - exp) / scale))
 
 
-@pytest.mark.parametrize("kind, case", [("indirect", 1), ("direct", 2)])
-def test_the_kernel_runs_a_plant_of_its_own_delay_as_the_experiment_does(proc4, kind, case):
+@pytest.mark.parametrize("kind, case, learning", [("indirect", 1, {}), ("direct", 2, {}),
+                                                   ("direct", 2, {"filter_pole": 0.5, "error_lead": 2})])
+def test_the_kernel_runs_a_plant_of_its_own_delay_as_the_experiment_does(proc4, kind, case, learning):
     # the three forms of the issue: a constant delay, one per trial, one per trial and sample; the serial
-    # and the block kernels against the runtime on a plant with its own (scheduled) register
-    law = ilc.cases.paper_gains(case, kind).with_tau(4)
+    # and the block kernels against the runtime on a plant with its own (scheduled) register (the direct
+    # law also with a learning filter and lead)
+    law = dataclasses.replace(ilc.cases.paper_gains(case, kind).with_tau(4), **learning)
     T, K = proc4.samples, 4
     rng = np.random.default_rng(7)
     forms = [(d, np.full((1, T), d)) for d in (0, 2, 3, 5, 8)]

@@ -2,9 +2,9 @@
 trial (the lifted map of the profile), and the design over a range.
 
 References: the runtime controller on a plant with its own input register (``Experiment``), and the
-profile recursion ``v_k+1 = Q (v_k + Lambda e_k)`` written here with scipy's ``lfilter`` run forwards and
-backwards and a lead by hand (nothing shared with the kernels or :mod:`ilc_control.analysis.delay`
-but the loop's set-point map ``G_d``, itself checked against the experiment in test_delay.py).
+profile recursion ``v_k+1 = Q (v_k + Lambda e_k)`` written out in learning_by_hand.py (scipy's ``lfilter``
+run forwards and backwards, the lead by hand; nothing shared with the kernels or
+:mod:`ilc_control.analysis.delay` but the loop's set-point map ``G_d``).
 """
 
 import dataclasses
@@ -12,10 +12,9 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.signal import lfilter
 
 import ilc_control as ilc
-from ilc_control.analysis.delay import setpoint_map
+from learning_by_hand import by_hand, rms57
 
 
 @pytest.fixture(scope="module")
@@ -39,38 +38,10 @@ def designs(proc4):
     return out
 
 
-def _by_hand(law, proc, d, trials, profiles=False):
-    """The outputs (and profiles) of ``trials`` trials: the set-point map of delay d (one per trial if d is
-    a sequence) and the update written out."""
-    ds = np.broadcast_to(d, (trials,))
-    Gs = {x: setpoint_map(proc, law, int(x)) for x in set(ds.tolist())}
-    r = np.asarray(proc.reference, dtype=float).ravel()
-    T, q, lead = r.size, law.filter_pole, law.error_lead
-    K3, K4 = float(law.K3[0, 0]), float(law.K4[0, 0])
-    v, ys, vs = np.zeros(T), [], []
-    for k in range(trials):
-        y = Gs[int(ds[k])] @ v
-        ys.append(y)
-        vs.append(v)
-        e = r - y
-        a = np.minimum(np.arange(T) + lead, T - 1)
-        v = v + K3 * e[a] + K4 * (e[np.minimum(a + 1, T - 1)] - e[a])
-        if q:
-            v = lfilter([1 - q], [1, -q], v)
-            v = lfilter([1 - q], [1, -q], v[::-1])[::-1]
-    return (np.array(ys), np.array(vs)) if profiles else np.array(ys)
-
-
-def _rms57(proc, ys):
-    """(57): the RMS over t = 1..alpha."""
-    e = np.asarray(proc.reference, dtype=float).ravel() - ys
-    return np.sqrt(np.mean(e[:, 1:] ** 2, axis=1))
-
-
 def test_the_filtered_law_runs_as_written_on_the_kernels_and_the_experiment(proc4, filtered):
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
     for d in (3, 5, 6):
-        ref = _by_hand(filtered, proc4, d, 5)
+        ref = by_hand(filtered, proc4, d, 5)
         ex = ilc.Experiment(filtered, wide, ilc.add_input_delay(proc4.plant, d), contains_delay=True)
         y_ex = np.asarray(ex.run(5).outputs)
         serial = np.asarray(ilc.ILCLoop(wide, filtered).run(5, delay=d).outputs)
@@ -84,7 +55,7 @@ def test_the_filtered_law_runs_as_written_on_the_kernels_and_the_experiment(proc
 
 def test_a_lead_alone_is_a_shifted_pd_law(proc4, filtered):
     law = dataclasses.replace(filtered, filter_pole=0.0, error_lead=1)
-    ref = _by_hand(law, proc4, 6, 4)
+    ref = by_hand(law, proc4, 6, 4)
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
     y = np.asarray(ilc.ILCLoop(wide, law).run(4, delay=6).outputs).reshape(ref.shape)
     assert np.max(np.abs(y - ref)) <= 1e-10 * np.max(np.abs(ref))
@@ -93,7 +64,7 @@ def test_a_lead_alone_is_a_shifted_pd_law(proc4, filtered):
 def test_the_learning_map_predicts_the_profile(proc4, filtered):
     # v_k+1 = M v_k + b with M = ilc.analysis.learning_map: the outputs' differences follow G_d M
     M = ilc.analysis.learning_map(proc4, filtered, 6)
-    _, vs = _by_hand(filtered, proc4, 6, 5, profiles=True)
+    _, vs = by_hand(filtered, proc4, 6, 5, profiles=True)
     for k in (1, 2, 3):
         dv = vs[k + 1] - vs[k]
         assert np.max(np.abs(M @ (vs[k] - vs[k - 1]) - dv)) <= 1e-10 * np.max(np.abs(dv)), k
@@ -166,7 +137,7 @@ def test_the_range_design_on_a_delay_that_changes_between_trials(designs):
     proc, rd = designs["trial"]
     seq = np.random.default_rng(5).integers(3, 7, size=31)
     rms = ilc.ILCLoop(proc, rd).run(31, delay=seq, keep="rms").rms
-    np.testing.assert_allclose(rms, _rms57(proc, _by_hand(rd.law, proc, seq, 31)), rtol=1e-8)
+    np.testing.assert_allclose(rms, rms57(proc, by_hand(rd.law, proc, seq, 31)), rtol=1e-8)
     assert np.max(rms[1:]) <= rms[0]
 
 
@@ -186,7 +157,7 @@ def test_the_reproductions_range_row_is_the_recursion_written_out(designs):
     assert row["range"] == [3, 6] and row["certified"] and row["design_tau"] == rd.law.tau
     span = dataclasses.replace(proc, tau_range=(4 + OFFSETS[0], 4 + OFFSETS[-1]))
     for d in (4 + o for o in OFFSETS):
-        rms = _rms57(span, _by_hand(rd.law, span, d, 30))
+        rms = rms57(span, by_hand(rd.law, span, d, 30))
         assert row["runs"][str(d)]["rms_final"] == pytest.approx(rms[-1], rel=1e-8), d
         assert row["runs"][str(d)]["tolerates"] == (rms[-1] <= 0.05 * rms[0] and rms[1:].max() <= rms[0]), d
     assert all(row["runs"][str(d)]["tolerates"] for d in range(3, 7))      # every delay of its range

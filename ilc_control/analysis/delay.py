@@ -36,12 +36,14 @@ __all__ = ["lifted_error_map", "learning_map", "filter_matrix", "update_matrix",
 
 def update_matrix(law: Any, T: int, p: int) -> np.ndarray:
     """``Lambda``: ``v_k+1(j) = v_k(j) + K e_k(j + l) + K4 e_k(j + l + 1)`` (``l`` the law's learning lead,
-    0 for the paper's (23)), both indices held at the last sample ``alpha`` (where the derivative
-    vanishes: ``e_k(alpha + 1)`` does not exist), for the stacked ``(T p)`` error."""
+    0 for the paper's (23) and (60); the direct law's ``K, K4`` are ``Kd, Kd3``), both indices held at the
+    last sample ``alpha`` (where the derivative vanishes: ``e_k(alpha + 1)`` does not exist), for the
+    stacked ``(T p)`` error."""
     if isinstance(law, IndirectLaw):
-        K, K4, lead = law.K, law.K4, law.error_lead
+        K, K4 = law.K, law.K4
     else:
-        (K, K4), lead = law.learning_gains, 0
+        K, K4 = law.Kd, law.Kd3
+    lead = law.error_lead
     nv = K.shape[0]
     Lam = np.zeros((T * nv, T * p))
     for j in range(T):

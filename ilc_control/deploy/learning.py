@@ -111,16 +111,8 @@ class IndirectSteps(LawSteps):
         # numbers), so that setpoint and state() between trials are what the next trial uses:
         # y_r <- Q (y_r + K3 e(t + l) + K4 (e(t + l + 1) - e(t + l))), both indices held at the last
         # sample; Q the zero-phase learning filter (none for the paper's law)
-        E = self.rt._e
-        T = E.shape[0]
-        ta = np.minimum(np.arange(T) + self.elead, T - 1)
-        e, en = E[ta], E[np.minimum(ta + 1, T - 1)]
-        yr = self.yr + e @ self.K3.T + (en - e) @ self.K4.T
-        if self.qpole > 0.0:
-            q = self.qpole
-            yr = lfilter([1.0 - q], [1.0, -q], yr, axis=0)
-            yr = lfilter([1.0 - q], [1.0, -q], yr[::-1], axis=0)[::-1]
-        self.yr = np.ascontiguousarray(yr)
+        e, en = _led(self.rt._e, self.elead)
+        self.yr = _zero_phase(self.yr + e @ self.K3.T + (en - e) @ self.K4.T, self.qpole)
 
     def save(self, data: dict[str, Any]) -> None:
         data["setpoint"] = self.yr.tolist()
@@ -139,6 +131,7 @@ class DirectSteps(LawSteps):
     def __init__(self, rt: Any, f: DirectForm) -> None:
         super().__init__(rt)
         self.L, self.Kd1, self.Kd2, self.Kd3 = f.Ld, f.Kd1, f.Kd2, f.Kd3
+        self.elead, self.qpole = f.elead, f.qpole
         self.lead, self.start, self.measured = int(rt.law.design_tau(rt.process)), 0, False
         N = f.A.shape[0]
         self.u_prev, self.xp_prev, self.xp_now = np.zeros((rt.T, rt.m)), np.zeros((rt.T, N)), np.zeros((rt.T, N))
@@ -160,9 +153,11 @@ class DirectSteps(LawSteps):
     def known(self) -> np.ndarray:
         rt = self.rt
         if rt.trial > 0:
-            e = self.e_prev
-            en = np.vstack([e[1:], e[-1:]])
-            return self.u_prev - self.xp_prev @ self.Kd1.T + e @ self.Kd2.T + (en - e) @ self.Kd3.T
+            # (60) as a feed-forward: u_k-1 - Kd1 x_p,k-1 + Kd2 e(t + l) + Kd3 (e(t + l + 1) - e(t + l)),
+            # filtered by Q where the law has a learning filter
+            e, en = _led(self.e_prev, self.elead)
+            ff = self.u_prev - self.xp_prev @ self.Kd1.T + e @ self.Kd2.T + (en - e) @ self.Kd3.T
+            return _zero_phase(ff, self.qpole)
         return np.zeros((rt.T, rt.m))
 
     def command(self, jc: int) -> np.ndarray:
@@ -193,3 +188,18 @@ class DirectSteps(LawSteps):
 def steps_for(rt: Any, form: IndirectForm | DirectForm) -> LawSteps:
     """The steps of the law whose kernel form is ``form``."""
     return IndirectSteps(rt, form) if isinstance(form, IndirectForm) else DirectSteps(rt, form)
+
+
+def _led(E: np.ndarray, lead: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(e(t + lead), e(t + lead + 1))`` of a trial's errors, both indices held at the last sample."""
+    T = E.shape[0]
+    ta = np.minimum(np.arange(T) + lead, T - 1)
+    return E[ta], E[np.minimum(ta + 1, T - 1)]
+
+
+def _zero_phase(v: np.ndarray, q: float) -> np.ndarray:
+    """``Q v``: the first-order low-pass of pole ``q`` forward, then backward, each channel (none at 0)."""
+    if q > 0.0:
+        v = lfilter([1.0 - q], [1.0, -q], v, axis=0)
+        v = lfilter([1.0 - q], [1.0, -q], v[::-1], axis=0)[::-1]
+    return np.ascontiguousarray(v)

@@ -17,6 +17,7 @@ from .base import Law
 from .causal import (Controller, UncertainLoop, controller_delay, delay_free_uncertain,
                      natural_loop, plant_time_loop, predictor_controller)
 from .closedloop import time_varying_loop
+from .filtered import FilteredLearning
 from .labels import learnt_label
 from .composite import Composite, observer_term
 from .indirect import MODELS, _with_delay
@@ -26,7 +27,7 @@ __all__ = ["DirectLaw"]
 
 
 @dataclass(frozen=True, eq=False)
-class DirectLaw(Law):
+class DirectLaw(FilteredLearning, Law):
     """The direct-type ILC law (60).
 
     Examples
@@ -43,6 +44,11 @@ class DirectLaw(Law):
     Kd3: Matrix
     source: str = field(default="", compare=False, kw_only=True)
     tau: int | None = field(default=None, kw_only=True)
+    #: the learning filter over the learnt feed-forward (the command less ``Kd1 x_p``): the pole ``q`` of a
+    #: first-order low-pass run forward, then backward (zero phase); 0: none (the paper's law (60))
+    filter_pole: float = field(default=0.0, kw_only=True)
+    #: the learning lead: the update reads ``e_k(t + tau + lead)``; 0: (60)'s own
+    error_lead: int = field(default=0, kw_only=True)
 
     KIND: ClassVar[str] = "direct"
     GAINS: ClassVar[tuple[str, ...]] = ("Ld", "Kd1", "Kd2", "Kd3")
@@ -50,6 +56,7 @@ class DirectLaw(Law):
 
     def __post_init__(self) -> None:
         self._validate_gains()
+        self._check_filter()
 
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         n, m, p = process.n_states, process.n_inputs, process.n_outputs
@@ -111,6 +118,7 @@ class DirectLaw(Law):
     @property
     def learning_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """``(Kd, Kd3)``: the change of the applied input is ``Kd e_k(t) + Kd3 e_k(t + 1)`` (+ Kd1 dx_p)."""
+        self._pd_only("learning_gains")
         return self.Kd, self.Kd3
 
     def time_varying(self, process: Any, kappa: np.ndarray) -> ct.NonlinearIOSystem:
@@ -122,6 +130,7 @@ class DirectLaw(Law):
         """The repetitive process (63) at a frozen ``Delta = kappa I`` (``model="causal"``: the loop that runs)."""
         kappa = as_real("kappa", kappa)
         choice("model", model, MODELS)
+        self._pd_only("repetitive_form")
         if model == "causal":
             return loop_repetitive_process(self.uncertain_loop(process, "causal", "plant"), self.Kd, self.Kd3,
                                            kappa)

@@ -15,11 +15,12 @@ from typing import Any, ClassVar
 import control as ct
 import numpy as np
 
-from .._validation import Matrix, as_int, as_real, choice
+from .._validation import Matrix, as_real, choice
 from .base import Law
 from .causal import (Controller, UncertainLoop, augmented_controller, controller_delay, delay_free_uncertain,
                      natural_loop, plant_time_loop, predictor_controller)
 from .closedloop import time_varying_loop
+from .filtered import FilteredLearning
 from .labels import learnt_label
 from .composite import Composite, observer_term
 from .repetitive import RepetitiveProcess, loop_repetitive_process, repetitive_process
@@ -195,7 +196,7 @@ class InnerLaw(Law):
 
 
 @dataclass(frozen=True, eq=False)
-class IndirectLaw(InnerLaw):
+class IndirectLaw(FilteredLearning, InnerLaw):
     """The whole indirect scheme: the inner law and the PD set-point law (23).
 
     Examples
@@ -221,41 +222,7 @@ class IndirectLaw(InnerLaw):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        q = as_real("filter_pole", self.filter_pole)
-        if not 0.0 <= q < 1.0:
-            raise ValueError(f"filter_pole: expected a pole in [0, 1) (0: no learning filter), got {self.filter_pole!r}")
-        object.__setattr__(self, "filter_pole", q)
-        object.__setattr__(self, "error_lead", as_int("error_lead", self.error_lead, minimum=0))
-
-    def __eq__(self, other: object) -> bool:
-        same = super().__eq__(other)
-        if same is not True:
-            return same
-        assert isinstance(other, IndirectLaw)
-        return (self.filter_pole, self.error_lead) == (other.filter_pole, other.error_lead)
-
-    __hash__ = object.__hash__
-
-    def to_dict(self) -> dict[str, Any]:
-        return {**super().to_dict(), "filter_pole": self.filter_pole, "error_lead": self.error_lead}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Any:
-        law: Any = super().from_dict(data)
-        # absent in laws saved before the learning filter existed: the paper's law (23)
-        return replace(law, filter_pole=data.get("filter_pole", 0.0), error_lead=data.get("error_lead", 0))
-
-    @property
-    def filtered(self) -> bool:
-        """True for a learning filter or lead: the update is not the paper's (23), it has no repetitive
-        process form and is judged by its lifted map over a trial (:mod:`ilc_control.analysis.delay`)."""
-        return self.filter_pole != 0.0 or self.error_lead != 0
-
-    def _pd_only(self, what: str) -> None:
-        if self.filtered:
-            raise ValueError(f"{what}: this law's learning has a filter (pole {self.filter_pole:g}) or a lead"
-                             f" ({self.error_lead}), not the PD law (23): it has no repetitive-process form; judge it"
-                             " by its lifted map over a trial (ilc_control.analysis.learning_map, certify)")
+        self._check_filter()
 
     def shapes(self, process: Any) -> dict[str, tuple[int, int]]:
         p = process.n_outputs

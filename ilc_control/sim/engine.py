@@ -186,7 +186,8 @@ class Prepared:
         else:
             Ld = _c(law.Ld)
             self.form = DirectForm(A=A, B=B, C=C, Bd=Bd, dA1=dA1, dB1=dB1, Ld=Ld, Kd1=_c(law.Kd1), Kd2=_c(law.Kd2),
-                                   Kd3=_c(law.Kd3), Atau=Atau, Phi=Phi, AtL=Atau @ Ld,
+                                   Kd3=_c(law.Kd3), elead=int(law.error_lead), qpole=float(law.filter_pole),
+                                   Atau=Atau, Phi=Phi, AtL=Atau @ Ld,
                                    feedback0=bool(feedback_trial0), r=r)
             self.channels = (self.p, self.m)
 

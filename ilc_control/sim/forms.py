@@ -49,7 +49,8 @@ class IndirectForm(NamedTuple):
 
 
 class DirectForm(NamedTuple):
-    """The direct law (60): observer, predictor, ``u_k = u_k-1 + Kd1 x_p + Kd2 (x_p - x_p,k-1) + Kd3 e``."""
+    """The direct law (60): observer, predictor, ``u_k = u_k-1 + Kd1 x_p + Kd2 (x_p - x_p,k-1) + Kd3 e``
+    (with a filter or lead: the feed-forward ``u_k - Kd1 x_p,k`` learnt as ``Q (. + PD e_k(t + lead))``)."""
 
     A: np.ndarray
     B: np.ndarray
@@ -61,6 +62,8 @@ class DirectForm(NamedTuple):
     Kd1: np.ndarray
     Kd2: np.ndarray
     Kd3: np.ndarray
+    elead: int                      # the learning's error lead (beyond tau)
+    qpole: float                    # the zero-phase learning filter's pole over the feed-forward (0: none)
     Atau: np.ndarray
     Phi: np.ndarray
     AtL: np.ndarray
@@ -87,7 +90,7 @@ def direct_serial_work(n: int, m: int, p: int, T: int) -> tuple:
     """The work arrays of the direct serial kernel, as :func:`indirect_serial_work`."""
     S, Yw, sq = np.zeros((5, n)), np.zeros((2, p)), np.zeros(1)
     return (S, Yw, sq, np.zeros((T, m)), np.zeros((T, m)), np.zeros((T, n)), np.zeros((T, n)),
-            np.zeros((T, p)), np.zeros((T, p)), np.zeros((1, m)))
+            np.zeros((T, p)), np.zeros((T, p)), np.zeros((1, m)), np.zeros((T, m)))
 
 
 def _block_common(n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tuple:
@@ -109,7 +112,8 @@ def direct_block_work(n: int, m: int, p: int, nd: int, T: int, Mb: int) -> tuple
     """The work arrays of the direct block kernel, as :func:`indirect_block_work`."""
     S, Yw, hist, dd, kap, sq, bad, dead, e_prev, state = _block_common(n, m, p, nd, T, Mb)
     return (S, Yw, hist, np.zeros((T, m, Mb)), np.zeros((T, n, Mb)), np.zeros((T, n, Mb)), e_prev,
-            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), np.zeros((m, Mb)), sq, bad, dead, state)
+            np.zeros((T, p, Mb)), kap, dd, np.zeros((n, Mb)), np.zeros((m, Mb)), sq, bad, dead, state,
+            np.zeros((T, m, Mb)))
 
 
 #: form -> (serial kernel's work arrays, block kernel's work arrays): functions of the dimensions

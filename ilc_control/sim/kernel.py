@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel_jit
-from .learnfilter import _zero_phase_block
+from .learnfilter import _direct_feedforward_block, _zero_phase_block
 from .pcg import KAPPA_DRAWN_ONCE, KAPPA_DRAWN_PER_TRIAL, _draw_disturbance, _draw_kappa, _start_states
 
 __all__ = ["KEEP", "BLOCK", "OVERFLOW"]
@@ -315,14 +315,15 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, A
 
 
 @kernel_jit(nogil=True)
-def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
+def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, elead, qpole, Atau, Phi, AtL, feedback0,
                   r, delays, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, rms_out, work):
     # work: forms.direct_block_work(...)
     p, T = r.shape
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, vzero, sq, bad, dead, state = work
+    S, Yw, hist, u_prev, xp_now, xp_prev, e_prev, e_now, kap, dd, dxp, vzero, sq, bad, dead, state, ff = work
+    learnt = qpole > 0.0 or elead > 0           # the feed-forward learnt whole before the trial
     Mb = sq.shape[0]
     x, xh, xn, xhn, xp, xpn = S[0], S[1], S[2], S[3], S[4], S[5]
     y, innov = Yw[0], Yw[1]
@@ -333,6 +334,10 @@ def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feed
         xp[:, :] = 0.0
         innov[:, :] = 0.0
         hist[:, :, :] = 0.0
+        if k > 0 and learnt:
+            _direct_feedforward_block(Kd1, Kd2, Kd3, elead, u_prev, xp_prev, e_prev, ff)
+            if qpole > 0.0:
+                _zero_phase_block(ff, qpole)
         for t in range(-tau, T):
             if t >= 0:
                 _measure(C, x, r, t, y, e_now[t], sq, bad)
@@ -345,7 +350,11 @@ def _direct_block(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feed
                     _predict(Atau, Phi, xh, hist, t, xp)
                 _copy(xp, xp_now[j])
                 u = hist[j]
-                if k > 0:
+                if k > 0 and learnt:
+                    # u_k(t) = Q(...)(t) + Kd1 x_p,k(t): the learnt feed-forward and the feedback
+                    _copy(ff[j], u)
+                    _matvec(Kd1, xp, u, True)
+                elif k > 0:
                     # Law (60): u_{k+1}(t) = u_k(t) + Kd1 (x_p,k+1(t) - x_p,k(t))
                     #   + Kd2 e_k(t + tau) + Kd3 (e_k(t + tau + 1) - e_k(t + tau)).
                     jn = j + 1 if j + 1 < T else j

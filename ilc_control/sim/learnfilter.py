@@ -1,4 +1,5 @@
-"""The learning filter inside the kernels: ``Q = F^T F`` over the trial, in place.
+"""The learning filter inside the kernels: ``Q = F^T F`` over the trial, in place; and the direct law's
+feed-forward it filters (the last trial's command less ``Kd1 x_p``, plus the PD update on the error).
 
 ``F`` is the first-order low-pass ``z(t) = q z(t - 1) + (1 - q) v(t)`` from rest; run forwards and
 then backwards it has zero phase (``Q`` symmetric, ``||Q||_2 < 1``), as
@@ -39,3 +40,39 @@ def _zero_phase_serial(v, q):
         for t in range(T - 1, -1, -1):
             z = q * z + (1.0 - q) * v[t, a]
             v[t, a] = z
+
+
+@kernel_jit(nogil=True)
+def _direct_feedforward(Kd1, Kd2, Kd3, elead, u_prev, xp_prev, e_prev, ff):
+    # the direct law's feed-forward before the filter: u_k-1 - Kd1 x_p,k-1 + Kd2 e(j + l)
+    # + Kd3 (e(j + l + 1) - e(j + l)), both indices held at the last sample
+    T, m = ff.shape
+    n, p = xp_prev.shape[1], e_prev.shape[1]
+    for j in range(T):
+        ja = min(j + elead, T - 1)
+        jn = min(j + elead + 1, T - 1)
+        for a in range(m):
+            s = u_prev[j, a]
+            for b in range(n):
+                s -= Kd1[a, b] * xp_prev[j, b]
+            for b in range(p):
+                s += Kd2[a, b] * e_prev[ja, b] + Kd3[a, b] * (e_prev[jn, b] - e_prev[ja, b])
+            ff[j, a] = s
+
+
+@kernel_jit(nogil=True)
+def _direct_feedforward_block(Kd1, Kd2, Kd3, elead, u_prev, xp_prev, e_prev, ff):
+    # _direct_feedforward for every realisation: arrays (T, channels, realisations)
+    T, m, M = ff.shape
+    n, p = xp_prev.shape[1], e_prev.shape[1]
+    for j in range(T):
+        ja = min(j + elead, T - 1)
+        jn = min(j + elead + 1, T - 1)
+        for a in range(m):
+            for i in range(M):
+                s = u_prev[j, a, i]
+                for b in range(n):
+                    s -= Kd1[a, b] * xp_prev[j, b, i]
+                for b in range(p):
+                    s += Kd2[a, b] * e_prev[ja, b, i] + Kd3[a, b] * (e_prev[jn, b, i] - e_prev[ja, b, i])
+                ff[j, a, i] = s

@@ -27,7 +27,7 @@ import numpy as np
 
 from ._jit import kernel_jit
 from .kernel import OVERFLOW, _copy
-from .learnfilter import _zero_phase_serial
+from .learnfilter import _direct_feedforward, _zero_phase_serial
 
 __all__ = ["SERIAL_BELOW"]
 
@@ -294,7 +294,7 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, 
 
 
 @kernel_jit(nogil=True)
-def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, feedback0,
+def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, elead, qpole, Atau, Phi, AtL, feedback0,
                    r, delays, kappa, dist, K, keep, i0, y_out, u_out, rms_out, work):
     # The same loop as kernel._direct_block (see its comments), one realisation after another.
     # work: forms.direct_serial_work(...) (zeros)
@@ -303,7 +303,8 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
     n, m = B.shape
     tau = Phi.shape[0]
     reset = max(tau, 1)
-    S, Yw, sq, hist, u_prev, xp_now, xp_prev, e_now, e_prev, Z = work
+    S, Yw, sq, hist, u_prev, xp_now, xp_prev, e_now, e_prev, Z, ff = work
+    learnt = qpole > 0.0 or elead > 0           # the feed-forward learnt whole before the trial
     x_, _, xp_, _, _, y_, _, no, yes = _names(S.shape[0])
     for i in range(Mb):
         ki, di = min(i, kappa.shape[0] - 1), min(i, dist.shape[0] - 1)
@@ -319,6 +320,10 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
             _zero(hist)
             sq[0] = 0.0
             bad = False
+            if k > 0 and learnt:
+                _direct_feedforward(Kd1, Kd2, Kd3, elead, u_prev, xp_prev, e_prev, ff)
+                if qpole > 0.0:
+                    _zero_phase_serial(ff, qpole)
             for t in range(-tau, T):
                 if t >= 0:
                     bad = _measure(C, S, r, t, Yw, e_now, sq) or bad
@@ -332,7 +337,14 @@ def _direct_serial(A, B, C, Bd, dA1, dB1, Ld, Kd1, Kd2, Kd3, Atau, Phi, AtL, fee
                         _predict(Atau, Phi, S, hist, t)
                     for a in range(n):
                         xp_now[j, a] = S[XP, a]
-                    if k > 0:
+                    if k > 0 and learnt:
+                        # u_k(t) = Q(...)(t) + Kd1 x_p,k(t): the learnt feed-forward and the feedback
+                        for a in range(m):
+                            s = ff[j, a]
+                            for b in range(n):
+                                s += Kd1[a, b] * S[XP, b]
+                            hist[j, a] = s
+                    elif k > 0:
                         jn = j + 1 if j + 1 < T else j
                         for a in range(m):
                             s = u_prev[j, a]
