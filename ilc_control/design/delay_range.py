@@ -1,4 +1,4 @@
-"""An indirect law for a delay known only to a range: a detuned inner loop and a filtered learning law.
+"""A law for a delay known only to a range: a detuned feedback and a filtered learning law.
 
 The paper's structure cannot survive a delay error (the inner loop is unstable one sample off, and
 the PD law (23) has, for a plant of a longer delay than the law's, a lifted map with every eigenvalue
@@ -6,10 +6,13 @@ the PD law (23) has, for a plant of a longer delay than the law's, a lifted map 
 26(3), 2006, Sections "Robustness" and "Q-filter"): trade tracking for robustness with a low-pass
 learning filter ``Q`` and a learning lead. Here:
 
-* the inner loop: the given Theorem 1 gains (default: designed for the nominal delay) with the
-  feedback and the observer scaled down until the loop is stable for every delay of the range;
-* the learning: ``v_k+1 = Q (v_k + K3 e_k(t + l))`` with ``K3`` a fraction of the inverse of the
-  inner loop's static gain, ``l`` the lead, ``Q = F^T F`` the zero-phase first-order filter;
+* the loop within the trial: the given gains (default: Theorem 1's inner loop designed for the
+  nominal delay; or a direct law's ``Ld, Kd1``) with the feedback and the observer scaled down until
+  the loop is stable for every delay of the range;
+* the learning: ``v_k+1 = Q (v_k + K e_k(t + l))`` of the learnt profile (the indirect law's
+  set-point, ``K = K3``; the direct law's feed-forward, the command less ``Kd1 x_p``, ``K = Kd2``) with
+  ``K`` a fraction of the inverse of the loop's static gain, ``l`` the lead, ``Q = F^T F`` the
+  zero-phase first-order filter;
 * every candidate of a small grid judged by the exact finite-trial map of each delay
   (:func:`~ilc_control.analysis.delay.learning_map`): for a delay constant over the trials
   ``rho < 1``, for one that changes from trial to trial ``||.||_2 < 1``; among those, the one of the
@@ -40,7 +43,7 @@ from ..analysis.certificates import certify
 from ..analysis.delay import update_matrix, filter_matrix, setpoint_map
 from ..analysis.robust import RobustCertificate
 from ..exceptions import InfeasibleDesignError, Status
-from ..laws import IndirectLaw, InnerLaw, as_law
+from ..laws import DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import natural_loop
 
 __all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS"]
@@ -61,7 +64,8 @@ GAINS = (0.3, 0.6, 0.9)
 class RangeDesign:
     """A law certified over a delay range, and what the robustness costs at each delay.
 
-    ``law``: the indirect law (its ``tau``, ``filter_pole``, ``error_lead`` chosen); ``certificate``:
+    ``law``: the law, of the structure of the one detuned (its ``tau``, ``filter_pole``, ``error_lead``
+    chosen); ``certificate``:
     :func:`~ilc_control.certify` of it over the range; ``delays``: per delay ``rho`` and ``norm`` of the
     lifted map of the profile, ``rms`` after each of ``trials`` trials from rest (the lifted recursion,
     nominal plant, no disturbance), ``converged_rms`` (the error the filter leaves), ``trials_to_1pct``
@@ -69,7 +73,7 @@ class RangeDesign:
     candidates judged.
     """
 
-    law: IndirectLaw
+    law: IndirectLaw | DirectLaw
     certificate: RobustCertificate
     delays: dict[int, dict[str, Any]]
     trials: int
@@ -85,16 +89,18 @@ class RangeDesign:
 
 @long_running("design_over_delays")
 def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> RangeDesign:
-    """An indirect law certified for every delay of ``process.tau_range`` (see the module's text).
+    """A law certified for every delay of ``process.tau_range`` (see the module's text): indirect, or
+    direct where ``inner`` is a direct law.
 
     Parameters
     ----------
     process : BatchProcess
         Its ``tau_range`` the delays to cover, ``delay_varies`` "constant" (each delay's own
         lifted map, ``rho < 1``) or "trial" (one norm for all, ``||.||_2 < 1``).
-    inner : InnerLaw, IndirectLaw or a design result carrying one, optional
-        The inner loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
-        radius 0).
+    inner : InnerLaw, IndirectLaw, DirectLaw or a design result carrying one, optional
+        The loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
+        radius 0). A direct law (the paper's (66), or :func:`~ilc_control.design_direct_ilc`'s) gives a
+        direct law: its ``Ld, Kd1`` detuned, its learning filtered.
     trials : int
         The RMS after this many trials, worst over the range, chooses among the certified candidates.
 
@@ -112,6 +118,9 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
     >>> rd = ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect"))
     >>> rd.certificate.certified, sorted(rd.delays)
     (True, [3, 4, 5, 6])
+    >>> direct = ilc.design_over_delays(proc, ilc.cases.paper_gains(2, "direct"))
+    >>> type(direct.law).__name__, direct.certificate.certified
+    ('DirectLaw', True)
     """
     # one BLAS thread: the search is many 201 x 201 products, about as fast on one thread, and beside
     # other processes on the cores OpenBLAS's spinning threads made it many times slower (a lab's cell
@@ -130,19 +139,18 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
         from .inner import design_inner_loop
         # at radius 0: the certificate over the range is for the nominal plant
         inner = design_inner_loop(dataclasses.replace(process, tau_range=None, delay_varies="constant"), radius=0.0)
-    base = as_law(inner, (InnerLaw,)).check(process)
-    if base.augmented:
+    base = as_law(inner, (InnerLaw, DirectLaw)).check(process)
+    if getattr(base, "augmented", False):
         raise ValueError("inner: expected a law of the predictor structure (the augmented observer is sized for"
                          " one delay)")
     delays, T, p = process.delays, process.samples, process.n_outputs
     r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
     level = 0.01 * float(np.max(np.abs(r)))
     switching = process.delay_varies == "trial"
-    ranked: list[tuple[float, IndirectLaw]] = []
+    ranked: list[tuple[float, Any]] = []
     filters: dict[float, np.ndarray] = {}
     for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
-        trial_law = IndirectLaw(L=b * base.L, K1=a * base.K1, K2=a * base.K2, K3=np.eye(p), K4=np.zeros((p, p)),
-                                tau=tau_c, source="")
+        trial_law = _detuned(base, a, b, tau_c)
         if not all(_inner_stable(process, trial_law, d) for d in delays):
             continue
         Gs = np.stack([setpoint_map(process, trial_law, d) for d in delays])
@@ -152,8 +160,7 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
             if q not in filters:
                 filters[q] = filter_matrix(dataclasses.replace(trial_law, filter_pole=q), T, p)
             worst = _worst_rms(filters[q], K0, Gs, r, trials, cands)
-            ranked += [(float(w), dataclasses.replace(trial_law, K3=k * K0, filter_pole=q, error_lead=lead))
-                       for w, (k, lead) in zip(worst, cands)]
+            ranked += [(float(w), _learning(trial_law, k * K0, q, lead)) for w, (k, lead) in zip(worst, cands)]
     ranked.sort(key=lambda x: x[0])
     searched, best_fail = 0, None
     for _, law in ranked:
@@ -181,12 +188,28 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
                                 f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status=Status.INFEASIBLE)
 
 
-def _inner_stable(process: Any, law: IndirectLaw, d: int) -> bool:
+def _detuned(base: Any, a: float, b: float, tau_c: int) -> Any:
+    """The law of ``base``'s structure with its feedback scaled by ``a``, its observer by ``b``, built for
+    ``tau_c``, its learning gain the identity (set by :func:`_learning`)."""
+    if isinstance(base, DirectLaw):
+        m, p = base.Kd2.shape
+        return DirectLaw(Ld=b * base.Ld, Kd1=a * base.Kd1, Kd2=np.eye(m, p), Kd3=np.zeros((m, p)), tau=tau_c)
+    p = base.K1.shape[0]
+    return IndirectLaw(L=b * base.L, K1=a * base.K1, K2=a * base.K2, K3=np.eye(p), K4=np.zeros((p, p)), tau=tau_c)
+
+
+def _learning(law: Any, K: np.ndarray, q: float, lead: int) -> Any:
+    """``law`` learning by ``v <- Q (v + K e(t + lead))``: the proportional gain, no derivative."""
+    gain = {"Kd2": K} if isinstance(law, DirectLaw) else {"K3": K}
+    return dataclasses.replace(law, **gain, filter_pole=q, error_lead=lead)
+
+
+def _inner_stable(process: Any, law: Any, d: int) -> bool:
     loop = natural_loop(process, law.controller(process), delay=d)
     return bool(np.max(np.abs(np.linalg.eigvals(loop.A_at(0.0)))) < 1)
 
 
-def _static_gain(process: Any, law: IndirectLaw) -> np.ndarray:
+def _static_gain(process: Any, law: Any) -> np.ndarray:
     """The inner loop's static gain from the set-point to the output (the same at every delay)."""
     loop = natural_loop(process, law.controller(process), delay=law.tau)
     n = loop.A.shape[0]
