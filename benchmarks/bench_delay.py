@@ -14,7 +14,9 @@ Run by hand: ``python benchmarks/bench_delay.py [--repeat 3]``. On the paper's p
 It then runs the range design on the kernel at every constant delay of the range and on a random
 delay per trial, and prints the RMS after 30 trials relative to trial 0 (the issue's target: at most
 5 %, no trial above trial 0), what certify over the range costs at radius 0.1 (the lifted small-gain
-test along the trial) and the largest radius that test holds at every delay. ``--adaptive 30`` adds the
+test along the trial) and the largest radius that test holds at every delay; then the same for the
+direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay against
+``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
 adaptive experiment (tau_range 2..8 at tau 4) on plants of every true delay 1..8.
 """
 
@@ -86,8 +88,34 @@ def main():
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
               f" certified {at.certified}; the small-gain test holds to radius {_largest_radius(wide, rd.law):.3f}"
               " at every delay")
+        _direct(proc, wide, args.repeat)
     if args.adaptive:
         _adaptive(args.adaptive)
+
+
+def _direct(proc, wide, repeat):
+    """The direct law over the range: the paper's (66) certified over it, today's direct design at one delay
+    against ``design_over_delays`` from the paper's direct gains, and the range law on the kernel."""
+    paper = ilc.cases.paper_gains(2, "direct").with_tau(proc.tau)
+    over = ilc.certify(wide, paper, radius=0.0)
+    _, t_design = best(lambda: ilc.design_direct_ilc(proc), repeat)
+    rd, t_range = best(lambda: ilc.design_over_delays(wide, ilc.cases.paper_gains(2, "direct")), repeat)
+    print(f"  direct law: the paper's (66) over the range certified {over.certified} (at its own delay"
+          f" {over.delays[proc.tau].certified}), witness delay {over.witness_delay}")
+    print(f"  direct design at one delay {t_design:7.3f} s (design_direct_ilc); over the range {t_range:7.3f} s"
+          f" {t_range / t_design:5.2f}x (target <= 10x); {rd.searched} candidate(s) certified, filter pole"
+          f" {rd.law.filter_pole}, lead {rd.law.error_lead}, design delay {rd.law.tau}, certified {rd.certificate.certified}")
+    loop = ilc.DirectILCLoop(wide, rd.law)
+    lo, hi = wide.delays[0], wide.delays[-1]
+    for d in wide.delays:
+        rms = loop.run(31, delay=d, keep="rms").rms
+        print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
+              f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
+    seq = np.random.default_rng(5).integers(lo, hi + 1, size=31)
+    rms = loop.run(31, delay=seq, keep="rms").rms
+    print(f"    a random delay per trial: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of"
+          f" trial 0, max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
+    print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
 
 
 def _largest_radius(proc, law, tol=1e-2):

@@ -225,14 +225,13 @@ def _worst_rms(Q: np.ndarray, K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, tri
     p = K0.shape[0]
     T, C = n // p, len(cands)
     ks = np.array([k for k, _ in cands])
-    shifts = [np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands]
+    # e(t + lead) of every candidate at once: one gather along the samples (indices (1, T, 1, C))
+    shifts = np.stack([np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands], axis=1)[None, :, None, :]
     V = np.zeros((nd, n, C))
     with np.errstate(over="ignore", invalid="ignore"):
         for _ in range(trials):
             E = (r[None, :, None] - Gs @ V).reshape(nd, T, p, C)
-            S = np.empty_like(E)
-            for c, ix in enumerate(shifts):
-                S[..., c] = E[..., c][:, ix]
+            S = np.take_along_axis(E, shifts, axis=1)
             V = Q @ (V + (np.einsum("ab,dtbc->dtac", K0, S) * ks).reshape(nd, n, C))
         E = (r[None, :, None] - Gs @ V)[:, p:]                        # (57): t = 1..alpha
         worst = np.max(np.sqrt(np.sum(E ** 2, axis=1) / (T - 1)), axis=0)
