@@ -250,6 +250,37 @@ def test_the_paper_laws_are_certified_at_their_delay_and_not_over_the_range(proc
         assert cert.witness_delay in (3, 5) and cert.worst_rho > 1
 
 
+def test_a_delay_changing_between_trials_is_judged_on_the_pd_laws_profile(proc4):
+    # the PD law's error has no recursion of its own when the plant's delay changes between trials
+    # (e_k+1 = (I - G_k+1 Lambda) e_k + (G_k - G_k+1) v_k): the common norm is the learnt profile's,
+    # v_k+1 = (I - Lambda G_k) v_k + const, on the samples some delay of the range reaches
+    from ilc_control.analysis.delay import profile_samples, reachable_norm, setpoint_map, update_matrix
+
+    base = ilc.cases.paper_gains(1, "indirect")
+    law = dataclasses.replace(base, K1=0.5 * base.K1, K2=0.5 * base.K2, L=0.5 * base.L, K3=[[0.3]], K4=[[0.0]],
+                              tau=4)
+    rng = dataclasses.replace(proc4, tau_range=(3, 4), delay_varies="trial")
+    R = profile_samples(rng, law)
+    G3, G4 = setpoint_map(rng, law, 3), setpoint_map(rng, law, 4)
+    assert R.tolist() == np.flatnonzero(np.any(G3 != 0, axis=0) | np.any(G4 != 0, axis=0)).tolist()
+    # the last sample of the set-point reaches an output on the plant of delay 3 and none on delay 4's: the
+    # update integrates the error into it during the delay-4 trials, a unit vector of their map
+    last = proc4.samples - 1
+    assert last in R and not np.any(G4[:, last])
+    Lam = update_matrix(law, proc4.samples, 1)
+    M4 = np.eye(R.size) - Lam[R] @ G4[:, R]
+    unit = (R == last).astype(float)
+    np.testing.assert_array_equal(M4 @ unit, unit)
+    assert reachable_norm(rng, law, 4) == pytest.approx(np.linalg.norm(M4, 2), rel=1e-12)
+    assert np.linalg.norm(M4, 2) >= 1
+    assert reachable_norm(rng, law, 3) == pytest.approx(np.linalg.norm(np.eye(R.size) - Lam[R] @ G3[:, R], 2),
+                                                       rel=1e-12)
+    # a law with a learning filter: the whole profile's map (ilc.analysis.learning_map), as before
+    filtered = dataclasses.replace(law, filter_pole=0.5)
+    assert reachable_norm(rng, filtered, 4) == pytest.approx(
+        np.linalg.norm(ilc.analysis.learning_map(rng, filtered, 4), 2), rel=1e-12)
+
+
 def test_certify_judges_the_deployed_predictor_not_a_rebuilt_one(proc4):
     # before: certify(injection_molding(tau=5), law_designed_at_4) rebuilt a 5-step predictor
     law = ilc.cases.paper_gains(1, "indirect")

@@ -123,3 +123,21 @@ def test_bad_arguments_are_refused(proc):
         lifted_small_gain(proc, _filtered(), -1, 0.1)
     with pytest.raises(TypeError, match="IndirectLaw or DirectLaw"):
         lifted_small_gain(proc, "the paper's law", 4, 0.1)
+    with pytest.raises(TypeError, match="switching: expected True or False"):
+        lifted_small_gain(proc, _filtered(), 4, 0.1, switching="yes")
+
+
+def test_a_delay_changing_between_trials_at_a_radius(proc):
+    # the filtered law's state is its profile already: the switching test is the P = I one
+    law = _filtered()
+    a = lifted_small_gain(proc, law, 3, 0.05, switching=True)
+    b = lifted_small_gain(proc, law, 3, 0.05, weights=("identity",))
+    assert a.certified and (a.weight, a.margin) == (b.weight, b.margin)
+    # the PD law's is its learnt profile on the samples some delay reaches: at delay 4 of 3..4 the last
+    # set-point sample reaches no output (a unit vector of the map), so no multiplier makes the test hold
+    base = ilc.cases.paper_gains(1, "indirect")
+    pd = dataclasses.replace(base, K1=0.5 * base.K1, K2=0.5 * base.K2, L=0.5 * base.L, K3=[[0.3]], K4=[[0.0]],
+                             tau=4)
+    two = dataclasses.replace(proc, tau_range=(3, 4), delay_varies="trial")
+    v = lifted_small_gain(two, pd, 4, 0.01, switching=True)
+    assert not v.certified and v.margin <= 0 and v.weight == "identity"

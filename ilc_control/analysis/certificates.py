@@ -115,20 +115,22 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
             gammas.append(None)
     learning = _learning(law, part)
     if switching and learning and all(v.certified for v in verdicts.values()):
-        # each delay is certified for itself; a delay that switches between trials needs one
-        # norm that every delay's lifted map contracts (|e|^2 decreases whatever the sequence), at a
-        # radius for every Delta(t) too (the small-gain test with P = I)
+        # each delay is certified for itself; a delay that switches between trials needs one norm that
+        # the map of the learnt profile contracts at every delay (the PD law's error has no recursion of
+        # its own when the plant changes between trials), at a radius for every Delta(t) too (the
+        # small-gain test with P = I on that profile)
+        pd = not getattr(law, "filtered", False)
         for d in process.delays:
-            proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
-            if r > 0:
-                # the mismatched delays were judged with P = I already; the law's own by the 2D LMI
-                own = d == tau_c and not getattr(law, "filtered", False)
-                ok = not own or lifted_small_gain(proc_d, law, d, r, weights=("identity",)).certified
+            nrm = reachable_norm(process, law, d)
+            ok, why = nrm < 1, (f"a delay changing from trial to trial: the map of the learnt profile has norm"
+                                f" {nrm:.4f} >= 1 at delay {d}, no common norm"
+                                + (" (the PD law integrates the error into profile samples this delay does not"
+                                   " reach; a learning filter bounds them: design_over_delays)" if pd else ""))
+            if ok and r > 0 and pd:
+                # the filtered law's delays were judged on its profile with P = I already
+                ok = lifted_small_gain(process, law, d, r, switching=True).certified
                 why = (f"a delay changing from trial to trial at radius {r:g}: the lifted small-gain test with one"
-                       f" norm for every delay fails at delay {d}")
-            else:
-                nrm = reachable_norm(proc_d, law, d)
-                ok, why = nrm < 1, f"||I - G_d Lambda||_2 = {nrm:.4f} >= 1: no common norm for switching delays"
+                       f" norm of the learnt profile for every delay fails at delay {d}")
             if not ok:
                 verdicts[d] = dataclasses.replace(verdicts[d], certified=False, trial=False, reason=why)
     certified = all(v.certified for v in verdicts.values())

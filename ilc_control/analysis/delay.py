@@ -31,6 +31,7 @@ from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import natural_loop
 
 __all__ = ["lifted_error_map", "learning_map", "filter_matrix", "update_matrix", "lifted_radius", "reachable_norm",
+           "profile_samples",
            "setpoint_map", "phase_loops", "DelayVerdict"]
 
 
@@ -175,11 +176,34 @@ def lifted_radius(process: Any, law: Any, delay: int | None = None, Delta: Any =
 
 
 def reachable_norm(process: Any, law: Any, delay: int | None = None) -> float:
-    """``||I - G_S Lambda_SS||_2`` on the samples the learning reaches (see :func:`lifted_radius`): below 1
-    for every delay of a range, ``|e_S|^2`` decreases whatever the delay of each trial. For a law with a
-    learning filter: ``||Q (I - Lambda G_d)||_2`` of the profile (:func:`learning_map`)."""
-    M = _reachable_map(process, law, delay)
+    """The norm a delay that changes from trial to trial needs below 1 at every delay of
+    ``process.delays``: the map of the learnt profile from one trial to the next on the plant of delay
+    ``delay``. For the paper's PD law, ``||I - Lambda_R G_d,R||_2`` on the profile samples ``R`` that reach
+    an output at some delay of the range (:func:`profile_samples`): its error has no recursion of its own
+    when the delay changes (``e_k+1`` depends on the profile, not on ``e_k`` alone), and a sample of ``R``
+    that this delay does not reach is a unit vector of the map, so the norm is at least 1 there (the update
+    integrates the error into a sample the next trial of another delay feels). For a law with a learning
+    filter: ``||Q (I - Lambda G_d)||_2`` of the whole profile (:func:`learning_map`). Below 1 at every delay,
+    ``|v - v_d|`` contracts towards each trial's fixed point whatever the sequence: the profile and the
+    error stay bounded, and converge once the delay stops changing."""
+    if getattr(law, "filtered", False):
+        M = learning_map(process, law, delay)
+    else:
+        G, Lam = _lifted_parts(process, law, delay, 0.0)
+        R = profile_samples(process, law)
+        M = np.eye(R.size) - Lam[R] @ G[:, R]
     return float(np.linalg.norm(M, 2)) if M.size else 1.0
+
+
+def profile_samples(process: Any, law: Any) -> np.ndarray:
+    """The stacked samples of the learnt profile that reach an output at some delay of ``process.delays``
+    (the others never act on an output: the PD law's state under a delay that changes between trials)."""
+    reached = None
+    for d in process.delays:
+        cols = np.any(setpoint_map(process, law, d) != 0, axis=0)
+        reached = cols if reached is None else reached | cols
+    assert reached is not None
+    return np.flatnonzero(reached)
 
 
 def _reachable_map(process: Any, law: Any, delay: int | None, Delta: Any = 0.0) -> np.ndarray:

@@ -39,9 +39,10 @@ from scipy.optimize import minimize_scalar
 
 from .._blas import blas_threads_limited
 from .._validation import as_int, as_positive_float
-from .delay import _lifted_parts, update_matrix, filter_matrix, phase_loops
+from .delay import _lifted_parts, filter_matrix, phase_loops, profile_samples
 
-__all__ = ["LiftedUncertainty", "lifted_uncertainty", "lifted_small_gain", "SmallGainVerdict", "SMALL_GAIN_TOL"]
+__all__ = ["LiftedUncertainty", "lifted_uncertainty", "lifted_small_gain", "uncertain_profile", "SmallGainVerdict",
+           "SMALL_GAIN_TOL"]
 
 #: the largest eigenvalue of the normalised test matrix must be below minus this (a strict inequality
 #: with room for the rounding of a 400 x 400 symmetric eigenproblem, about 1e-13 here)
@@ -114,14 +115,19 @@ class SmallGainVerdict:
     nominal_rho: float
 
 
-def _channels(process: Any, law: Any, delay: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(M0, U, V, H)`` of the learning's map over one trial (see the module's text)."""
+def _channels(process: Any, law: Any, delay: int, profile: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(M0, U, V, H)`` of the learning's map over one trial (see the module's text); ``profile``: the PD
+    law's state is then its learnt profile on those samples (a delay changing between trials)."""
     G0, Lam = _lifted_parts(process, law, delay, 0.0)         # the law's type and shapes checked here
     lifted = lifted_uncertainty(process, law, delay)
     if getattr(law, "filtered", False):
         Q = filter_matrix(law, process.samples, Lam.shape[0] // process.samples)
         QL = Q @ Lam
         return Q - QL @ G0, -QL @ lifted.Hyp, lifted.Hqv, lifted.Hqp
+    if profile is not None:
+        R = profile
+        return np.eye(R.size) - Lam[R] @ G0[:, R], -Lam[R] @ lifted.Hyp, lifted.Hqv[:, R], lifted.Hqp
     # the paper's PD law: the error on the output samples some profile or some Delta reaches (the others
     # keep their error from trial to trial, a constant forcing of the rest)
     reach = np.flatnonzero(np.any(G0 != 0, axis=1) | np.any(lifted.Hyp != 0, axis=1))
@@ -147,12 +153,16 @@ def _largest(N: np.ndarray) -> float:
 
 
 def lifted_small_gain(process: Any, law: Any, delay: int, radius: float, *,
-                      weights: tuple[str, ...] = ("identity", "lyapunov")) -> SmallGainVerdict:
+                      weights: tuple[str, ...] = ("identity", "lyapunov"),
+                      switching: bool = False) -> SmallGainVerdict:
     """The lifted small-gain certificate along the trial of ``law`` on a plant of delay ``delay`` for every
     ``Delta(t)`` with ``||Delta(t)|| <= radius`` repeated on every trial (see the module's text).
 
     ``weights``: the ``P`` tried, in order; the first that certifies is kept (only "identity" for a delay
-    that changes from trial to trial: one norm for every delay).
+    that changes from trial to trial: one norm for every delay). ``switching``: the test for a delay that
+    changes between trials over ``process.delays``: ``P = I`` alone, and the paper's PD law judged on its
+    learnt profile (the samples :func:`uncertain_profile` names), its error having no recursion of its
+    own there.
 
     Examples
     --------
@@ -169,12 +179,34 @@ def lifted_small_gain(process: Any, law: Any, delay: int, radius: float, *,
         raise ValueError(f"weights: expected a non-empty tuple of 'identity' and 'lyapunov', got {weights!r}")
     # one BLAS thread: a few dozen 600 x 600 eigenproblems, as fast on one thread, and beside other
     # processes on the cores OpenBLAS's spinning threads made them ten times slower (the test suite)
+    if not isinstance(switching, bool):
+        raise TypeError(f"switching: expected True or False, got {switching!r}")
     with blas_threads_limited(1):
-        return _small_gain(process, law, delay, radius, weights)
+        profile = None
+        if switching:
+            weights = ("identity",)
+            if not getattr(law, "filtered", False):
+                profile = uncertain_profile(process, law)
+        return _small_gain(process, law, delay, radius, weights, profile)
 
 
-def _small_gain(process: Any, law: Any, delay: int, radius: float, weights: tuple[str, ...]) -> SmallGainVerdict:
-    M0, U, V, H = _channels(process, law, delay)
+def uncertain_profile(process: Any, law: Any) -> np.ndarray:
+    """The PD law's profile samples that act on an output at some delay of ``process.delays``, directly
+    (:func:`~ilc_control.analysis.delay.profile_samples`) or through the uncertainty: those that reach an
+    uncertainty input ``q(s)`` whose ``p(s)`` reaches an output."""
+    cols = np.zeros(0, dtype=int)
+    for d in process.delays:
+        lifted = lifted_uncertainty(process, law, d)
+        nq = lifted.nq
+        acts = np.any(lifted.Hyp != 0, axis=0).reshape(-1, nq).any(axis=1)       # per sample s
+        rows = np.repeat(acts, nq)
+        cols = np.union1d(cols, np.flatnonzero(np.any(lifted.Hqv[rows] != 0, axis=0)))
+    return np.union1d(profile_samples(process, law), cols)
+
+
+def _small_gain(process: Any, law: Any, delay: int, radius: float, weights: tuple[str, ...],
+                profile: np.ndarray | None = None) -> SmallGainVerdict:
+    M0, U, V, H = _channels(process, law, delay, profile)
     rho0 = float(np.max(np.abs(np.linalg.eigvals(M0)))) if M0.size else 0.0
     r2 = float(radius) ** 2
     best = SmallGainVerdict(delay, float(radius), False, "", 0.0, -np.inf, rho0)
