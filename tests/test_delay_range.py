@@ -189,6 +189,11 @@ def test_the_designs_of_one_delay_refuse_a_range_they_do_not_cover(proc4):
     inner = ilc.design_inner_loop(proc4, radius=0.0)
     with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\].*3..6.*design_over_delays"):
         ilc.design_indirect_ilc(wide, inner, objective="rate")
+    # the co-design and the joint design too: posed at the nominal delay, certified over the range at the end
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"codesign_indirect: .*delays \[3, 5, 6\].*design_over_delays"):
+        ilc.codesign_indirect(wide, radius=0.0, inner_radii=[0.0], objective="nominal_rate")
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"joint_design: .*delays \[3, 5, 6\].*design_over_delays"):
+        ilc.joint_design(wide, iterations=1)
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ from .objectives import CODESIGN, check_objective_name
 from .._validation import as_positive_float, choice, refuse_complex
 from ..exceptions import NOT_CERTIFIED, InfeasibleDesignError, Status
 from ..model import BatchProcess
-from .common import W_BOUND, check_process
+from .common import W_BOUND, at_nominal_delay, check_process, covers_the_range
 from .indirect import design_indirect_ilc
 from .inner import design_inner_loop
 from .result import Design
@@ -113,6 +113,8 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
     True
     """
     check_process(process)
+    # posed at the nominal delay; a range is certified at the end (refused, naming the delays not covered)
+    wide, process = process, at_nominal_delay(process)
     check_objective_name(objective, CODESIGN, "codesign_indirect")
     choice("disturbance", disturbance, ("none", "repetitive"))
     if objective == "radius" and disturbance != "repetitive":
@@ -162,4 +164,5 @@ def codesign_indirect(process: BatchProcess, *, radius: float | None = None, obj
         raise InfeasibleDesignError(
             f"no inner loop among those tried (design radii {', '.join(f'{c:.4g}' for c in candidates)}) has"
             f" certified learning gains: {history[0]['reason']}", status=Status.INFEASIBLE)
+    covers_the_range("codesign_indirect", wide, best[2].law, best[2].radius)
     return CoDesign(inner=best[1], design=best[2], objective=objective, history=tuple(history))

@@ -69,7 +69,15 @@ def _module_of(filename: str) -> str:
     return ".".join(parts[parts.index("ilc_control"):]) if "ilc_control" in parts else Path(filename).stem
 
 
-def _covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
+def at_nominal_delay(process: Any) -> Any:
+    """The process with its nominal delay alone: the designs' LMIs are posed there (a range is judged by
+    :func:`covers_the_range` afterwards)."""
+    if not isinstance(process, BatchProcess) or len(process.delays) < 2:
+        return process
+    return dataclasses.replace(process, tau_range=None, delay_varies="constant")
+
+
+def covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
     """A design on a process whose delay is known only to a range must hold on every delay of it: the
     LMIs above are posed at the nominal delay, so the law is certified over the range before it is
     returned, and refused (naming the delays it does not cover) if it is not."""
@@ -116,7 +124,7 @@ def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
             # delay, so that its predictor is never rebuilt for another one (gains designed on the
             # paper's delay-free model keep tau=None: they take the delay of the process they run on)
             law = law.with_tau(bound.arguments["process"].tau)
-        _covers_the_range(fn.__name__, bound.arguments["process"], law, design.radius)
+        covers_the_range(fn.__name__, bound.arguments["process"], law, design.radius)
         return dataclasses.replace(design, law=law, warnings=tuple(str(w.message) for w in caught),
                                    elapsed=time.perf_counter() - t0)
 

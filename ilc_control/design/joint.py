@@ -17,16 +17,15 @@ turn, each affine with the other fixed. Affinity is checked on every call, at a 
   ``[[-P, A(g)'P, F(g)'], [P A(g), -P + e1 r^2 P D0 D0' P, 0], [F(g), 0, -e1 I]] < 0`` and the same
   with ``S``, ``Xi0(g)``, ``E``, ``H(g)``.
 
-One iteration for the radius: the Lyapunov step at the law's certified radius (just inside), the gains
-step at that radius with the margin maximised, then a line search along the gains' change, doubling
-the step while the certified radius does not fall (:func:`~ilc_control.certified_radius`, judged apart
-from the steps). For the rate at a given radius: the Lyapunov step at the certified rate (just above),
-the gains step minimising ``t = rate^2`` on the pass block, the line search on
-:func:`~ilc_control.certified_rate`. A new law is kept only if it is certified further (faster): the
-objective is monotone and every iterate is certified. The line search is what makes the method useful:
-the gains step alone moves the radius very little per iteration (the known slowness of alternating
-Lyapunov-gain iterations), but its direction is good. What it reaches on the case study is measured in
-``benchmarks/RESULTS.md`` (section "Joint design").
+One iteration for the radius: the Lyapunov step at the law's certified radius (just inside), the gains step
+at that radius with the margin maximised, then a line search along the gains' change, doubling the step
+while the certified radius does not fall (:func:`~ilc_control.certified_radius`, judged apart from the
+steps). For the rate at a given radius: the Lyapunov step at the certified rate (just above), the gains step
+minimising ``t = rate^2`` on the pass block, the line search on :func:`~ilc_control.certified_rate`. A new
+law is kept only if it is certified further (faster): the objective is monotone and every iterate is
+certified. The line search is what makes the method useful: the gains step alone moves the radius very
+little per iteration (the known slowness of alternating Lyapunov-gain iterations), but its direction is
+good. What it reaches on the case study is measured in ``benchmarks/RESULTS.md`` (section "Joint design").
 """
 
 from __future__ import annotations
@@ -39,7 +38,6 @@ from typing import Any
 import numpy as np
 
 from .._progress import long_running
-from .objectives import JOINT, check_objective_name
 from .._validation import as_int, as_positive_float, as_tolerance
 from ..analysis import certified_radius, certified_rate, certify
 from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
@@ -50,7 +48,8 @@ from ..laws.causal import learning_loop
 from ..laws.repetitive import trial_process
 from ..lmi import LMIProgram
 from ..model import BatchProcess
-from .common import check_process, ilc_design
+from .common import at_nominal_delay, check_process, covers_the_range, ilc_design
+from .objectives import JOINT, check_objective_name
 from .result import Design
 
 __all__ = ["JointDesign", "joint_design", "MAX_STEP"]
@@ -332,7 +331,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
     >>> jd.design.radius > jd.start_value and jd.iterations == 2
     True
     """
-    check_process(process)
+    wide, process = check_process(process), at_nominal_delay(process)     # a range: certified at the end
     check_objective_name(objective, JOINT, "joint_design")
     if process.uncertainty is None:
         raise ValueError("process: joint_design improves a law over its uncertainty; this process has no uncertainty"
@@ -370,8 +369,9 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
         history.append(row)
         if not row["improved"]:
             break
-    return JointDesign(design=_final(process, law, goal, value, len(history) - 1, solver),
-                       start_value=history[0][objective], objective=objective, history=tuple(history))
+    design = _final(process, law, goal, value, len(history) - 1, solver)
+    covers_the_range("joint_design", wide, design.law, design.radius)     # refused, naming delays not covered
+    return JointDesign(design=design, start_value=history[0][objective], objective=objective, history=tuple(history))
 
 
 def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iterations: int, solver: str) -> Design:
