@@ -77,6 +77,29 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
 
 
+def _between_trials(process: Any, law: Any, r: float, verdicts: dict[int, DelayVerdict]) -> None:
+    """A delay that changes between trials, each delay certified for itself: the verdicts of the delays
+    where no norm common to all contracts are replaced (not certified, with the reason)."""
+    # each delay is certified for itself; a delay that switches between trials needs one norm that
+    # the map of the learnt profile contracts at every delay (the PD law's error has no recursion of
+    # its own when the plant changes between trials), at a radius for every Delta(t) too (the
+    # small-gain test with P = I on that profile)
+    pd = not getattr(law, "filtered", False)
+    for d in process.delays:
+        nrm = reachable_norm(process, law, d)
+        ok, why = nrm < 1, (f"a delay changing from trial to trial: the map of the learnt profile has norm"
+                            f" {nrm:.4f} >= 1 at delay {d}, no common norm"
+                            + (" (the PD law integrates the error into profile samples this delay does not"
+                               " reach; a learning filter bounds them: design_over_delays)" if pd else ""))
+        if ok and r > 0 and pd:
+            # the filtered law's delays were judged on its profile with P = I already
+            ok = lifted_small_gain(process, law, d, r, switching=True).certified
+            why = (f"a delay changing from trial to trial at radius {r:g}: the lifted small-gain test with one"
+                   f" norm of the learnt profile for every delay fails at delay {d}")
+        if not ok:
+            verdicts[d] = dataclasses.replace(verdicts[d], certified=False, trial=False, reason=why)
+
+
 def _verdict_of(cert: RobustCertificate, delay: int) -> DelayVerdict:
     return DelayVerdict(delay=delay, certified=cert.certified, inner=cert.inner, trial=cert.trial,
                         how="robust stability LMI; 2D LMI along the trial" if cert.trial is not None
@@ -115,24 +138,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
             gammas.append(None)
     learning = _learning(law, part)
     if switching and learning and all(v.certified for v in verdicts.values()):
-        # each delay is certified for itself; a delay that switches between trials needs one norm that
-        # the map of the learnt profile contracts at every delay (the PD law's error has no recursion of
-        # its own when the plant changes between trials), at a radius for every Delta(t) too (the
-        # small-gain test with P = I on that profile)
-        pd = not getattr(law, "filtered", False)
-        for d in process.delays:
-            nrm = reachable_norm(process, law, d)
-            ok, why = nrm < 1, (f"a delay changing from trial to trial: the map of the learnt profile has norm"
-                                f" {nrm:.4f} >= 1 at delay {d}, no common norm"
-                                + (" (the PD law integrates the error into profile samples this delay does not"
-                                   " reach; a learning filter bounds them: design_over_delays)" if pd else ""))
-            if ok and r > 0 and pd:
-                # the filtered law's delays were judged on its profile with P = I already
-                ok = lifted_small_gain(process, law, d, r, switching=True).certified
-                why = (f"a delay changing from trial to trial at radius {r:g}: the lifted small-gain test with one"
-                       f" norm of the learnt profile for every delay fails at delay {d}")
-            if not ok:
-                verdicts[d] = dataclasses.replace(verdicts[d], certified=False, trial=False, reason=why)
+        _between_trials(process, law, r, verdicts)
     certified = all(v.certified for v in verdicts.values())
     witness = next(((d, v) for d, v in sorted(verdicts.items(), key=lambda kv: abs(kv[0] - tau_c))
                     if v.witness is not None), None)
