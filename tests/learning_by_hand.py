@@ -15,11 +15,11 @@ import ilc_control as ilc
 from ilc_control.analysis.delay import setpoint_map
 
 
-def by_hand(law, proc, d, trials, profiles=False):
+def by_hand(law, proc, d, trials, profiles=False, G=None):
     """The outputs (and profiles) of ``trials`` trials from rest on the nominal plant of delay d (one per
-    trial if d is a sequence)."""
-    ds = np.broadcast_to(d, (trials,))
-    Gs = {x: setpoint_map(proc, law, int(x)) for x in set(ds.tolist())}
+    trial if d is a sequence), or with the map ``G`` on every trial (``d`` then ignored)."""
+    ds = np.broadcast_to(0 if G is not None else d, (trials,))
+    Gs = {0: G} if G is not None else {x: setpoint_map(proc, law, int(x)) for x in set(ds.tolist())}
     r = np.asarray(proc.reference, dtype=float).ravel()
     T, q, lead = r.size, law.filter_pole, law.error_lead
     K, K4 = ((law.K3, law.K4) if isinstance(law, ilc.IndirectLaw) else (law.Kd2, law.Kd3))

@@ -304,9 +304,12 @@ def test_a_delay_changing_within_a_trial(proc4):
     direct = ilc.cases.paper_gains(2, "direct").with_tau(4)
     cert = ilc.certify(rng, direct, radius=0, part="inner")
     assert cert.certified and cert.certificates["switched robust stability"].holds
-    # along the trial nothing is certified for a delay that moves within it: said, not guessed
+    # along the trial nothing is certified for a delay that moves within it; a sequence drawn, repeated on
+    # every trial, makes this law's learning diverge: the witness, judged by the kernel below
     full = ilc.certify(rng, direct, radius=0)
-    assert not full.certified and "within a trial" in full.delays[4].reason
+    seq_w = np.asarray(full.witness_sequence)
+    assert not full.certified and full.inner and "diverge" in full.delays[4].reason
+    assert seq_w.shape == (proc4.samples,) and set(seq_w.tolist()) <= {3, 4, 5}
     indirect = ilc.certify(rng, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0, part="inner")
     assert not indirect.certified and indirect.witness_delay == 3 and "[3]" in indirect.delays[3].reason
     # the kernel on random delay sequences in 3..5 agrees: the certified loop stays as bounded as at its
@@ -320,6 +323,20 @@ def test_a_delay_changing_within_a_trial(proc4):
         i_seq = ilc.ILCLoop(proc4, ilc.cases.paper_gains(1, "indirect").with_tau(4)).run(
             1, disturbance="repetitive", delay=seq).rms[0]
     assert d_seq < 3 * d_own and i_seq > 1e6
+    # the witness on the kernel: the learnt map of that sequence (built sample by sample) is the kernel's,
+    # and the error grows from trial to trial as its spectral radius says
+    from ilc_control.analysis.delay import setpoint_map, update_matrix
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.DivergenceWarning)
+        rms = ilc.DirectILCLoop(rng, direct, feedback_trial0=True).run(120, delay=np.tile(seq_w, (120, 1))).rms
+    G = setpoint_map(rng, direct, seq_w)
+    Lam = update_matrix(direct, proc4.samples, 1)
+    reach = np.flatnonzero(np.any(G != 0, axis=1))
+    rho = np.max(np.abs(np.linalg.eigvals(np.eye(reach.size) - G[reach] @ Lam[:, reach])))
+    # it learns at first (1.8 after 10 trials, from 248), then the mode of radius rho takes over
+    assert rho > 1.05 and rms[10] < 0.05 * rms[0] and rms[119] > 1e10 * rms[10]
+    assert (rms[119] / rms[79]) ** (1 / 40) == pytest.approx(rho, rel=0.05)     # measured 1.463 against 1.411
 
 
 # -- the delay from data ------------------------------------------------------------------------

@@ -176,6 +176,27 @@ def test_a_range_no_candidate_covers_is_refused_with_the_delays(proc4):
         ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6)), loud)
 
 
+def test_a_delay_moving_within_the_trial_is_judged_by_sequences_drawn(designs):
+    # no certificate along the trial for a delay moving within it: certify draws sequences of the range. The
+    # range law learns on each, repeated on every trial, but one trial's map has a norm above 1: no norm is
+    # common to every sequence (a delay moving differently in each trial is not covered by one)
+    from ilc_control.analysis.delay import setpoint_map
+
+    proc, rd = designs["trial"]
+    cert = ilc.certify(dataclasses.replace(proc, delay_varies="sample"), rd.law, radius=0.0)
+    assert cert.inner and not cert.certified and cert.witness_sequence is None
+    assert "no norm common to every sequence" in cert.delays[4].reason
+    # a sequence of the range on the kernel, repeated on every trial: the recursion with the map built sample
+    # by sample, and it learns (no trial above trial 0)
+    seq = np.random.default_rng(11).integers(3, 7, size=proc.samples)
+    rms = ilc.ILCLoop(proc, rd).run(31, delay=np.tile(seq, (31, 1)), keep="rms").rms
+    G = setpoint_map(proc, rd.law, seq)
+    np.testing.assert_allclose(rms, rms57(proc, by_hand(rd.law, proc, None, 31, G=G)), rtol=1e-8)
+    assert np.max(rms[1:]) <= rms[0] and rms[30] < 0.05 * rms[0]
+    with pytest.raises(ValueError, match="one per sample"):
+        setpoint_map(proc, rd.law, seq[:-1])
+
+
 def test_a_delay_moving_within_the_trial_is_refused(proc4):
     with pytest.raises(ValueError, match="delay_varies='sample'"):
         ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6), delay_varies="sample"),

@@ -252,8 +252,9 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
                                " certificate is wrong", status=Status.CONTRADICTION)
     learning = _learning(law, part)
     certs = {"switched robust stability": sol.certificate} if inner_ok else {}
-    reason = ("" if not learning else "no certificate along the trial is built for a delay that moves within a"
-              " trial; certify with part='inner' for the loop within the trial")
+    sequence, reason = None, ""
+    if learning and inner_ok:
+        sequence, reason = _sequences_along(process, law, seed)
     if bad is not None:
         reason = f"the periodic delay sequence {list(bad)} destabilises the loop within the trial (rho {worst:.4f})"
     certified = bool(inner_ok and not learning)
@@ -267,4 +268,32 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
         trial=False if learning else None, worst_rho=worst,
         destabilising=None if bad is None else np.zeros((loops[delays[0]].D0.shape[1],) * 2), certificates=certs,
         elapsed=time.perf_counter() - t0, law_tau=law.tau, delays=verdicts,
-        witness_delay=None if bad is None else int(bad[0]), searched=search)
+        witness_delay=None if bad is None else int(bad[0]), searched=search, witness_sequence=sequence)
+
+
+#: the per-sample delay sequences drawn to judge the learning under a delay moving within the trial
+SEQUENCE_DRAWS = 8
+
+
+def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...] | None, str]:
+    """Along the trial under a delay moving within it no certificate is built; what random sequences of the
+    range show instead: one repeated on every trial whose map has a spectral radius ``>= 1`` is a witness
+    (the learning diverges on it); else the verdict says how far they converge and whether one trial's
+    map of the learnt profile has a norm ``>= 1`` (then no norm common to every sequence contracts: a
+    delay moving differently in each trial is not covered by one)."""
+    rng = np.random.default_rng(seed)
+    rho = norm = 0.0
+    for _ in range(SEQUENCE_DRAWS):
+        seq = rng.choice(np.asarray(process.delays), size=process.samples)
+        r_s = lifted_radius(process, law, seq)
+        if r_s >= 1:
+            return tuple(int(d) for d in seq), (f"a per-sample delay sequence of the range, drawn (witness_sequence),"
+                                                f" repeated on every trial makes the learning diverge: its map's"
+                                                f" spectral radius is {r_s:.4f} >= 1")
+        rho, norm = max(rho, r_s), max(norm, reachable_norm(process, law, seq))
+    tail = (f", but one trial's map of the learnt profile has norm {norm:.3f} >= 1: no norm common to every"
+            " sequence contracts, so a delay moving differently in each trial is not covered by one" if norm >= 1
+            else f", and every map contracts (norm at most {norm:.3f}): a hint, not a certificate")
+    return None, (f"no certificate along the trial is built for a delay that moves within a trial: of"
+                  f" {SEQUENCE_DRAWS} sequences drawn, each repeated on every trial converges (spectral radius"
+                  f" at most {rho:.3f}){tail}; certify with part='inner' for the loop within the trial")

@@ -74,6 +74,9 @@ class RobustCertificate:
         The numpy re-check of each LMI solved (:class:`ilc_control.lmi.Certificate`).
     elapsed : float
         Seconds.
+    witness_sequence : tuple of int or None
+        A delay moving within the trial (``delay_varies="sample"``): a per-sample delay sequence of the
+        range which, repeated on every trial, makes the learning diverge, if one was found.
     """
 
     certified: bool
@@ -92,6 +95,7 @@ class RobustCertificate:
     delays: dict[int, DelayVerdict] = field(default_factory=dict)
     witness_delay: int | None = None
     searched: bool = True
+    witness_sequence: tuple[int, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"certified": self.certified, "radius": self.radius, "model": self.model, "part": self.part,
@@ -99,6 +103,7 @@ class RobustCertificate:
                 "worst_rho": self.worst_rho if self.searched else None,
                 "destabilising": None if self.destabilising is None else self.destabilising.tolist(),
                 "elapsed_s": self.elapsed, "law_tau": self.law_tau, "witness_delay": self.witness_delay,
+                "witness_sequence": None if self.witness_sequence is None else list(self.witness_sequence),
                 "delays": {str(d): v.to_dict() for d, v in self.delays.items()}}
 
     def __repr__(self) -> str:
