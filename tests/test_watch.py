@@ -270,13 +270,33 @@ def test_an_adapted_experiment_resumes_as_if_never_stopped(proc, range_law, tmp_
         ilc.Experiment(range_law, proc, plant, contains_delay=True, store=store).run(6)
 
 
+def test_the_adaptive_experiment_with_a_direct_law(tmp_path):
+    # a direct law for the range to start (its feed-forward filtered), then (60) designed for the delay the
+    # data give; stopped after the switch and resumed from its store, its trials are the kernel's: the range
+    # law's on the plant's delay, then the switched law's from rest
+    wide = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6))
+    start = ilc.design_over_delays(wide, ilc.cases.paper_gains(2, "direct")).law
+    plant = ilc.add_input_delay(wide.plant, 6)
+    store = tmp_path / "direct.jsonl"
+    ilc.Experiment(start, wide, plant, contains_delay=True, adapt_delay=True, store=store).run(3)
+    again = ilc.Experiment(start, wide, plant, contains_delay=True, adapt_delay=True, store=store)
+    rms = again.run(21).rms
+    assert again.switch["after_trial"] == 1 and again.switch["delay"] == 6
+    switched = ilc.law_from_dict(again.switch["law"])
+    assert isinstance(switched, ilc.DirectLaw) and switched.tau == 6 and not switched.filtered
+    r_rms = np.sqrt(np.mean(np.asarray(wide.reference)[1:] ** 2))
+    assert rms[20] < 0.01 * r_rms and np.max(rms[1:]) <= rms[0] * (1 + 1e-12)
+    before = ilc.DirectILCLoop(wide, start).run(2, delay=6).rms
+    after = ilc.DirectILCLoop(dataclasses.replace(wide, tau=6, tau_range=None), switched).run(19).rms
+    np.testing.assert_allclose(rms[:2], before, rtol=1e-8)
+    np.testing.assert_allclose(rms[2:], after, rtol=1e-8, atol=1e-12)
+
+
 def test_adaptation_refuses_what_it_cannot_do(proc, law):
     with pytest.raises(ValueError, match="certified over the process's delays 2..8"):
         ilc.Experiment(law, proc, proc.plant, adapt_delay=True)          # the paper's law: 4 only
     with pytest.raises(ValueError, match="tau_range"):
         one = ilc.cases.injection_molding(tau=4)
         ilc.Experiment(law, one, one.plant, adapt_delay=True)
-    with pytest.raises(TypeError, match="indirect law"):
-        ilc.Experiment(ilc.cases.paper_gains(1, "direct").with_tau(4), proc, proc.plant, adapt_delay=True)
     with pytest.raises(TypeError, match="adapt_delay"):
         ilc.Experiment(law, proc, proc.plant, adapt_delay="yes")
