@@ -17,7 +17,8 @@ delay per trial, and prints the RMS after 30 trials relative to trial 0 (the iss
 test along the trial) and the largest radius that test holds at every delay; then the same for the
 direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay against
 ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
-adaptive experiment (tau_range 2..8 at tau 4) on plants of every true delay 1..8.
+adaptive experiment (tau_range 2..8 at tau 4) on plants of every true delay 1..8, from the indirect and
+from the direct range law.
 """
 
 import argparse
@@ -44,7 +45,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--adaptive", type=int, default=0, metavar="TRIALS",
-                    help="also run the adaptive experiment on every true delay 1..8 for TRIALS trials (about 45 s)")
+                    help="also run the adaptive experiment on every true delay 1..8 for TRIALS trials, indirect and"
+                         " direct (about 2 min)")
     args = ap.parse_args()
     warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
     for tau, rng in ((4, (3, 6)), (10, (8, 12))):
@@ -134,20 +136,24 @@ def _largest_radius(proc, law, tol=1e-2):
 
 def _adaptive(trials):
     """The adaptive experiment (tau 4, tau_range 2..8, the issue's target) on plants of every delay
-    tau - 3 .. tau + 4 (each with its own register): RMS after 30 trials against the reference's."""
+    tau - 3 .. tau + 4 (each with its own register): RMS after 30 trials against the reference's; from the
+    indirect range law, then from the direct one (which switches to a direct law)."""
     proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(2, 8))
-    start = ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect"))
     r_rms = float(np.sqrt(np.mean(np.asarray(proc.reference)[1:] ** 2)))
-    print(f"adaptive experiment, tau 4, range 2..8, the starting law designed for delay {start.law.tau};"
-          f" the reference's RMS {r_rms:.2f}")
-    for d in range(1, 9):
-        t0 = time.perf_counter()
-        ex = ilc.Experiment(start, proc, ilc.add_input_delay(proc.plant, d), contains_delay=True, adapt_delay=True)
-        rms = ex.run(trials + 1).rms
-        switched = "no switch" if ex.switch is None or "delay" not in ex.switch else f"switched to {ex.switch['delay']}"
-        print(f"  true delay {d}: RMS after {trials} trials {rms[trials]:.3g} = {100 * rms[trials] / r_rms:.2g} % of the"
-              f" reference's, max over trials 1..{trials} {np.max(rms[1:]) / rms[0]:.3f} x trial 0, {switched},"
-              f" {time.perf_counter() - t0:.1f} s")
+    for kind, case in (("indirect", 1), ("direct", 2)):
+        start = ilc.design_over_delays(proc, ilc.cases.paper_gains(case, kind))
+        print(f"adaptive experiment, {kind} law, tau 4, range 2..8, the starting law designed for delay"
+              f" {start.law.tau}; the reference's RMS {r_rms:.2f}")
+        for d in range(1, 9):
+            t0 = time.perf_counter()
+            ex = ilc.Experiment(start.law, proc, ilc.add_input_delay(proc.plant, d), contains_delay=True,
+                                adapt_delay=True)
+            rms = ex.run(trials + 1).rms
+            switched = ("no switch" if ex.switch is None or "delay" not in ex.switch
+                        else f"switched to {ex.switch['delay']}")
+            print(f"  true delay {d}: RMS after {trials} trials {rms[trials]:.3g} = {100 * rms[trials] / r_rms:.2g} % of"
+                  f" the reference's, max over trials 1..{trials} {np.max(rms[1:]) / rms[0]:.3f} x trial 0, {switched},"
+                  f" {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":
