@@ -195,6 +195,10 @@ def test_a_delay_moving_within_the_trial_is_judged_by_sequences_drawn(designs):
     assert np.max(rms[1:]) <= rms[0] and rms[30] < 0.05 * rms[0]
     with pytest.raises(ValueError, match="one per sample"):
         setpoint_map(proc, rd.law, seq[:-1])
+    # within the trial at radius 0.3 the switched LMI has no solution and no periodic sequence breaks the
+    # nominal loop: said so, not left blank
+    inner = ilc.certify(dataclasses.replace(proc, delay_varies="sample"), rd.law, radius=0.3, part="inner")
+    assert not inner.inner and "switched robust-stability LMI has no solution" in inner.delays[4].reason
 
 
 def test_a_delay_moving_within_the_trial_is_refused(proc4):

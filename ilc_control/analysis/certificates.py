@@ -255,6 +255,9 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
     sequence, reason = None, ""
     if learning and inner_ok:
         sequence, reason = _sequences_along(process, law, seed)
+    elif not inner_ok:
+        reason = ("the switched robust-stability LMI has no solution, and no periodic delay sequence up to three"
+                  " samples long destabilises the loop within the trial")
     if bad is not None:
         reason = f"the periodic delay sequence {list(bad)} destabilises the loop within the trial (rho {worst:.4f})"
     certified = bool(inner_ok and not learning)
