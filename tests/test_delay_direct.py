@@ -145,3 +145,22 @@ def test_design_direct_ilc_refuses_a_range_it_does_not_cover(proc4):
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
     with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\].*design_over_delays"):
         ilc.design_direct_ilc(wide)
+
+
+def test_the_reproductions_direct_range_row_is_the_recursion_written_out(designs):
+    # what `reproduce` draws beside the paper's laws (fig. 18) for the direct scheme: the range design of
+    # the fixture (the same gains and range) on every delay tau - 3 .. tau + 4, judged by the update written out
+    from ilc_control.paper.claims import delay_error
+    from ilc_control.paper.delay_errors import OFFSETS, range_key, range_row
+
+    row = range_row(4, 30, "direct")
+    proc, rd = designs["constant"]
+    assert row["kind"] == "direct" and row["range"] == [3, 6] and row["certified"] and row["design_tau"] == rd.law.tau
+    span = dataclasses.replace(proc, tau_range=(4 + OFFSETS[0], 4 + OFFSETS[-1]))
+    for d in (4 + o for o in OFFSETS):
+        rms = rms57(span, by_hand(rd.law, span, d, 30))
+        assert row["runs"][str(d)]["rms_final"] == pytest.approx(rms[-1], rel=1e-8), d
+    assert all(row["runs"][str(d)]["tolerates"] for d in range(3, 7))
+    said = delay_error({"delay_errors": {"rows": {}, "trials": 30, "ranges": {range_key(4, "direct"): row}}})["measured"]
+    assert "a direct law designed over delays 3..6 at tau = 4 tolerates 4 of 4" in said
+

@@ -189,13 +189,16 @@ def _delay_errors(w, table):
             rr = ranges[f"tau{tau}"]
             lo, hi = rr["range"]
             ax.axvspan(lo - 0.5, hi + 0.5, color="0.9", zorder=0)
-            ax.plot(*_finals(rr["runs"]), "k^-", lw=2, label=f"designed over {lo}..{hi} (shaded)")
+            ax.plot(*_finals(rr["runs"]), "k^-", lw=2, label=f"indirect, designed over {lo}..{hi} (shaded)")
+        if f"direct/tau{tau}" in ranges:
+            rr = ranges[f"direct/tau{tau}"]
+            ax.plot(*_finals(rr["runs"]), "kv--", lw=2, label=f"direct, designed over {rr['range'][0]}..{rr['range'][1]}")
         ax.axvline(tau, color="k", ls=":", lw=1)
         ax.axhline(row[str(tau)]["rms_trial0"], color="r", ls=":", lw=1, label="RMS of trial 0")
         ax.set(yscale="log", xlabel="the plant's true input delay (samples)",
                ylabel=f"RMS after {table['trials']} trials (pressure units)",
                title=f"Paper's gains with a {tau}-step predictor (dotted: tau = {tau})"
-               + (f"\nblack: designed over {ranges[f'tau{tau}']['range'][0]}..{ranges[f'tau{tau}']['range'][1]}"
+               + (f"\nblack: laws designed over {ranges[f'tau{tau}']['range'][0]}..{ranges[f'tau{tau}']['range'][1]}"
                   if f"tau{tau}" in ranges else ""))
         from matplotlib.ticker import MaxNLocator
 
@@ -205,8 +208,8 @@ def _delay_errors(w, table):
     w.save(fig, "fig18_delay_error.png",
            "A delay one sample off destroys every law of the paper: RMS after the trials against the plant's true"
            " delay, on the nominal plant without disturbance"
-           + ("; a law designed over a range of delays (design_over_delays) learns on each of them, to a floor."
-              if ranges else " (the full run adds a law designed over a range of delays)."))
+           + ("; laws designed over a range of delays (design_over_delays, indirect and direct) learn on each of"
+              " them, to a floor." if ranges else " (the full run adds laws designed over a range of delays)."))
 
 
 def start_figures(sims: dict, out: Path, settings: Any, step: Callable) -> _Writer:

@@ -28,7 +28,7 @@ from ..sim.metrics import trials_to
 from . import cases, claims
 from ..exceptions import DivergenceWarning
 from .certified import MAP_TAUS, bound_tasks, certified_tasks, longest_first, radius_map_tasks, run_tasks, timed
-from .delay_errors import DELAY_TRIALS, delay_errors, range_tasks
+from .delay_errors import DELAY_TRIALS, delay_errors, range_key, range_tasks
 from .designs import design_all
 from .specs import FIGURE_MODE, SimSpec, simulation_specs
 
@@ -215,8 +215,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
             "certified": cert_table(run_tasks(cert_tasks, step, submitted, worked)),
             "radius_map": map_table(run_tasks(map_tasks, step, submitted, worked)),
             "delay_errors": step("the laws on plants of other delays", lambda: delay_errors(
-                objects, delay_trials, {f"tau{name.rsplit(' ', 1)[1]}": row
-                                        for name, row in run_tasks(ranges, step, submitted, worked).items()})),
+                objects, delay_trials, {range_key(row["tau"], row["kind"]): row
+                                        for row in run_tasks(ranges, step, submitted, worked).values()})),
         }
         clean = _finite(results)
         # verdicts from the very numbers written to results.json (non-finite -> null)
