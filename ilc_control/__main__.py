@@ -118,6 +118,10 @@ def _certify(args):
     if cert.destabilising is not None:
         print(f"  destabilising witness: Delta = {np.round(cert.destabilising, 4).tolist()}"
               + (f" at delay {cert.witness_delay}" if cert.witness_delay is not None else ""))
+    if cert.witness_sequence is not None:
+        seq = cert.witness_sequence
+        print(f"  witness delay sequence d(t), t = 0..{len(seq) - 1} (repeated on every trial, the learning"
+              f" diverges): {' '.join(map(str, seq))}")
     if not args.no_margin:      # searched around the law's delay, on the process at its nominal delay
         m = delay_margin(dataclasses.replace(proc, tau_range=None, delay_varies="constant"), law, radius=args.radius)
         print(f"  delay margin: {'none' if m.interval is None else f'{m.interval[0]}..{m.interval[1]}'}")

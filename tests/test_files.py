@@ -70,6 +70,15 @@ def test_certify_on_the_command_line(tmp_path, capsys):
     # the same verdicts as the library's
     cert = ilc.certify(dataclasses.replace(proc, tau_range=(3, 5)), law, radius=0.0)
     assert [v.certified for _, v in sorted(cert.delays.items())] == [False, True, False]
+    # a delay moving within the trial: the paper's direct law's witness sequence printed, the library's own
+    direct = tmp_path / "direct.json"
+    direct.write_text(json.dumps(ilc.cases.paper_gains(2, "direct").with_tau(4).to_dict()))
+    assert main(["certify", "--process", str(ppath), "--law", str(direct), "--radius", "0", "--tau-range", "3:5",
+                 "--varies", "sample", "--no-margin"]) == 1
+    line = next(x for x in capsys.readouterr().out.splitlines() if "witness delay sequence" in x)
+    moving = ilc.certify(dataclasses.replace(proc, tau_range=(3, 5), delay_varies="sample"),
+                         ilc.cases.paper_gains(2, "direct").with_tau(4), radius=0.0)
+    assert [int(x) for x in line.split(": ", 1)[1].split()] == list(moving.witness_sequence)
 
 
 def test_every_error_is_one_line_and_a_non_zero_exit(tmp_path, capsys):
