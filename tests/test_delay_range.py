@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
 import ilc_control as ilc
 from learning_by_hand import by_hand, rms57
@@ -138,6 +139,33 @@ def test_the_range_design_on_a_delay_that_changes_between_trials(designs):
     seq = np.random.default_rng(5).integers(3, 7, size=31)
     rms = ilc.ILCLoop(proc, rd).run(31, delay=seq, keep="rms").rms
     np.testing.assert_allclose(rms, rms57(proc, by_hand(rd.law, proc, seq, 31)), rtol=1e-8)
+    assert np.max(rms[1:]) <= rms[0]
+
+
+def test_a_delay_changing_between_trials_past_one_norm(designs):
+    # the range law with twice its learning gain: one trial's map has norm just above 1 at delay 6, so no
+    # single norm contracts, but delay 6's own Lyapunov function decreases at every delay's map. Judged here
+    # from the profile map built by hand (G_d from setpoint_map, the update and the filter written out)
+    from scipy.linalg import solve_discrete_lyapunov
+
+    from ilc_control.analysis.delay import setpoint_map
+
+    proc, rd = designs["trial"]
+    law = dataclasses.replace(rd.law, K3=2 * rd.law.K3)
+    T, q, lead, k = proc.samples, law.filter_pole, law.error_lead, float(law.K3[0, 0])
+    Q = lfilter([1 - q], [1, -q], lfilter([1 - q], [1, -q], np.eye(T), axis=0)[::-1], axis=0)[::-1]
+    Lam = np.zeros((T, T))
+    Lam[np.arange(T), np.minimum(np.arange(T) + lead, T - 1)] = k
+    M = {d: Q @ (np.eye(T) - Lam @ setpoint_map(proc, law, d)) for d in proc.delays}
+    assert np.linalg.norm(M[6], 2) > 1 > max(np.linalg.norm(M[d], 2) for d in (3, 4, 5))
+    P = solve_discrete_lyapunov(M[6].T, np.eye(T))
+    for d in proc.delays:
+        np.linalg.cholesky(P - M[d].T @ P @ M[d])            # V(v) = v'Pv decreases at every delay
+    cert = ilc.certify(proc, law, radius=0.0)
+    assert cert.certified and "one quadratic Lyapunov function" in cert.delays[6].how and "delay 6's" in cert.delays[6].how
+    # the kernel on a random delay per trial: no trial above trial 0
+    seq = np.random.default_rng(2).integers(3, 7, size=60)
+    rms = ilc.ILCLoop(proc, law).run(60, delay=seq, keep="rms").rms
     assert np.max(rms[1:]) <= rms[0]
 
 

@@ -25,7 +25,7 @@ from ..exceptions import CertificateError, Status
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
 from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
-from .delay import DelayVerdict, lifted_radius, reachable_norm
+from .delay import DelayVerdict, between_trials, lifted_radius, reachable_norm
 from .delay_robust import lifted_small_gain
 from .robust import RobustCertificate, _certify_one, _learning, _prepare, destabilising_search
 
@@ -77,21 +77,31 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
 
 
+_PD_HINT = (" (the PD law integrates the error into profile samples a delay does not reach; a learning filter"
+            " bounds them: design_over_delays)")
+
+
 def _between_trials(process: Any, law: Any, r: float, verdicts: dict[int, DelayVerdict]) -> None:
     """A delay that changes between trials, each delay certified for itself: the verdicts of the delays
-    where no norm common to all contracts are replaced (not certified, with the reason)."""
-    # each delay is certified for itself; a delay that switches between trials needs one norm that
-    # the map of the learnt profile contracts at every delay (the PD law's error has no recursion of
-    # its own when the plant changes between trials), at a radius for every Delta(t) too (the
-    # small-gain test with P = I on that profile)
+    where no quadratic function common to all decreases are replaced (not certified, with the reason)."""
+    # each delay is certified for itself; a delay that switches between trials needs a quadratic function of
+    # the learnt profile that decreases at every delay's map (the PD law's error has no recursion of its own
+    # when the plant changes between trials): nominally one norm, a common Lyapunov function or a switched
+    # one (analysis.delay.between_trials); at a radius for every Delta(t) too, the small-gain test with
+    # P = I on that profile
     pd = not getattr(law, "filtered", False)
+    if r == 0:
+        ok, how = between_trials(process, law)
+        for d in process.delays:
+            verdicts[d] = (dataclasses.replace(verdicts[d], how=f"{verdicts[d].how}; between trials: {how}") if ok else
+                           dataclasses.replace(verdicts[d], certified=False, trial=False,
+                                               reason="a delay changing from trial to trial: " + how + _PD_HINT * pd))
+        return
     for d in process.delays:
         nrm = reachable_norm(process, law, d)
         ok, why = nrm < 1, (f"a delay changing from trial to trial: the map of the learnt profile has norm"
-                            f" {nrm:.4f} >= 1 at delay {d}, no common norm"
-                            + (" (the PD law integrates the error into profile samples this delay does not"
-                               " reach; a learning filter bounds them: design_over_delays)" if pd else ""))
-        if ok and r > 0 and pd:
+                            f" {nrm:.4f} >= 1 at delay {d}, no common norm" + _PD_HINT * pd)
+        if ok and pd:
             # the filtered law's delays were judged on its profile with P = I already
             ok = lifted_small_gain(process, law, d, r, switching=True).certified
             why = (f"a delay changing from trial to trial at radius {r:g}: the lifted small-gain test with one"

@@ -31,7 +31,7 @@ from ..laws import DirectLaw, IndirectLaw
 from ..laws.causal import natural_loop
 
 __all__ = ["lifted_error_map", "learning_map", "filter_matrix", "update_matrix", "lifted_radius", "reachable_norm",
-           "profile_samples",
+           "profile_samples", "profile_maps", "between_trials",
            "setpoint_map", "phase_loops", "DelayVerdict"]
 
 
@@ -218,6 +218,57 @@ def reachable_norm(process: Any, law: Any, delay: int | None = None) -> float:
         R = profile_samples(process, law)
         M = np.eye(R.size) - Lam[R] @ G[:, R]
     return float(np.linalg.norm(M, 2)) if M.size else 1.0
+
+
+def profile_maps(process: Any, law: Any) -> dict[int, np.ndarray]:
+    """The map of the learnt profile from one trial to the next at every delay of ``process.delays``, on the
+    state :func:`reachable_norm` judges (a law with a learning filter: its whole profile; the PD law: the
+    profile samples some delay of the range reaches)."""
+    if getattr(law, "filtered", False):
+        return {d: learning_map(process, law, d) for d in process.delays}
+    R = profile_samples(process, law)
+    Lam = update_matrix(law, process.samples, process.n_outputs)[R]
+    return {d: np.eye(R.size) - Lam @ setpoint_map(process, law, d)[:, R] for d in process.delays}
+
+
+def between_trials(process: Any, law: Any, tol: float = 1e-9) -> tuple[bool, str]:
+    """A delay that changes from trial to trial over ``process.delays``: ``(certified, how)``, by a quadratic
+    function of the learnt profile that decreases at every delay's map (:func:`profile_maps`), whatever the
+    sequence: tried in turn, one norm (``P = I``: every ``||M_d||_2 < 1``), the Lyapunov function of one
+    delay's map common to all (``M_e' P M_e - P = -I``, then ``M_d' P M_d < P`` for every ``d``), and the
+    switched one of Daafouz, Riedinger and Iung (IEEE TAC 47(11), 2002: ``P_d`` each delay's own,
+    ``M_d' P_e M_d < P_d`` for every pair). Each condition is the largest eigenvalue of the matrix scaled by
+    its ``P`` below ``-tol``, confirmed by a Cholesky factorisation; ``how`` names the function that
+    holds, or what failed."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    maps = profile_maps(process, law)
+    norms = {d: float(np.linalg.norm(M, 2)) for d, M in maps.items()}
+    if max(norms.values()) < 1:
+        return True, "one norm of the learnt profile (P = I) for every delay"
+    stable = all(np.max(np.abs(np.linalg.eigvals(M))) < 1 for M in maps.values())
+    own = {d: solve_discrete_lyapunov(M.T, np.eye(M.shape[0])) for d, M in maps.items()} if stable else {}
+
+    def decreases(M: np.ndarray, P_from: np.ndarray, P_to: np.ndarray) -> bool:
+        N = M.T @ P_to @ M - P_from
+        N = (N + N.T) / (2 * np.max(np.linalg.eigvalsh((P_from + P_from.T) / 2)))
+        if np.max(np.linalg.eigvalsh(N)) >= -tol:
+            return False
+        try:
+            np.linalg.cholesky(-N)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+    for e, P in own.items():
+        if all(decreases(M, P, P) for M in maps.values()):
+            return True, f"one quadratic Lyapunov function of the learnt profile for every delay (delay {e}'s)"
+    if own and all(decreases(maps[d], own[d], own[e]) for d in maps for e in maps):
+        return True, "a switched quadratic Lyapunov function of the learnt profile (each delay's own)"
+    d = max(norms, key=lambda k: norms[k])
+    return False, (f"no quadratic function of the learnt profile tried decreases at every delay: the norm is"
+                   f" {norms[d]:.4f} >= 1 at delay {d}, and neither a delay's own Lyapunov function nor the"
+                   " switched one holds" + ("" if stable else " (a delay's map is not stable)"))
 
 
 def profile_samples(process: Any, law: Any) -> np.ndarray:
