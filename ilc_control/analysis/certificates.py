@@ -25,7 +25,7 @@ from ..exceptions import CertificateError, Status
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
 from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
-from .delay import DelayVerdict, between_trials, lifted_radius, reachable_norm
+from .delay import DelayVerdict, _profile_map, between_trials, lifted_radius, profile_maps, profile_samples
 from .delay_robust import lifted_small_gain
 from .robust import RobustCertificate, _certify_one, _learning, _prepare, destabilising_search
 
@@ -97,8 +97,9 @@ def _between_trials(process: Any, law: Any, r: float, verdicts: dict[int, DelayV
                            dataclasses.replace(verdicts[d], certified=False, trial=False,
                                                reason="a delay changing from trial to trial: " + how + _PD_HINT * pd))
         return
+    maps = profile_maps(process, law)
     for d in process.delays:
-        nrm = reachable_norm(process, law, d)
+        nrm = float(np.linalg.norm(maps[d], 2))
         ok, why = nrm < 1, (f"a delay changing from trial to trial: the map of the learnt profile has norm"
                             f" {nrm:.4f} >= 1 at delay {d}, no common norm" + _PD_HINT * pd)
         if ok and pd:
@@ -296,6 +297,7 @@ def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...]
     delay moving differently in each trial is not covered by one)."""
     rng = np.random.default_rng(seed)
     rho = norm = 0.0
+    R = None if getattr(law, "filtered", False) else profile_samples(process, law)
     for _ in range(SEQUENCE_DRAWS):
         seq = rng.choice(np.asarray(process.delays), size=process.samples)
         r_s = lifted_radius(process, law, seq)
@@ -303,7 +305,7 @@ def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...]
             return tuple(int(d) for d in seq), (f"a per-sample delay sequence of the range, drawn (witness_sequence),"
                                                 f" repeated on every trial makes the learning diverge: its map's"
                                                 f" spectral radius is {r_s:.4f} >= 1")
-        rho, norm = max(rho, r_s), max(norm, reachable_norm(process, law, seq))
+        rho, norm = max(rho, r_s), max(norm, float(np.linalg.norm(_profile_map(process, law, seq, R), 2)))
     tail = (f", but one trial's map of the learnt profile has norm {norm:.3f} >= 1: no norm common to every"
             " sequence contracts, so a delay moving differently in each trial is not covered by one" if norm >= 1
             else f", and every map contracts (norm at most {norm:.3f}): a hint, not a certificate")

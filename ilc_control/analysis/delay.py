@@ -211,24 +211,27 @@ def reachable_norm(process: Any, law: Any, delay: int | None = None) -> float:
     filter: ``||Q (I - Lambda G_d)||_2`` of the whole profile (:func:`learning_map`). Below 1 at every delay,
     ``|v - v_d|`` contracts towards each trial's fixed point whatever the sequence: the profile and the
     error stay bounded, and converge once the delay stops changing."""
-    if getattr(law, "filtered", False):
-        M = learning_map(process, law, delay)
-    else:
-        G, Lam = _lifted_parts(process, law, delay, 0.0)
-        R = profile_samples(process, law)
-        M = np.eye(R.size) - Lam[R] @ G[:, R]
+    M = _profile_map(process, law, delay)
     return float(np.linalg.norm(M, 2)) if M.size else 1.0
+
+
+def _profile_map(process: Any, law: Any, delay: Any, R: np.ndarray | None = None) -> np.ndarray:
+    """The map of the learnt profile from one trial to the next on the plant of delay ``delay`` (an int or one
+    per sample): a filtered law's whole profile (:func:`learning_map`); the PD law's on the samples ``R``
+    (default :func:`profile_samples`, computed once by a caller that loops over delays)."""
+    if getattr(law, "filtered", False):
+        return learning_map(process, law, delay)
+    G, Lam = _lifted_parts(process, law, delay, 0.0)
+    R = profile_samples(process, law) if R is None else R
+    return np.eye(R.size) - Lam[R] @ G[:, R]
 
 
 def profile_maps(process: Any, law: Any) -> dict[int, np.ndarray]:
     """The map of the learnt profile from one trial to the next at every delay of ``process.delays``, on the
     state :func:`reachable_norm` judges (a law with a learning filter: its whole profile; the PD law: the
     profile samples some delay of the range reaches)."""
-    if getattr(law, "filtered", False):
-        return {d: learning_map(process, law, d) for d in process.delays}
-    R = profile_samples(process, law)
-    Lam = update_matrix(law, process.samples, process.n_outputs)[R]
-    return {d: np.eye(R.size) - Lam @ setpoint_map(process, law, d)[:, R] for d in process.delays}
+    R = None if getattr(law, "filtered", False) else profile_samples(process, law)
+    return {d: _profile_map(process, law, d, R) for d in process.delays}
 
 
 def between_trials(process: Any, law: Any, tol: float = 1e-9) -> tuple[bool, str]:

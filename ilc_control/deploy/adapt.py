@@ -7,9 +7,9 @@ After the first trial whose commands excite the plant, the delay is estimated fr
 interval without the correlation check, level 0.01). If the data pin it to one delay of the range,
 a law of the same scheme is designed for it on the model (indirect: Theorem 1 at radius 0, then the PD
 law of the fastest certified nominal contraction, ``objective="nominal_rate"``; direct: (60) for that
-objective on the nominal plant), certified at that delay, and run from the next trial on, its profile starting from zero
-(the plant at rest: that trial's RMS is trial 0's). The switch is kept in the store with the trial it
-followed, so a resumed experiment runs the same law.
+objective on the nominal plant), certified at that delay, and run from the next trial on, its profile
+starting from zero (the plant at rest: that trial's RMS is trial 0's). The switch is kept in the store
+with the trial it followed, so a resumed experiment runs the same law.
 """
 
 from __future__ import annotations
