@@ -18,7 +18,8 @@ test along the trial) and the largest radius that test holds at every delay; the
 direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay against
 ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
 adaptive experiment (tau_range 2..8 at tau 4) on plants of every true delay 1..8, from the indirect and
-from the direct range law.
+from the direct range law. ``--inner`` times ``design_inner_loop`` on a process with a range alone
+(Theorem 1 re-tuned over the range) against the nominal design.
 """
 
 import argparse
@@ -47,8 +48,13 @@ def main():
     ap.add_argument("--adaptive", type=int, default=0, metavar="TRIALS",
                     help="also run the adaptive experiment on every true delay 1..8 for TRIALS trials, indirect and"
                          " direct (about 2 min)")
+    ap.add_argument("--inner", action="store_true",
+                    help="only the inner loop over the range: design_inner_loop on the range against the nominal design")
     args = ap.parse_args()
     warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+    if args.inner:
+        _inner(args.repeat)
+        return
     for tau, rng in ((4, (3, 6)), (10, (8, 12))):
         proc = ilc.cases.injection_molding(tau=tau)
         wide = dataclasses.replace(proc, tau_range=rng)
@@ -118,6 +124,32 @@ def _direct(proc, wide, repeat):
     print(f"    a random delay per trial: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of"
           f" trial 0, max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
     print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
+
+
+def _inner(repeat):
+    """``design_inner_loop`` on a process with a range (Theorem 1 re-tuned over it, certified by the LMIs at
+    every delay) against Theorem 1 at the nominal delay (the issue's target: at most 10x), with the worst
+    spectral radius within the trial over the range before and after; python-control's one-trial
+    simulation of the nominal inner loop as the unit."""
+    for tau, rng, radius, varies in ((4, (3, 6), 0.0, "constant"), (4, (3, 6), 0.1, "trial"),
+                                     (4, (3, 6), 0.0, "sample"), (4, (2, 8), 0.0, "constant"),
+                                     (10, (8, 12), 0.0, "constant"), (10, (8, 12), 0.1, "trial")):
+        proc = ilc.cases.injection_molding(tau=tau)
+        wide = dataclasses.replace(proc, tau_range=rng, delay_varies=varies)
+        nominal, t_nom = best(lambda: ilc.design_inner_loop(proc, radius=radius), repeat)
+        cl = nominal.law.closed_loop(proc)
+        _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples),
+                                                  U=np.ones((cl.ninputs, proc.samples))), repeat)
+        try:
+            d, t_range = best(lambda: ilc.design_inner_loop(wide, radius=radius), repeat)
+        except ilc.InfeasibleDesignError as exc:
+            print(f"tau {tau}, {rng[0]}..{rng[1]} {varies}, radius {radius:g}: refused: {exc}")
+            continue
+        radii = ", ".join(f"{d.measures[f'spectral_radius_delay_{k}']:.4f}" for k in wide.delays)
+        print(f"tau {tau}, {rng[0]}..{rng[1]} {varies}, radius {radius:g}: nominal design {t_nom:.3f} s"
+              f" ({t_nom / t_ct:.0f}x python-control's {t_ct * 1e3:.2f} ms), over the range {t_range:.3f} s"
+              f" = {t_range / t_nom:.2f}x (target <= 10x); worst spectral radius {d.theorem1_spectral_radius:.4f}"
+              f" (Theorem 1) -> {d.spectral_radius:.4f}; per delay {radii}")
 
 
 def _largest_radius(proc, law, tol=1e-2):

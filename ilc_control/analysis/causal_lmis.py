@@ -95,22 +95,28 @@ def robust_stability_lmi(loop: UncertainLoop, radius: float, *, hinf: bool | str
     return prog
 
 
-def switched_stability_lmi(loops: list[UncertainLoop], radius: float) -> LMIProgram:
+def switched_stability_lmi(loops: list[UncertainLoop], radius: float, *, common: bool = True) -> LMIProgram:
     """Quadratic stability of a loop that switches among ``loops`` (one state space) at every sample, for
     every ``||Delta|| <= radius``: one ``P`` common to all, an S-procedure multiplier ``eps_i`` for each,
-    each loop's LMI of :func:`robust_stability_lmi` (``V = z'Pz`` decreases whatever the sequence)."""
-    N = loops[0].A.shape[0]
-    prog = LMIProgram(f"switched robust stability over {len(loops)} loops")
-    prog.symmetric("P", N)
+    each loop's LMI of :func:`robust_stability_lmi` (``V = z'Pz`` decreases whatever the sequence).
+
+    ``common=False``: each loop its own ``P_i`` (the loops of a delay constant within the trial, posed as one
+    program: the LMIs over the delay vertices)."""
+    prog = LMIProgram(f"{'switched ' if common else ''}robust stability over {len(loops)} loops")
+    if common:
+        prog.symmetric("P", loops[0].A.shape[0])
     for i, loop in enumerate(loops):
         A, D0, F = loop.A, radius * loop.D0, loop.F
         q = D0.shape[1]
         prog.scalar(f"eps{i}")
+        name = "P" if common else f"P{i}"
+        if not common:
+            prog.symmetric(name, A.shape[0])
 
-        def lmi(v, o, A=A, D0=D0, F=F, q=q, i=i):
-            eps = getattr(v, f"eps{i}")
-            PA, PD = o.mm(v.P, o.c(A)), o.mm(v.P, o.c(D0))
-            return o.sym([[o.mm(o.c(A.T), PA) - v.P + eps * o.c(F.T @ F), o.mm(o.c(A.T), PD)],
+        def lmi(v, o, A=A, D0=D0, F=F, q=q, i=i, name=name):
+            eps, P = getattr(v, f"eps{i}"), getattr(v, name)
+            PA, PD = o.mm(P, o.c(A)), o.mm(P, o.c(D0))
+            return o.sym([[o.mm(o.c(A.T), PA) - P + eps * o.c(F.T @ F), o.mm(o.c(A.T), PD)],
                           [o.mm(o.c(D0.T), PD) - eps * o.eye(q)]], name=f"robust stability, loop {i}")
 
         def positive(v, o, i=i):
@@ -118,8 +124,15 @@ def switched_stability_lmi(loops: list[UncertainLoop], radius: float) -> LMIProg
 
         prog.lmi(f"robust stability, loop {i}", lmi)
         prog.positive(f"eps{i} > 0", positive)
-    prog.positive("P > 0", lambda v, o: v.P)
-    prog.bound("P <= I", lambda v, o: v.P, 1.0)
+        if not common:
+            def own(v: Any, o: Any, name: str = name) -> Any:
+                return getattr(v, name)
+
+            prog.positive(f"{name} > 0", own)
+            prog.bound(f"{name} <= I", own, 1.0)       # each homogeneous
+    if common:
+        prog.positive("P > 0", lambda v, o: v.P)
+        prog.bound("P <= I", lambda v, o: v.P, 1.0)
     return prog
 
 

@@ -27,7 +27,7 @@ from ..analysis import hinf_norm
 from ..laws import MODELS, InnerLaw
 from ..lmi import NumericOps
 from ..model import BatchProcess, kappa_grid
-from .common import W_BOUND, check_process, radius_of, recorded, require_checks
+from .common import W_BOUND, at_nominal_delay, check_process, radius_of, recorded, require_checks
 from .result import Design
 from .basis import canonical_basis, law_from_basis
 from ..analysis.radii import radius_optimum
@@ -50,6 +50,13 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     Parameters
     ----------
     process : BatchProcess
+        With a ``tau_range`` wider than one delay (``model="causal"``, ``objective="gamma"``), Theorem 1
+        is solved at the nominal delay and kept if it is certified at every delay of the range; else its
+        gains are re-tuned for the worst spectral radius over the range (the predictor stays the
+        nominal delay's) and certified by the robust-stability LMIs at every delay, each with its own
+        Lyapunov matrix, or one common to all for ``delay_varies="sample"``
+        (module ``ilc_control.design.inner_range``; ``gamma`` is then None: no level is designed). Not
+        covered: :class:`InfeasibleDesignError` naming the delays.
     robust : bool
         False: the nominal form (Delta = 0), the loop the paper designs with (22)
         for Case 1; (22) is (14) without the uncertainty rows and columns.
@@ -118,6 +125,12 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
             return _at_largest_radius(process, formulation, w_bound, solver, points)
         return _theorem1(process, radius_of(process, radius, robust), formulation, w_bound, solver, points)
     choice("structure", structure, STRUCTURE_CHOICES)
+    if objective == "gamma" and len(process.delays) > 1:
+        # Theorem 1 at the nominal delay, kept if it covers the range, else re-tuned over it
+        nominal = design_inner_loop(at_nominal_delay(process), robust=robust, radius=radius, model=model,
+                                    structure=structure, formulation=formulation, w_bound=w_bound, solver=solver,
+                                    kappa_grid=kappa_grid)
+        return _over_the_range(process, nominal)
     if objective == "gamma":
         _within_bound(process, radius_of(process, radius, robust))
     aug = process.augmented()
@@ -153,6 +166,23 @@ def design_inner_loop(process: BatchProcess, *, robust: bool = True, radius: flo
     law = InnerLaw(g.L, g.K1, g.K2, structure="augmented",
                    source=f"designed: Theorem 1 (14) {formulation} on the delayed plant, tau {process.tau}, radius {r:g}")
     return dataclasses.replace(d, law=law, lmi=d.lmi + f", delayed plant (tau = {process.tau})")
+
+
+def _over_the_range(process: BatchProcess, nominal: Design) -> Design:
+    """The nominal design if it is certified over the process's delay range, else its gains re-tuned over
+    the range (:func:`~ilc_control.design.inner_range.range_inner_loop`)."""
+    from ..analysis import certify
+    from ..laws.causal import natural_loop
+    from .inner_range import range_inner_loop
+
+    # a loop unstable at some delay of the range is not covered: the certificate (seconds at tau = 10) only
+    # for a law that may be
+    law: Any = nominal.law
+    ctrl = law.controller(process)
+    stable = all(np.max(np.abs(np.linalg.eigvals(natural_loop(process, ctrl, delay=d).A))) < 1 for d in process.delays)
+    if stable and certify(process, nominal.law, radius=nominal.radius, part="inner", search=False).certified:
+        return nominal
+    return range_inner_loop(process, nominal, nominal.radius)
 
 
 #: the tolerance of the full-information bound checked before a design: the bound returned lies within
