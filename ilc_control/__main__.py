@@ -138,7 +138,7 @@ def _reproduce(args):
     t0 = time.perf_counter()
     try:
         r = reproduce(args.out, trials=args.trials, seed=args.seed, quick=args.quick,
-                      progress=not args.no_progress, workers=args.workers)
+                      progress=not args.no_progress, workers=args.workers, adaptive=args.adaptive)
     except DesignError as exc:
         print(f"error: a design failed ({exc.status}): {exc}", file=sys.stderr)
         return 1
@@ -294,6 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--workers", type=int, default=None,
                      help="processes for the certificates' radii (default: every core; 1: none)")
+    rep.add_argument("--adaptive", action="store_true",
+                     help="also run the adaptive experiment on every true delay of fig. 18 (about two minutes more)")
     rep.set_defaults(func=_reproduce)
     sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
                                       " resumes from the records already in --out")

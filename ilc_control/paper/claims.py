@@ -190,9 +190,10 @@ def delay_error(r: dict) -> dict:
     n_ok = sum(labels.values())
     for key, rr in table.get("ranges", {}).items():        # beside the claim: what a law designed for it does
         tau, runs = int(key.rsplit("tau", 1)[1]), rr["runs"]
-        what = "a direct law" if rr.get("kind") == "direct" else "a law"
+        what = {"direct": "a direct law designed over", "adaptive": "the adaptive experiment started over"}.get(
+            rr.get("kind"), "a law designed over")
         tol = sum(bool(runs[str(d)]["tolerates"]) for d in range(rr["range"][0], rr["range"][1] + 1))
-        parts.append(f"beside them, {what} designed over delays {rr['range'][0]}..{rr['range'][1]} at tau = {tau}"
+        parts.append(f"beside them, {what} delays {rr['range'][0]}..{rr['range'][1]} at tau = {tau}"
                      f" tolerates {tol} of {rr['range'][1] - rr['range'][0] + 1} of them (RMS after"
                      f" {table['trials']} trials {_fmt(runs[str(tau - 1)]['rms_final'], 2)} /"
                      f" {_fmt(runs[str(tau)]['rms_final'], 2)} / {_fmt(runs[str(tau + 1)]['rms_final'], 2)})")

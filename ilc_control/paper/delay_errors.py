@@ -11,9 +11,11 @@ design).
 Beside them, in the full run, the laws :func:`~ilc_control.design_over_delays` certifies over a range of
 delays (3..6 at tau = 4, 8..12 at tau = 10): an indirect law (the paper's Case 1 inner loop detuned) and
 a direct one (the paper's Case 2 direct gains (66) detuned), run on the same plants: what a law designed
-for the range does where the paper's do not. (The adaptive experiment, which measures the delay and
-switches laws, redesigns for each plant: 1-9 s per delay at tau 4, 4-51 s at tau 10, more than the full
-run's budget holds for sixteen plants; its numbers are measured in ``benchmarks/bench_delay.py``.)
+for the range does where the paper's do not. With ``adaptive=True`` (``reproduce --adaptive``) the adaptive
+experiment too (``Experiment(..., adapt_delay=True)``, on a plant with its own delay register): it starts
+with the direct law certified over :data:`ADAPT_RANGES`, estimates the delay from its first trial and
+switches to (60) designed for it. It redesigns for each plant (2-10 s per delay at tau 4, 11-22 s at
+tau 10), more than the full run's budget holds for sixteen plants: it is asked for.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from ..exceptions import DivergenceWarning
 from ..sim.loop import DirectILCLoop, ILCLoop
 from . import cases
 
-__all__ = ["delay_errors", "range_tasks", "range_key", "OFFSETS", "TOLERATES", "DELAY_TRIALS", "RANGES", "RANGE_GAINS"]
+__all__ = ["delay_errors", "range_tasks", "range_key", "adaptive_row", "OFFSETS", "TOLERATES", "DELAY_TRIALS", "RANGES",
+           "RANGE_GAINS", "ADAPT_RANGES"]
 
 #: the true delays tried, relative to the law's
 OFFSETS = tuple(range(-3, 5))
@@ -43,6 +46,8 @@ DELAY_TRIALS = 30
 RANGES = {4: (3, 6), 10: (8, 12)}
 #: the paper's gains each kind of range-robust law detunes: (case, kind)
 RANGE_GAINS = {"indirect": (1, "indirect"), "direct": (2, "direct")}
+#: the delay ranges the adaptive experiment starts over, by nominal delay (2..8 at tau 4: the issue's target)
+ADAPT_RANGES = {4: (2, 8), 10: (8, 14)}
 
 
 def _row(law: Any, kind: str, tau: int, trials: int) -> dict[str, Any]:
@@ -57,13 +62,17 @@ def _runs(loop: Any, tau: int, trials: int) -> dict[str, Any]:
         d = tau + off
         with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", DivergenceWarning)   # the numbers say it
-            rms = loop.run(trials, delay=d, keep="rms").rms
-        first, final = float(rms[0]), float(rms[-1])
-        finite = bool(np.all(np.isfinite(rms)))
-        out[str(d)] = {"rms_trial0": first, "rms_final": final if np.isfinite(final) else None,
-                       "rms_max": float(np.max(rms)) if finite else None,
-                       "tolerates": bool(finite and final <= TOLERATES * first and np.max(rms[1:]) <= first)}
+            out[str(d)] = _verdict(loop.run(trials, delay=d, keep="rms").rms)
     return out
+
+
+def _verdict(rms: np.ndarray) -> dict[str, Any]:
+    first, final = float(rms[0]), float(rms[-1])
+    finite = bool(np.all(np.isfinite(rms)))
+    # a trial that starts from rest again (the adaptive experiment's after its switch) is trial 0 to round-off
+    return {"rms_trial0": first, "rms_final": final if np.isfinite(final) else None,
+            "rms_max": float(np.max(rms)) if finite else None,
+            "tolerates": bool(finite and final <= TOLERATES * first and np.max(rms[1:]) <= first * (1 + 1e-9))}
 
 
 def range_row(tau: int, trials: int, kind: str = "indirect") -> dict[str, Any]:
@@ -81,17 +90,47 @@ def range_row(tau: int, trials: int, kind: str = "indirect") -> dict[str, Any]:
             "kind": kind, "tau": tau, "runs": _runs(Loop(span, rd.law), tau, trials)}
 
 
+def adaptive_row(tau: int, trials: int, start: Any = None, delays: Any = None) -> dict[str, Any]:
+    """The adaptive experiment at nominal delay ``tau`` on a plant of every true delay of :data:`OFFSETS`
+    (or ``delays``), each with its own register: from ``start`` (default the direct law
+    :func:`~ilc_control.design_over_delays` certifies over :data:`ADAPT_RANGES`), ``trials`` trials each; as
+    :func:`range_row`'s rows, with the delay each switched to (None: no switch)."""
+    from ..deploy.experiment import Experiment
+    from ..design.delay_range import design_over_delays
+    from ..exceptions import ModelWarning
+    from ..model import add_input_delay
+
+    proc = dataclasses.replace(cases.injection_molding(tau=tau), tau_range=ADAPT_RANGES[tau])
+    law = (design_over_delays(proc, cases.paper_gains(*RANGE_GAINS["direct"]), trials=trials).law
+           if start is None else start)
+    runs: dict[str, Any] = {}
+    for d in ((tau + off for off in OFFSETS) if delays is None else delays):
+        ex = Experiment(law, proc, add_input_delay(proc.plant, int(d)), contains_delay=True, adapt_delay=True)
+        with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DivergenceWarning)      # the numbers say it
+            warnings.simplefilter("ignore", ModelWarning)
+            rms = ex.run(trials).rms
+        switch = ex.switch or {}
+        runs[str(d)] = {**_verdict(rms), "switched_to": switch.get("delay")}
+    return {"range": list(ADAPT_RANGES[tau]), "design_tau": int(law.design_tau(proc)), "certified": True,
+            "kind": "adaptive", "tau": tau, "runs": runs}
+
+
 def range_key(tau: int, kind: str) -> str:
     """The key of a range-robust law's row in the table: ``tau{t}`` for the indirect law (as before the
     direct one existed), ``direct/tau{t}`` for the direct one."""
     return f"tau{tau}" if kind == "indirect" else f"{kind}/tau{tau}"
 
 
-def range_tasks(trials: int, *, quick: bool) -> list[tuple[str, Any]]:
+def range_tasks(trials: int, *, quick: bool, adaptive: bool = False) -> list[tuple[str, Any]]:
     """The range-robust laws' rows as a pool's tasks (none in a quick run: four range designs, about 14 s of
-    a worker)."""
-    return [] if quick else [(f"range-robust {kind} law, tau = {tau}", partial(range_row, tau, trials, kind))
-                             for tau in RANGES for kind in RANGE_GAINS]
+    a worker), and with ``adaptive`` the adaptive experiment's (about 50 s of a worker at tau 4, 110 s at
+    tau 10)."""
+    tasks = [] if quick else [(f"range-robust {kind} law, tau = {tau}", partial(range_row, tau, trials, kind))
+                              for tau in RANGES for kind in RANGE_GAINS]
+    # the longer one first: the pool's other worker takes the rest meanwhile
+    return tasks + ([(f"adaptive experiment, tau = {tau}", partial(adaptive_row, tau, trials))
+                     for tau in sorted(ADAPT_RANGES, reverse=True)] if adaptive else [])
 
 
 def delay_errors(objects: dict, trials: int, ranges: dict | None = None) -> dict[str, Any]:

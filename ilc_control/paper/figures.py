@@ -193,6 +193,10 @@ def _delay_errors(w, table):
         if f"direct/tau{tau}" in ranges:
             rr = ranges[f"direct/tau{tau}"]
             ax.plot(*_finals(rr["runs"]), "kv--", lw=2, label=f"direct, designed over {rr['range'][0]}..{rr['range'][1]}")
+        if f"adaptive/tau{tau}" in ranges:
+            rr = ranges[f"adaptive/tau{tau}"]
+            ax.plot(*_finals(rr["runs"]), "m*-", lw=2,
+                    label=f"adaptive experiment, starts over {rr['range'][0]}..{rr['range'][1]}")
         ax.axvline(tau, color="k", ls=":", lw=1)
         ax.axhline(row[str(tau)]["rms_trial0"], color="r", ls=":", lw=1, label="RMS of trial 0")
         ax.set(yscale="log", xlabel="the plant's true input delay (samples)",
@@ -209,7 +213,10 @@ def _delay_errors(w, table):
            "A delay one sample off destroys every law of the paper: RMS after the trials against the plant's true"
            " delay, on the nominal plant without disturbance"
            + ("; laws designed over a range of delays (design_over_delays, indirect and direct) learn on each of"
-              " them, to a floor." if ranges else " (the full run adds laws designed over a range of delays)."))
+              " them, to a floor" if any(not k.startswith("adaptive/") for k in ranges) else
+              " (the full run adds laws designed over a range of delays)")
+           + ("; the adaptive experiment estimates the delay after its first trial and switches to a law designed"
+              " for it." if any(k.startswith("adaptive/") for k in ranges) else "."))
 
 
 def start_figures(sims: dict, out: Path, settings: Any, step: Callable) -> _Writer:

@@ -140,8 +140,11 @@ def _settings_record(settings: Settings, proc: Any) -> dict[str, Any]:
 
 def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
               quick: bool = False, realisations: int | None = None, progress: bool = True,
-              figures: bool = True, workers: int | None = None) -> dict[str, Any]:
+              figures: bool = True, workers: int | None = None, adaptive: bool = False) -> dict[str, Any]:
     """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
+
+    ``adaptive``: also run the adaptive experiment (``Experiment(..., adapt_delay=True)``) on a plant of every
+    true delay of fig. 18, drawn there beside the paper's laws and the range laws (about two minutes more).
 
     ``workers``: processes that compute the certified-radius table and the radius map (the
     radii, most of the time) while this one simulates and draws; default every core this
@@ -153,6 +156,8 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     # the designs, the simulations' figures are drawn while it computes the certificates).
     from tqdm.auto import tqdm
 
+    if not isinstance(adaptive, bool):
+        raise TypeError(f"adaptive: expected True or False, got {adaptive!r}")
     settings = Settings.make(trials=trials, seed=seed, quick=quick, realisations=realisations)
     from ..sim.engine import default_threads
     workers = default_threads() if workers is None else as_int("workers", workers, minimum=1)
@@ -161,7 +166,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     t0 = time.perf_counter()
     proc = cases.injection_molding(tau=4)
     delay_trials = max(settings.trials, DELAY_TRIALS)
-    ranges = range_tasks(delay_trials, quick=settings.quick)
+    ranges = range_tasks(delay_trials, quick=settings.quick, adaptive=adaptive)
     table_steps = 2 + (4 if quick else 12) * 3 + len(MAP_TAUS[bool(quick)][0]) + len(ranges)
     # 18 design steps, one per simulation, the table's and the map's, the figures
     bar = tqdm(total=19 + len(simulation_specs()) + table_steps + (17 if figures else 0), desc="reproduce",
