@@ -169,6 +169,45 @@ def test_a_delay_changing_between_trials_past_one_norm(designs):
     assert np.max(rms[1:]) <= rms[0]
 
 
+def test_the_searchs_judgement_of_its_grid_is_the_recursion_written_out(designs):
+    # the search judges every pole and candidate (gain, lead) of an inner loop in one pass: each its worst
+    # RMS over the delays after 30 trials, which the recursion written out (tests/learning_by_hand) gives
+    from ilc_control.analysis.delay import setpoint_map
+    from ilc_control.design.delay_range import _worst_rms
+
+    proc, rd = designs["constant"]
+    Gs = np.stack([setpoint_map(proc, rd.law, d) for d in proc.delays])
+    r = np.asarray(proc.reference, dtype=float).ravel()
+    poles, cands = (0.0, 0.3, 0.7), [(0.3, 0), (0.6, 2), (0.9, 1)]
+    worst = _worst_rms(poles, np.array([[1.0]]), Gs, r, 30, cands)
+    assert worst.shape == (3, 3)
+    for i, q in enumerate(poles):
+        for j, (k, lead) in enumerate(cands):
+            law = dataclasses.replace(rd.law, K3=[[k]], K4=[[0.0]], filter_pole=q, error_lead=lead)
+            expect = max(rms57(proc, by_hand(law, proc, d, 31))[30] for d in proc.delays)
+            assert worst[i, j] == pytest.approx(expect, rel=1e-9), (q, k, lead)
+
+
+def test_the_trial_search_keeps_a_law_certify_certifies_past_one_norm(proc4, monkeypatch):
+    # with twice the grid's gains the best candidate's maps do not contract in one norm (2-norms above 1)
+    # but do in delay 6's Lyapunov function: the search hands it to certify, which certifies it, instead
+    # of judging it by the norm alone
+    import ilc_control.design.delay_range as dr
+
+    monkeypatch.setattr(dr, "GAINS", (2.1,))
+    monkeypatch.setattr(dr, "FILTER_POLES", (0.3,))
+    wide = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies="trial")
+    rd = ilc.design_over_delays(wide, ilc.cases.paper_gains(1, "indirect"))
+    assert rd.certificate.certified and "Lyapunov function" in rd.certificate.delays[3].how
+    norms = {d: np.linalg.norm(ilc.analysis.learning_map(wide, rd.law, d), 2) for d in wide.delays}
+    assert max(norms.values()) > 1.05
+    # on a random delay per trial it converges; a Lyapunov function other than the 2-norm lets the error
+    # grow for a few trials first (here to 1.07x trial 0's): what "no trial above trial 0" would forbid
+    seq = np.random.default_rng(3).integers(3, 7, size=60)
+    rms = ilc.ILCLoop(wide, rd).run(60, delay=seq, keep="rms").rms
+    assert np.all(np.isfinite(rms)) and rms[-1] < 0.1 * rms[0] and 1.0 < max(rms[1:]) / rms[0] < 1.2
+
+
 def test_the_paper_law_fails_where_the_range_design_holds(designs):
     proc, _ = designs["constant"]
     cert = ilc.certify(proc, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0.0)

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.signal import lfilter
 
 from .._progress import long_running
 from .._blas import blas_threads_limited
@@ -56,6 +57,9 @@ OBSERVER_SCALES = (1.0, 0.5)
 #: plant of a longer delay than the law's has every eigenvalue 1, and one of a shorter delay (measured on
 #: the case study over 3..6) a radius above 1 for every gain of a grid
 FILTER_POLES = (0.3, 0.5, 0.7)
+#: a delay changing between trials: the candidates whose maps contract but not in one norm that go to
+#: certify (its common and switched Lyapunov functions) before the norm alone judges the rest
+PAST_ONE_NORM = 4
 #: K3 as these fractions of the inverse of the inner loop's static gain
 GAINS = (0.3, 0.6, 0.9)
 
@@ -96,7 +100,10 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
     ----------
     process : BatchProcess
         Its ``tau_range`` the delays to cover, ``delay_varies`` "constant" (each delay's own
-        lifted map, ``rho < 1``) or "trial" (one norm for all, ``||.||_2 < 1``).
+        lifted map, ``rho < 1``) or "trial" (one quadratic function of the learnt profile decreasing at
+        every delay's map: the 2-norm, else, for the first few candidates, a common or switched Lyapunov
+        function, as :func:`~ilc_control.certify` judges; such a law converges whatever the delay of
+        each trial, but its error may first grow for a few trials, which the 2-norm does not allow).
     inner : InnerLaw, IndirectLaw, DirectLaw or a design result carrying one, optional
         The loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
         radius 0). A direct law (the paper's (66), or :func:`~ilc_control.design_direct_ilc`'s) gives a
@@ -146,9 +153,7 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     delays, T, p = process.delays, process.samples, process.n_outputs
     r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
     level = 0.01 * float(np.max(np.abs(r)))
-    switching = process.delay_varies == "trial"
     ranked: list[tuple[float, Any]] = []
-    filters: dict[float, np.ndarray] = {}
     for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
         trial_law = _detuned(base, a, b, tau_c)
         if not all(_inner_stable(process, trial_law, d) for d in delays):
@@ -156,33 +161,50 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
         Gs = np.stack([setpoint_map(process, trial_law, d) for d in delays])
         K0 = np.linalg.pinv(_static_gain(process, trial_law))
         cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
-        for q in FILTER_POLES:
-            if q not in filters:
-                filters[q] = filter_matrix(dataclasses.replace(trial_law, filter_pole=q), T, p)
-            worst = _worst_rms(filters[q], K0, Gs, r, trials, cands)
-            ranked += [(float(w), _learning(trial_law, k * K0, q, lead)) for w, (k, lead) in zip(worst, cands)]
+        worst = _worst_rms(FILTER_POLES, K0, Gs, r, trials, cands)
+        for q, w_q in zip(FILTER_POLES, worst):
+            ranked += [(float(w), _learning(trial_law, k * K0, q, lead)) for w, (k, lead) in zip(w_q, cands)]
     ranked.sort(key=lambda x: x[0])
-    searched, best_fail = 0, None
-    for _, law in ranked:
+    return _first_certified(process, [law for _, law in ranked], r, trials, level, t0)
+
+
+def _first_certified(process: Any, ranked: list[Any], r: np.ndarray, trials: int, level: float,
+                     t0: float) -> RangeDesign:
+    """The first of the ranked candidates whose maps contract at every delay and that ``certify`` certifies
+    over the range, or :class:`InfeasibleDesignError` with the best failure's numbers."""
+    delays, T, p = process.delays, process.samples, process.n_outputs
+    switching = process.delay_varies == "trial"
+    searched, beyond, best_fail = 0, 0, None
+    for law in ranked:
         searched += 1
         Gd = {d: setpoint_map(process, law, d) for d in delays}
         Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
         maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
-        measure = {d: float(np.linalg.norm(M, 2) if switching else np.max(np.abs(np.linalg.eigvals(M))))
-                   for d, M in maps.items()}
-        if max(measure.values()) >= 1:
+        measure = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
+        label, judged = "radii", max(measure.values()) >= 1
+        if switching and not judged:
+            norms = {d: float(np.linalg.norm(M, 2)) for d, M in maps.items()}
+            if max(norms.values()) >= 1:
+                # one norm does not contract at every delay, but certify also tries each delay's Lyapunov
+                # function as a common one and a switched one: a few such candidates go to it (each a
+                # certificate that may fail), the rest are judged by the norm
+                measure, label, beyond = norms, "norms", beyond + 1
+                judged = beyond > PAST_ONE_NORM
+        if judged:
             if best_fail is None or max(measure.values()) < max(best_fail[1].values()):
-                best_fail = (law, measure)
+                best_fail = (law, measure, label)
             continue
         law = dataclasses.replace(law, source=f"design_over_delays: delays {delays[0]}..{delays[-1]},"
                                   f" {process.delay_varies}")
         cert = certify(process, law, radius=0.0)
         if not cert.certified:
+            if label == "norms" and (best_fail is None or max(measure.values()) < max(best_fail[1].values())):
+                best_fail = (law, measure, label)
             continue
         rows = {d: _costs(maps[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
         return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
                            elapsed=time.perf_counter() - t0)
-    failing = "" if best_fail is None else ("; the best candidate's " + ("norms " if switching else "radii ") + ", ".join(
+    failing = "" if best_fail is None else (f"; the best candidate's {best_fail[2]} " + ", ".join(
         f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
     raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
                                 f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status=Status.INFEASIBLE)
@@ -216,26 +238,45 @@ def _static_gain(process: Any, law: Any) -> np.ndarray:
     return loop.C @ np.linalg.solve(np.eye(n) - loop.A, loop.Bw)
 
 
-def _worst_rms(Q: np.ndarray, K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, trials: int,
+def _worst_rms(poles: tuple[float, ...], K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, trials: int,
                cands: list[tuple[float, int]]) -> np.ndarray:
-    """The largest RMS over the delays (``Gs`` stacked) after ``trials`` trials from rest of every
-    candidate ``(k, lead)`` at once: ``v_k+1 = Q (v_k + k K0 e_k(t + lead))`` (:func:`_rms_after` with
-    ``Lambda`` the shifted ``k K0``, written as index operations to judge a grid in one pass)."""
+    """The largest RMS over the delays (``Gs`` stacked) after ``trials`` trials from rest of every filter
+    pole and candidate ``(k, lead)`` at once, ``(poles, candidates)``: ``v_k+1 = Q (v_k + k K0 e_k(t + lead))``
+    (:func:`_rms_after` with ``Lambda`` the shifted ``k K0``, written as index operations to judge a grid in
+    one pass)."""
     nd, n, _ = Gs.shape
     p = K0.shape[0]
-    T, C = n // p, len(cands)
-    ks = np.array([k for k, _ in cands])
-    # e(t + lead) of every candidate at once: one gather along the samples (indices (1, T, 1, C))
-    shifts = np.stack([np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands], axis=1)[None, :, None, :]
-    V = np.zeros((nd, n, C))
+    T, C, nq = n // p, len(cands), len(poles)
+    ks = np.tile(np.array([k for k, _ in cands]), nq)
+    # e(t + lead) of every candidate at once: one gather along the samples (indices (1, T, 1, nq C))
+    shifts = np.tile(np.stack([np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands], axis=1),
+                     (1, nq))[None, :, None, :]
+    V = np.zeros((nd, n, nq * C))
     with np.errstate(over="ignore", invalid="ignore"):
         for _ in range(trials):
-            E = (r[None, :, None] - Gs @ V).reshape(nd, T, p, C)
+            # every pole's columns through one product with G_d (read once a trial, not once a pole)
+            E = (r[None, :, None] - Gs @ V).reshape(nd, T, p, nq * C)
             S = np.take_along_axis(E, shifts, axis=1)
-            V = Q @ (V + (np.einsum("ab,dtbc->dtac", K0, S) * ks).reshape(nd, n, C))
+            X = V.reshape(nd, T, p, nq * C) + np.einsum("ab,dtbc->dtac", K0, S) * ks
+            V = _zero_phase(X, poles, C).reshape(nd, n, nq * C)
         E = (r[None, :, None] - Gs @ V)[:, p:]                        # (57): t = 1..alpha
         worst = np.max(np.sqrt(np.sum(E ** 2, axis=1) / (T - 1)), axis=0)
-    return np.where(np.isfinite(worst), worst, np.inf)
+    return np.where(np.isfinite(worst), worst, np.inf).reshape(nq, C)
+
+
+def _zero_phase(X: np.ndarray, poles: tuple[float, ...], C: int) -> np.ndarray:
+    """``Q = F^T F`` of :func:`~ilc_control.analysis.delay.filter_matrix` on axis 1 of ``X``, pole ``poles[i]`` on
+    the columns ``i C .. (i + 1) C``: ``F`` the low-pass from rest forwards, ``F^T`` the same filter run
+    backwards (``F`` is Toeplitz, so ``F^T = J F J``), O(T) a column instead of a ``T x T`` product."""
+    out = np.empty_like(X)
+    for i, q in enumerate(poles):
+        cols = slice(i * C, (i + 1) * C)
+        if q == 0.0:
+            out[..., cols] = X[..., cols]
+            continue
+        fwd = lfilter([1.0 - q], [1.0, -q], X[..., cols], axis=1)
+        out[..., cols] = lfilter([1.0 - q], [1.0, -q], fwd[:, ::-1], axis=1)[:, ::-1]
+    return out
 
 
 def _rms57(e: np.ndarray, p: int) -> float:
