@@ -54,6 +54,10 @@ def test_theorem1_alone_is_unstable_one_sample_off(proc4):
     assert radii[4] < 1 and radii[3] > 1.3 and radii[5] > 1.2 and radii[6] > 1.2
     cert = ilc.certify(proc4, nominal.law, radius=0.0, part="inner", search=False)
     assert not cert.certified and sorted(d for d, v in cert.delays.items() if not v.certified) == [3, 5, 6]
+    # each delay's stability measure is its loop's spectral radius, the law's own delay too (without the
+    # search for a destabilising Delta, which alone once set it)
+    for d in proc4.delays:
+        assert cert.delays[d].rho == pytest.approx(radii[d], abs=1e-7), d
 
 
 def test_the_range_design_is_stable_at_every_delay(proc4, ranged):

@@ -27,7 +27,7 @@ from ..laws.causal import natural_loop
 from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
 from .delay import DelayVerdict, _profile_map, between_trials, lifted_radius, profile_maps, profile_samples
 from .delay_robust import lifted_small_gain
-from .robust import RobustCertificate, _certify_one, _learning, _prepare, destabilising_search
+from .robust import RobustCertificate, _certify_one, _learning, _measure, _prepare, destabilising_search
 
 __all__ = ["certify"]
 
@@ -73,7 +73,7 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     filtered = getattr(law, "filtered", False)      # no 2D form: along the trial the lifted map
     if process.delays == (tau_c,) and not filtered:
         cert = _certify_one(process, law, r, model, part, search, seed, t0)
-        return dataclasses.replace(cert, law_tau=tau_c, delays={tau_c: _verdict_of(cert, tau_c)})
+        return dataclasses.replace(cert, law_tau=tau_c, delays={tau_c: _own_verdict(process, law, part, cert, tau_c)})
     return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
 
 
@@ -111,6 +111,17 @@ def _between_trials(process: Any, law: Any, r: float, verdicts: dict[int, DelayV
             verdicts[d] = dataclasses.replace(verdicts[d], certified=False, trial=False, reason=why)
 
 
+def _own_verdict(process: Any, law: Any, part: str, cert: RobustCertificate, delay: int) -> DelayVerdict:
+    """The verdict at the law's own delay; its ``rho`` at least the nominal plant's measure, which a
+    certificate without the search for a destabilising Delta does not compute (the other delays' verdicts
+    always have it: a delay's rho is never 0 for "not looked at")."""
+    v = _verdict_of(cert, delay)
+    if cert.searched:
+        return v
+    q = law.uncertain_loop(process, "causal", "natural").D0.shape[1]
+    return dataclasses.replace(v, rho=float(_measure(process, law, "causal", _learning(law, part))(np.zeros((q, q)))))
+
+
 def _verdict_of(cert: RobustCertificate, delay: int) -> DelayVerdict:
     return DelayVerdict(delay=delay, certified=cert.certified, inner=cert.inner, trial=cert.trial,
                         how="robust stability LMI; 2D LMI along the trial" if cert.trial is not None
@@ -135,7 +146,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
         proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
         if d == tau_c and not getattr(law, "filtered", False):
             c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0)
-            verdicts[d] = _verdict_of(c, d)
+            verdicts[d] = _own_verdict(proc_d, law, part, c, d)
             certs.update({f"{k} (delay {d})": v for k, v in c.certificates.items()})
             if c.certified and c.margin is not None:
                 margins.append(c.margin)
