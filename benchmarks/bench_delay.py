@@ -87,10 +87,7 @@ def main():
             print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
                   f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0,"
                   f" trials to 1 % of the reference peak: {rd.delays[d]['trials_to_1pct']}")
-        seq = np.random.default_rng(5).integers(rng[0], rng[1] + 1, size=31)
-        rms = loop.run(31, delay=seq, keep="rms").rms
-        print(f"    a random delay per trial: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of"
-              f" trial 0, max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
+        _random_trials(loop, rng[0], rng[1])
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -99,6 +96,21 @@ def main():
         _direct(proc, wide, args.repeat)
     if args.adaptive:
         _adaptive(args.adaptive)
+
+
+def _random_trials(loop, lo, hi, draws=50):
+    """A random delay per trial, uniform over lo..hi: the RMS after 30 trials over ``draws`` sequences (seeds
+    0..draws-1), as a distribution, not one draw's number."""
+    final, worst = [], []
+    for seed in range(draws):
+        seq = np.random.default_rng(seed).integers(lo, hi + 1, size=31)
+        rms = loop.run(31, delay=seq, keep="rms").rms
+        final.append(100 * rms[30] / rms[0])
+        worst.append(np.max(rms[1:]) / rms[0])
+    final = np.array(final)
+    print(f"    a random delay per trial, {draws} sequences: RMS after 30 trials {final.min():.2f} / {np.median(final):.2f}"
+          f" / {final.max():.2f} % of trial 0 (min / median / max), at most 5 % in {int(np.sum(final <= 5))} of"
+          f" {draws}; max over trials 1..30 {max(worst):.3f} x trial 0")
 
 
 def _direct(proc, wide, repeat):
@@ -119,10 +131,7 @@ def _direct(proc, wide, repeat):
         rms = loop.run(31, delay=d, keep="rms").rms
         print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
               f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
-    seq = np.random.default_rng(5).integers(lo, hi + 1, size=31)
-    rms = loop.run(31, delay=seq, keep="rms").rms
-    print(f"    a random delay per trial: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of"
-          f" trial 0, max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
+    _random_trials(loop, lo, hi)
     print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
 
 
