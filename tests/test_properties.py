@@ -101,6 +101,28 @@ def test_inner_designs_hold_their_certificate_or_fail_typed(outputs, seed):
     assert cert.certified and cert.destabilising is None and cert.worst_rho < 1
 
 
+def test_a_badly_conditioned_loop_is_certified_in_balanced_coordinates():
+    # found by the property test above: a 2 x 2 plant whose designed loop has cond(A) = 1.9e8; the solver
+    # broke down on certify's robust-stability LMI at every radius from 0.19 (here), and certify retries a
+    # breakdown in the loop's balanced coordinates, an exact similarity (powers of 2)
+    from ilc_control.analysis.causal_lmis import balanced
+
+    p = random_process(38404, tau=0, outputs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        d = ilc.design_inner_loop(p, model="delay_free")
+        cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)
+    assert d.certificate.holds and cert.certified and cert.destabilising is None and cert.worst_rho < 1
+    loop = d.law.uncertain_loop(p, "delay_free", "natural")
+    b = balanced(loop)
+    w = np.linspace(0.01, 3.1, 40)
+    for sys_a, sys_b in ((ct.ss(loop.A, loop.Bd, loop.C, 0, True), ct.ss(b.A, b.Bd, b.C, 0, True)),
+                         (ct.ss(loop.A, loop.D0, loop.F, 0, True), ct.ss(b.A, b.D0, b.F, 0, True))):
+        np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
+                                   rtol=1e-9, atol=1e-12)
+    assert not np.allclose(b.A, loop.A)         # the coordinates did change
+
+
 @OUTPUTS
 @SLOW
 @given(SEEDS)

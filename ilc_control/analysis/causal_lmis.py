@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
+from scipy.linalg import matrix_balance
 
-from ..exceptions import DesignError
+from ..exceptions import DesignError, NumericalFailureError
 from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "balanced", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -261,3 +263,29 @@ def _solve(prog: LMIProgram, **kwargs: Any) -> Any:
         return None
 
 
+
+
+def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
+    """:func:`robust_stability_lmi` of ``loop`` solved (``kwargs``: ``hinf``, and the solve's own), or None.
+
+    A solver breakdown (not an infeasibility) is retried once in the loop's balanced coordinates: a diagonal
+    similarity by powers of 2 (scipy's ``matrix_balance``, exact in floating point), under which quadratic
+    stability and the H-infinity level are the same problem, better conditioned. Measured on a random
+    2 x 2 plant's loop whose ``A`` has condition number 1.9e8: the solver ended 'unknown' at every radius
+    from 0.19, and the balanced loop solved at 0.2 with margin 2.3e-5."""
+    hinf = kwargs.pop("hinf", False)
+    try:
+        return robust_stability_lmi(loop, radius, hinf=hinf).solve(**kwargs)
+    except NumericalFailureError:
+        pass
+    except DesignError:
+        return None
+    return _solve(robust_stability_lmi(balanced(loop), radius, hinf=hinf), **kwargs)
+
+
+def balanced(loop: UncertainLoop) -> UncertainLoop:
+    """The same loop in the coordinates ``z = T z'``, ``T = diag(s)`` the balancing of ``A`` (powers of 2)."""
+    _, (s, _) = matrix_balance(loop.A, permute=False, separate=True)
+    Ti = (1.0 / s)[:, None]
+    return dataclasses.replace(loop, A=Ti * loop.A * s, Bw=Ti * loop.Bw, Bd=Ti * loop.Bd, C=loop.C * s,
+                               D0=Ti * loop.D0, F=loop.F * s, Cv=loop.Cv * s)

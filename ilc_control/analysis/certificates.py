@@ -24,7 +24,7 @@ from .._validation import as_seed
 from ..exceptions import CertificateError, Status
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
-from .causal_lmis import _radius, _solve, robust_stability_lmi, switched_stability_lmi
+from .causal_lmis import _radius, _solve, solve_loop_lmi, switched_stability_lmi
 from .delay import DelayVerdict, _profile_map, between_trials, lifted_radius, profile_maps, profile_samples
 from .delay_robust import lifted_small_gain
 from .robust import RobustCertificate, _certify_one, _learning, _measure, _prepare, destabilising_search
@@ -188,7 +188,7 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool, seed:
     d = process.tau
     loop = law.uncertain_loop(process, "causal", "natural")
     certs: dict[str, Certificate] = {}
-    sol = _solve(robust_stability_lmi(loop, r))
+    sol = solve_loop_lmi(loop, r)
     inner_ok = sol is not None
     if inner_ok:
         certs["robust stability"] = sol.certificate

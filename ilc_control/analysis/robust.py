@@ -34,7 +34,7 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
 from ..laws.repetitive import trial_process
-from .causal_lmis import _radius, _solve, _trial_measure, robust_stability_lmi, trial_lmi
+from .causal_lmis import _radius, _solve, _trial_measure, solve_loop_lmi, trial_lmi
 from .delay import DelayVerdict
 
 __all__ = ["RobustCertificate", "destabilising_search"]
@@ -189,7 +189,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
     """The law on a plant with the law's own delay (or on the paper's delay-free model)."""
     loop = law.uncertain_loop(process, model, "natural")
     certs: dict[str, Certificate] = {}
-    sol = _solve(robust_stability_lmi(loop, r))
+    sol = solve_loop_lmi(loop, r)
     inner_ok = sol is not None
     margins = [sol.certificate.margin] if inner_ok else []
     gamma = None
@@ -202,7 +202,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
             for form in ("primal", "dual"):       # conditioning decides which one solves
                 # the level itself is wanted, not a wide margin: no back-off solve if the minimiser's
                 # own point passes the re-check (the stability LMI above supplies the margin)
-                hsol = _solve(robust_stability_lmi(loop, r, hinf=form), minimise=lambda v, o: v.rho, polish=False)
+                hsol = solve_loop_lmi(loop, r, hinf=form, minimise=lambda v, o: v.rho, polish=False)
                 if hsol is not None:
                     break
         if hsol is not None:
