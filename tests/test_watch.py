@@ -292,14 +292,15 @@ def test_the_adaptive_experiment_with_a_direct_law(tmp_path):
     np.testing.assert_allclose(rms[2:], after, rtol=1e-8, atol=1e-12)
 
 
-def test_the_reproductions_adaptive_row(proc, tmp_path):
-    # what `reproduce --adaptive` draws in fig. 18: the experiment from the direct law certified over 2..8, on
-    # a plant of delay 3 (in the range: it switches for 3, the plant's, built here) and of delay 1 (outside:
-    # no switch, the starting law's trials, which are the kernel's on delay 1)
+def test_the_reproductions_adaptive_row(proc, range_law, tmp_path):
+    # what `reproduce --adaptive` draws in fig. 18 (there from the direct range law; here from the indirect
+    # one of the fixture, which the suite designs once): the experiment on a plant of delay 3 (in the range:
+    # it switches for 3, the plant's, built here) and of delay 1 (outside: no switch, the starting law's
+    # trials, which are the kernel's on delay 1)
     from ilc_control.paper.delay_errors import ADAPT_RANGES, adaptive_row
 
     assert ADAPT_RANGES[4] == proc.tau_range
-    start = ilc.design_over_delays(proc, ilc.cases.paper_gains(2, "direct")).law
+    start = range_law.law
     row = adaptive_row(4, 30, start=start, delays=(1, 3))
     assert row["kind"] == "adaptive" and row["range"] == [2, 8] and row["design_tau"] == start.tau
     inside, outside = row["runs"]["3"], row["runs"]["1"]
@@ -307,7 +308,7 @@ def test_the_reproductions_adaptive_row(proc, tmp_path):
     assert inside["switched_to"] == 3 and inside["tolerates"] and inside["rms_final"] < 0.01 * r_rms
     assert outside["switched_to"] is None
     span = dataclasses.replace(proc, tau_range=(1, 8))
-    kernel = ilc.DirectILCLoop(span, start).run(30, delay=1, keep="rms").rms
+    kernel = ilc.ILCLoop(span, start).run(30, delay=1, keep="rms").rms
     assert outside["rms_final"] == pytest.approx(kernel[-1], rel=1e-8)
     assert outside["rms_trial0"] == pytest.approx(kernel[0], rel=1e-10)
     # asked for by a flag; a flag that is not one is refused before anything is written
