@@ -121,3 +121,31 @@ def test_the_range_learning_design_takes_the_range_inner_loop(proc4, ranged):
     for d in proc4.delays:
         rms = loop.run(31, delay=d, keep="rms").rms
         assert rms[30] < 0.05 * rms[0] and max(rms[1:]) <= rms[0]
+
+
+def test_a_solver_breakdown_is_retried_balanced_then_said_as_a_breakdown(proc4, monkeypatch):
+    # the vertex LMIs broken down once (a stand-in raising as CVXOPT's 'unknown' does): retried in balanced
+    # coordinates, where they solve; broken down every time: a NumericalFailureError, never "infeasible"
+    import ilc_control.design.inner_range as ir
+
+    real, calls = ir.switched_stability_lmi, []
+
+    def breaking(times):
+        def lmi(loops, radius, common=True):
+            calls.append(loops)
+            prog = real(loops, radius, common=common)
+            if len(calls) <= times:
+                def broken(**kwargs):
+                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
+                prog.solve = broken
+            return prog
+        return lmi
+
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(1))
+    d = ilc.design_inner_loop(proc4, radius=0.0)
+    assert d.certificate.holds and len(calls) == 2
+    assert not np.allclose(calls[1][0].A, calls[0][0].A)          # the retry ran on the balanced loops
+    calls.clear()
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(2))
+    with pytest.raises(ilc.NumericalFailureError):
+        ilc.design_inner_loop(proc4, radius=0.0)

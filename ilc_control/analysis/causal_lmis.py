@@ -283,9 +283,10 @@ def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
     return _solve(robust_stability_lmi(balanced(loop), radius, hinf=hinf), **kwargs)
 
 
-def balanced(loop: UncertainLoop) -> UncertainLoop:
-    """The same loop in the coordinates ``z = T z'``, ``T = diag(s)`` the balancing of ``A`` (powers of 2)."""
-    _, (s, _) = matrix_balance(loop.A, permute=False, separate=True)
+def balanced(loop: UncertainLoop, scale: np.ndarray | None = None) -> UncertainLoop:
+    """The same loop in the coordinates ``z = T z'``, ``T = diag(s)`` the balancing of ``A`` (powers of 2), or
+    ``s = scale`` (one scaling for the loops of one state space)."""
+    s = matrix_balance(loop.A, permute=False, separate=True)[1][0] if scale is None else np.asarray(scale)
     Ti = (1.0 / s)[:, None]
     return dataclasses.replace(loop, A=Ti * loop.A * s, Bw=Ti * loop.Bw, Bd=Ti * loop.Bd, C=loop.C * s,
                                D0=Ti * loop.D0, F=loop.F * s, Cv=loop.Cv * s)

@@ -24,10 +24,11 @@ import itertools
 from typing import Any
 
 import numpy as np
+from scipy.linalg import matrix_balance
 from scipy.optimize import minimize
 
-from ..analysis.causal_lmis import switched_stability_lmi
-from ..exceptions import DesignError, InfeasibleDesignError, Status
+from ..analysis.causal_lmis import balanced, switched_stability_lmi
+from ..exceptions import DesignError, InfeasibleDesignError, NumericalFailureError, Status
 from ..laws.causal import natural_loop
 from .result import Design
 
@@ -100,6 +101,20 @@ def _worst(mats: np.ndarray, pairs: bool) -> float:
     return rho
 
 
+def _vertex_solution(loops: list[Any], radius: float, common: bool) -> Any:
+    """The LMIs over the delay vertices solved; a solver breakdown retried once in balanced coordinates (each
+    loop's own, or the first loop's for all where one matrix is common), an exact similarity."""
+    try:
+        return switched_stability_lmi(loops, radius, common=common).solve()
+    except NumericalFailureError:
+        if not common:
+            again = [balanced(loop) for loop in loops]
+        else:
+            _, (s, _) = matrix_balance(loops[0].A, permute=False, separate=True)
+            again = [balanced(loop, s) for loop in loops]
+        return switched_stability_lmi(again, radius, common=common).solve()
+
+
 def _uncertified(loops: dict[int, Any], radius: float, common: bool) -> str:
     """What the LMIs do not certify: the delays whose own LMI has no solution, or the common matrix."""
     if common:
@@ -145,14 +160,16 @@ def range_inner_loop(process: Any, nominal: Design, radius: float) -> Design:
             f" delays {bad} of the range {span} (radius {radius:g}); the best found leave spectral radii "
             + ", ".join(f"{rho[d]:.4f} at {d}" for d in bad), status=Status.RANGE_NOT_COVERED)
     try:
-        sol = switched_stability_lmi(list(loops.values()), radius, common=common).solve()
+        sol = _vertex_solution(list(loops.values()), radius, common)
+    except NumericalFailureError:
+        raise                               # a breakdown is not an infeasibility: said as it is
     except DesignError as exc:
         raise InfeasibleDesignError(
             f"design_inner_loop: the gains found stabilise every delay of {span} at Delta = 0 and +-{radius:g} I"
             f" (worst spectral radius {max(rho.values()):.4f}), but {_uncertified(loops, radius, common)} at radius"
             f" {radius:g}: ask for a smaller radius or a narrower range", status=Status.RANGE_NOT_COVERED) from exc
     law = dataclasses.replace(form.law_of(theta), source=(
-        f"designed over delays {span} ({varies}): Theorem 1's {tau_c}-step predictor loop re-tuned for the worst"
+        f"designed over delays {span} ({varies}): Theorem 1's {law0.structure} loop for delay {tau_c} re-tuned for the worst"
         f" spectral radius over the range, certified by the robust-stability LMIs at every delay, radius {radius:g}"))
     nominal_proc = dataclasses.replace(process, tau_range=None, delay_varies="constant")
     checks = {"LMIs over the delay vertices re-checked": bool(sol.certificate.holds),
