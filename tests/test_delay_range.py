@@ -279,7 +279,7 @@ def test_the_designs_of_one_delay_refuse_a_range_they_do_not_cover(proc4):
     # 3..6 their laws are certified at 4 alone (the loop within the trial is unstable one sample off)
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
     inner = ilc.design_inner_loop(proc4, radius=0.0)
-    with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\].*3..6.*design_over_delays"):
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"not certified on the delays \[3, 5, 6\] \(its loop within the trial is unstable there\).*3..6.*design_over_delays"):
         ilc.design_indirect_ilc(wide, inner, objective="rate")
     # the co-design and the joint design too: posed at the nominal delay, certified over the range at the end
     with pytest.raises(ilc.InfeasibleDesignError, match=r"codesign_indirect: .*delays \[3, 5, 6\].*design_over_delays"):

@@ -86,15 +86,24 @@ def covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
     from ..analysis.certificates import certify
     from ..laws import DirectLaw, IndirectLaw
 
-    part = "all" if isinstance(law, (IndirectLaw, DirectLaw)) else "inner"
-    cert = certify(process, law, radius=radius, part=part, search=False)
-    if not cert.certified:
+    from ..laws.causal import natural_loop
+
+    # a loop unstable within the trial at a delay is not certified there: said at once, without the
+    # certificate (seconds at tau = 10, for every refusal of a law of the paper's structure)
+    ctrl = law.controller(process)
+    bad = [d for d in process.delays if np.max(np.abs(np.linalg.eigvals(natural_loop(process, ctrl, delay=d).A))) >= 1]
+    why = " (its loop within the trial is unstable there)" if bad else ""
+    if not bad:
+        part = "all" if isinstance(law, (IndirectLaw, DirectLaw)) else "inner"
+        cert = certify(process, law, radius=radius, part=part, search=False)
+        if cert.certified:
+            return
         bad = sorted(d for d, v in cert.delays.items() if not v.certified)
-        raise InfeasibleDesignError(
-            f"{name}: the law designed for the nominal delay {process.tau} is not certified on the delays {bad} of"
-            f" the process's range {process.delays[0]}..{process.delays[-1]} (radius {radius:g}); the paper's"
-            " structure has no law for a delay error: ilc.design_over_delays designs one over the range",
-            status=Status.RANGE_NOT_COVERED)
+    raise InfeasibleDesignError(
+        f"{name}: the law designed for the nominal delay {process.tau} is not certified on the delays {bad}{why} of"
+        f" the process's range {process.delays[0]}..{process.delays[-1]} (radius {radius:g}); the paper's"
+        " structure has no law for a delay error: ilc.design_over_delays designs one over the range",
+        status=Status.RANGE_NOT_COVERED)
 
 
 def recorded(fn: Callable[..., Any]) -> Callable[..., Any]:
