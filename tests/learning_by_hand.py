@@ -8,6 +8,8 @@ its own register in test_delay.py). ``(K, K4)`` are the indirect law's ``(K3, K4
 ``(Kd2, Kd3)``: the set-point, or the feed-forward (the command less ``Kd1 x_p``), learnt alike.
 """
 
+import dataclasses
+
 import numpy as np
 from scipy.signal import lfilter
 
@@ -42,3 +44,14 @@ def rms57(proc, ys):
     """(57): the RMS over t = 1..alpha of each trial's error."""
     e = np.asarray(proc.reference, dtype=float).ravel() - ys
     return np.sqrt(np.mean(e[:, 1:] ** 2, axis=1))
+
+
+def range_designs(proc, gains):
+    """``design_over_delays`` from ``gains`` over 3..6, for a delay constant and one changing between trials:
+    ``{varies: (process, design)}`` (the range tests' fixture, indirect and direct alike)."""
+    out = {}
+    for varies in ("constant", "trial"):
+        wide = dataclasses.replace(proc, tau_range=(3, 6), delay_varies=varies)
+        out[varies] = (wide, ilc.design_over_delays(wide, gains))
+    return out
+

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from learning_by_hand import by_hand, rms57
+from learning_by_hand import by_hand, range_designs, rms57
 
 
 @pytest.fixture(scope="module")
@@ -31,11 +31,7 @@ def filtered():
 
 @pytest.fixture(scope="module")
 def designs(proc4):
-    out = {}
-    for varies in ("constant", "trial"):
-        proc = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies=varies)
-        out[varies] = (proc, ilc.design_over_delays(proc, ilc.cases.paper_gains(2, "direct")))
-    return out
+    return range_designs(proc4, ilc.cases.paper_gains(2, "direct"))
 
 
 def test_the_filtered_direct_law_runs_as_written_on_the_kernels_and_the_experiment(proc4, filtered):

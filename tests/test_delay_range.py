@@ -15,7 +15,7 @@ import pytest
 from scipy.signal import lfilter
 
 import ilc_control as ilc
-from learning_by_hand import by_hand, rms57
+from learning_by_hand import by_hand, range_designs, rms57
 
 
 @pytest.fixture(scope="module")
@@ -32,11 +32,7 @@ def filtered():
 
 @pytest.fixture(scope="module")
 def designs(proc4):
-    out = {}
-    for varies in ("constant", "trial"):
-        proc = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies=varies)
-        out[varies] = (proc, ilc.design_over_delays(proc, ilc.cases.paper_gains(1, "indirect")))
-    return out
+    return range_designs(proc4, ilc.cases.paper_gains(1, "indirect"))
 
 
 def test_the_filtered_law_runs_as_written_on_the_kernels_and_the_experiment(proc4, filtered):

@@ -13,7 +13,7 @@ from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "solve_loop_lmi", "balanced", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -266,21 +266,29 @@ def _solve(prog: LMIProgram, **kwargs: Any) -> Any:
 
 
 def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
-    """:func:`robust_stability_lmi` of ``loop`` solved (``kwargs``: ``hinf``, and the solve's own), or None.
-
-    A solver breakdown (not an infeasibility) is retried once in the loop's balanced coordinates: a diagonal
-    similarity by powers of 2 (scipy's ``matrix_balance``, exact in floating point), under which quadratic
-    stability and the H-infinity level are the same problem, better conditioned. Measured on a random
-    2 x 2 plant's loop whose ``A`` has condition number 1.9e8: the solver ended 'unknown' at every radius
-    from 0.19, and the balanced loop solved at 0.2 with margin 2.3e-5."""
+    """:func:`robust_stability_lmi` of ``loop`` solved (``kwargs``: ``hinf``, and the solve's own), or None;
+    a solver breakdown retried in balanced coordinates (:func:`solve_balanced`)."""
     hinf = kwargs.pop("hinf", False)
     try:
-        return robust_stability_lmi(loop, radius, hinf=hinf).solve(**kwargs)
-    except NumericalFailureError:
-        pass
+        return solve_balanced(lambda loops: robust_stability_lmi(loops[0], radius, hinf=hinf), [loop], **kwargs)
     except DesignError:
         return None
-    return _solve(robust_stability_lmi(balanced(loop), radius, hinf=hinf), **kwargs)
+
+
+def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = False, **kwargs: Any) -> Any:
+    """``build(loops).solve(**kwargs)``; a solver breakdown (``NumericalFailureError``, not an infeasibility)
+    retried once with the loops in balanced coordinates (each its own balancing, or the first loop's for all
+    where ``shared``: loops of one state space under one Lyapunov matrix).
+
+    The balancing is a diagonal similarity by powers of 2 (scipy's ``matrix_balance``, exact in floating
+    point), under which quadratic stability and the H-infinity level are the same problem, better
+    conditioned. Measured on a random 2 x 2 plant's loop whose ``A`` has condition number 1.9e8: the solver
+    ended 'unknown' at every radius from 0.19, and the balanced loop solved at 0.2 with margin 2.3e-5."""
+    try:
+        return build(loops).solve(**kwargs)
+    except NumericalFailureError:
+        scale = matrix_balance(loops[0].A, permute=False, separate=True)[1][0] if shared else None
+        return build([balanced(loop, scale) for loop in loops]).solve(**kwargs)
 
 
 def balanced(loop: UncertainLoop, scale: np.ndarray | None = None) -> UncertainLoop:

@@ -77,6 +77,15 @@ def at_nominal_delay(process: Any) -> Any:
     return dataclasses.replace(process, tau_range=None, delay_varies="constant")
 
 
+def unstable_delays(process: Any, law: Any) -> list[int]:
+    """The delays of ``process.delays`` where the law's loop within the trial (nominal plant) has a spectral
+    radius of at least 1: no certificate can hold there."""
+    from ..laws.causal import natural_loop
+
+    ctrl = law.controller(process)
+    return [d for d in process.delays if np.max(np.abs(np.linalg.eigvals(natural_loop(process, ctrl, delay=d).A))) >= 1]
+
+
 def covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
     """A design on a process whose delay is known only to a range must hold on every delay of it: the
     LMIs above are posed at the nominal delay, so the law is certified over the range before it is
@@ -86,12 +95,9 @@ def covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
     from ..analysis.certificates import certify
     from ..laws import DirectLaw, IndirectLaw
 
-    from ..laws.causal import natural_loop
-
     # a loop unstable within the trial at a delay is not certified there: said at once, without the
     # certificate (seconds at tau = 10, for every refusal of a law of the paper's structure)
-    ctrl = law.controller(process)
-    bad = [d for d in process.delays if np.max(np.abs(np.linalg.eigvals(natural_loop(process, ctrl, delay=d).A))) >= 1]
+    bad = unstable_delays(process, law)
     why = " (its loop within the trial is unstable there)" if bad else ""
     if not bad:
         part = "all" if isinstance(law, (IndirectLaw, DirectLaw)) else "inner"

@@ -27,7 +27,7 @@ from ..analysis import hinf_norm
 from ..laws import MODELS, InnerLaw
 from ..lmi import NumericOps
 from ..model import BatchProcess, kappa_grid
-from .common import W_BOUND, at_nominal_delay, check_process, radius_of, recorded, require_checks
+from .common import W_BOUND, at_nominal_delay, check_process, radius_of, recorded, require_checks, unstable_delays
 from .result import Design
 from .basis import canonical_basis, law_from_basis
 from ..analysis.radii import radius_optimum
@@ -172,15 +172,12 @@ def _over_the_range(process: BatchProcess, nominal: Design) -> Design:
     """The nominal design if it is certified over the process's delay range, else its gains re-tuned over
     the range (:func:`~ilc_control.design.inner_range.range_inner_loop`)."""
     from ..analysis import certify
-    from ..laws.causal import natural_loop
     from .inner_range import range_inner_loop
 
     # a loop unstable at some delay of the range is not covered: the certificate (seconds at tau = 10) only
     # for a law that may be
-    law: Any = nominal.law
-    ctrl = law.controller(process)
-    stable = all(np.max(np.abs(np.linalg.eigvals(natural_loop(process, ctrl, delay=d).A))) < 1 for d in process.delays)
-    if stable and certify(process, nominal.law, radius=nominal.radius, part="inner", search=False).certified:
+    if (not unstable_delays(process, nominal.law)
+            and certify(process, nominal.law, radius=nominal.radius, part="inner", search=False).certified):
         return nominal
     return range_inner_loop(process, nominal, nominal.radius)
 

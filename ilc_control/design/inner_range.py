@@ -24,10 +24,9 @@ import itertools
 from typing import Any
 
 import numpy as np
-from scipy.linalg import matrix_balance
 from scipy.optimize import minimize
 
-from ..analysis.causal_lmis import balanced, switched_stability_lmi
+from ..analysis.causal_lmis import solve_balanced, switched_stability_lmi
 from ..exceptions import DesignError, InfeasibleDesignError, NumericalFailureError, Status
 from ..laws.causal import natural_loop
 from .result import Design
@@ -101,20 +100,6 @@ def _worst(mats: np.ndarray, pairs: bool) -> float:
     return rho
 
 
-def _vertex_solution(loops: list[Any], radius: float, common: bool) -> Any:
-    """The LMIs over the delay vertices solved; a solver breakdown retried once in balanced coordinates (each
-    loop's own, or the first loop's for all where one matrix is common), an exact similarity."""
-    try:
-        return switched_stability_lmi(loops, radius, common=common).solve()
-    except NumericalFailureError:
-        if not common:
-            again = [balanced(loop) for loop in loops]
-        else:
-            _, (s, _) = matrix_balance(loops[0].A, permute=False, separate=True)
-            again = [balanced(loop, s) for loop in loops]
-        return switched_stability_lmi(again, radius, common=common).solve()
-
-
 def _uncertified(loops: dict[int, Any], radius: float, common: bool) -> str:
     """What the LMIs do not certify: the delays whose own LMI has no solution, or the common matrix."""
     if common:
@@ -160,7 +145,8 @@ def range_inner_loop(process: Any, nominal: Design, radius: float) -> Design:
             f" delays {bad} of the range {span} (radius {radius:g}); the best found leave spectral radii "
             + ", ".join(f"{rho[d]:.4f} at {d}" for d in bad), status=Status.RANGE_NOT_COVERED)
     try:
-        sol = _vertex_solution(list(loops.values()), radius, common)
+        sol = solve_balanced(lambda ls: switched_stability_lmi(ls, radius, common=common), list(loops.values()),
+                             shared=common)
     except NumericalFailureError:
         raise                               # a breakdown is not an infeasibility: said as it is
     except DesignError as exc:
