@@ -125,7 +125,8 @@ def test_the_range_learning_design_takes_the_range_inner_loop(proc4, ranged):
 
 def test_a_solver_breakdown_is_retried_balanced_then_said_as_a_breakdown(proc4, monkeypatch):
     # the vertex LMIs broken down once (a stand-in raising as CVXOPT's 'unknown' does): retried in balanced
-    # coordinates, where they solve; broken down every time: a NumericalFailureError, never "infeasible"
+    # coordinates, where they solve; twice: in Lyapunov coordinates; broken down every time: a
+    # NumericalFailureError, never "infeasible"
     import ilc_control.design.inner_range as ir
 
     real, calls = ir.switched_stability_lmi, []
@@ -147,5 +148,12 @@ def test_a_solver_breakdown_is_retried_balanced_then_said_as_a_breakdown(proc4, 
     assert not np.allclose(calls[1][0].A, calls[0][0].A)          # the retry ran on the balanced loops
     calls.clear()
     monkeypatch.setattr(ir, "switched_stability_lmi", breaking(2))
+    d = ilc.design_inner_loop(proc4, radius=0.0)
+    assert d.certificate.holds and len(calls) == 3
+    # the second retry ran in Lyapunov coordinates, where every vertex's A is a contraction
+    assert all(np.linalg.norm(loop.A, 2) < 1 for loop in calls[2])
+    assert not all(np.linalg.norm(loop.A, 2) < 1 for loop in calls[0])
+    calls.clear()
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(3))
     with pytest.raises(ilc.NumericalFailureError):
         ilc.design_inner_loop(proc4, radius=0.0)

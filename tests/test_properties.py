@@ -4,6 +4,7 @@ Each example is a plant drawn from a seed (numpy), so a failure prints a seed th
 The number of examples is bounded so that the suite stays well under its time budget.
 """
 
+import dataclasses
 import warnings
 
 import control as ct
@@ -121,6 +122,33 @@ def test_a_badly_conditioned_loop_is_certified_in_balanced_coordinates():
         np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
                                    rtol=1e-9, atol=1e-12)
     assert not np.allclose(b.A, loop.A)         # the coordinates did change
+
+
+def test_a_loop_far_from_normal_is_certified_in_lyapunov_coordinates():
+    # found by the property test above: a 2 x 2 plant whose designed loop has spectral radius 0.146 but
+    # norm 466 (cond(A) = 2.4e10); the solver broke down at every radius, in balanced coordinates too. In
+    # Lyapunov coordinates (A^T P A - P = -I, z' = R z) its A is a contraction, and certify holds
+    from ilc_control.analysis.causal_lmis import balanced, lyapunov_coordinates, robust_stability_lmi
+
+    p = random_process(5996, tau=0, outputs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        d = ilc.design_inner_loop(p, model="delay_free")
+        cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)
+    assert d.certificate.holds and cert.certified and cert.destabilising is None and cert.worst_rho < 1
+    loop = d.law.uncertain_loop(p, "delay_free", "natural")
+    for coords in (loop, balanced(loop)):       # the breakdown this test is about
+        with pytest.raises(ilc.NumericalFailureError):
+            robust_stability_lmi(coords, d.radius).solve()
+    m = lyapunov_coordinates(loop)
+    assert np.linalg.norm(loop.A, 2) > 400 and np.linalg.norm(m.A, 2) < 1
+    w = np.linspace(0.01, 3.1, 40)
+    for sys_a, sys_b in ((ct.ss(loop.A, loop.Bd, loop.C, 0, True), ct.ss(m.A, m.Bd, m.C, 0, True)),
+                         (ct.ss(loop.A, loop.D0, loop.F, 0, True), ct.ss(m.A, m.D0, m.F, 0, True))):
+        np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
+                                   rtol=1e-8, atol=1e-10)
+    # an unstable loop has no Lyapunov coordinates: nothing to move it into
+    assert lyapunov_coordinates(dataclasses.replace(loop, A=2.0 * np.eye(loop.A.shape[0]))) is None
 
 
 @OUTPUTS

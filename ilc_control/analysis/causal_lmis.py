@@ -13,7 +13,7 @@ from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -267,7 +267,7 @@ def _solve(prog: LMIProgram, **kwargs: Any) -> Any:
 
 def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
     """:func:`robust_stability_lmi` of ``loop`` solved (``kwargs``: ``hinf``, and the solve's own), or None;
-    a solver breakdown retried in balanced coordinates (:func:`solve_balanced`)."""
+    a solver breakdown retried in balanced, then Lyapunov coordinates (:func:`solve_balanced`)."""
     hinf = kwargs.pop("hinf", False)
     try:
         return solve_balanced(lambda loops: robust_stability_lmi(loops[0], radius, hinf=hinf), [loop], **kwargs)
@@ -277,18 +277,65 @@ def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
 
 def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = False, **kwargs: Any) -> Any:
     """``build(loops).solve(**kwargs)``; a solver breakdown (``NumericalFailureError``, not an infeasibility)
-    retried once with the loops in balanced coordinates (each its own balancing, or the first loop's for all
-    where ``shared``: loops of one state space under one Lyapunov matrix).
+    retried with the loops in balanced coordinates, then in Lyapunov coordinates (each loop its own
+    change of coordinates, or the first loop's for all where ``shared``: loops of one state space under
+    one Lyapunov matrix).
 
-    The balancing is a diagonal similarity by powers of 2 (scipy's ``matrix_balance``, exact in floating
-    point), under which quadratic stability and the H-infinity level are the same problem, better
-    conditioned. Measured on a random 2 x 2 plant's loop whose ``A`` has condition number 1.9e8: the solver
-    ended 'unknown' at every radius from 0.19, and the balanced loop solved at 0.2 with margin 2.3e-5."""
+    A similarity leaves quadratic stability and the H-infinity level the same problem, better
+    conditioned. The balancing is a diagonal similarity by powers of 2 (scipy's ``matrix_balance``,
+    exact in floating point). Measured on a random 2 x 2 plant's loop whose ``A`` has condition number
+    1.9e8: the solver ended 'unknown' at every radius from 0.19, and the balanced loop solved at 0.2 with
+    margin 2.3e-5. A loop that is far from normal is not helped by a diagonal scaling (another random
+    2 x 2 plant: spectral radius 0.146, norm 466, condition number 2.4e10, 'unknown' at every radius,
+    balanced too); :func:`lyapunov_coordinates` makes its ``A`` a contraction."""
     try:
         return build(loops).solve(**kwargs)
     except NumericalFailureError:
         scale = matrix_balance(loops[0].A, permute=False, separate=True)[1][0] if shared else None
-        return build([balanced(loop, scale) for loop in loops]).solve(**kwargs)
+        try:
+            return build([balanced(loop, scale) for loop in loops]).solve(**kwargs)
+        except NumericalFailureError:
+            R = _lyapunov_factor(loops[0].A) if shared else None
+            moved = [lyapunov_coordinates(loop, R) for loop in loops]
+            if any(m is None for m in moved):
+                raise
+            return build(moved).solve(**kwargs)
+
+
+#: the largest condition number of the change to Lyapunov coordinates: its rounding (about 1e-16 times
+#: this, relative) stays far below the certificates' margin (1e-7 absolute on entries of order one)
+LYAPUNOV_COND = 1e6
+
+
+def _lyapunov_factor(A: np.ndarray) -> np.ndarray | None:
+    """``R`` upper triangular with ``R^T R = P``, ``A^T P A - P = -I``; None if ``A`` is not stable or ``R``
+    too badly conditioned to move a loop exactly enough."""
+    from scipy.linalg import cholesky, solve_discrete_lyapunov
+
+    if _radius(A) >= 1:
+        return None
+    P = solve_discrete_lyapunov(A.T, np.eye(A.shape[0]))
+    try:
+        R = cholesky((P + P.T) / 2, lower=False)
+    except np.linalg.LinAlgError:
+        return None
+    return R if np.isfinite(R).all() and np.linalg.cond(R) <= LYAPUNOV_COND else None
+
+
+def lyapunov_coordinates(loop: UncertainLoop, R: np.ndarray | None = None) -> UncertainLoop | None:
+    """The loop in the coordinates ``z' = R z``, ``R^T R = P`` the nominal Lyapunov matrix
+    (``A^T P A - P = -I``), or the given ``R``: there ``A' = R A R^-1`` has norm below 1, however far ``A``
+    is from normal. None where the nominal loop is not stable (no such ``P``) or ``R`` has a condition
+    number above :data:`LYAPUNOV_COND`."""
+    R = _lyapunov_factor(loop.A) if R is None else R
+    if R is None:
+        return None
+
+    def right(M: np.ndarray) -> np.ndarray:          # M R^-1, by a triangular solve
+        return np.linalg.solve(R.T, M.T).T
+
+    return dataclasses.replace(loop, A=right(R @ loop.A), Bw=R @ loop.Bw, Bd=R @ loop.Bd, C=right(loop.C),
+                               D0=R @ loop.D0, F=right(loop.F), Cv=right(loop.Cv))
 
 
 def balanced(loop: UncertainLoop, scale: np.ndarray | None = None) -> UncertainLoop:
