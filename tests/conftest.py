@@ -13,6 +13,28 @@ from pathlib import Path
 import pytest
 
 
+# The property tests draw the same examples on every run unless asked to explore: a suite that fails on a
+# plant no earlier run drew would fail a submission at random. ``HYPOTHESIS_PROFILE=explore`` draws new
+# ones (the two loops certify now retries in other coordinates, and an H-infinity norm below its frequency
+# sweep, were found so; each is kept as a test of its seed).
+from hypothesis import settings as _hypothesis_settings
+
+_hypothesis_settings.register_profile("suite", derandomize=True, database=None)
+_hypothesis_settings.register_profile("explore", derandomize=False)
+_hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
+
+
+def pytest_configure(config):
+    """One BLAS thread in each of pytest-xdist's workers: ``w`` workers on ``w`` cores, each with OpenBLAS's
+    thread per core, spin ``w * w`` threads on ``w`` cores (beside the labs' kernels). Measured on the 2-core
+    machine: a test of 201 x 201 norms and eigenvalues took 2.7 s alone and 34.5 s in the suite. The
+    product limits its own pools the same way (``ilc_control._blas``)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        from ilc_control._blas import single_blas_thread
+
+        single_blas_thread()
+
+
 @pytest.fixture(scope="session")
 def proc():
     """The case study (the injection-molding plant, tau = 4): the ``proc`` of every test module that
@@ -56,6 +78,9 @@ class _Labs:
     def __init__(self, tmp_path_factory):
         # the kernels use their inline backend, as in Jupyter: the suite's MPLBACKEND=Agg is not theirs
         self.env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+        # one BLAS thread in each kernel as in the workers (pytest_configure): read when numpy loads, which
+        # in a fresh kernel is after this
+        self.env["OPENBLAS_NUM_THREADS"] = "1"
         # pytest's factory makes its base folder lazily and not thread-safely (two lab threads asking at
         # once: FileExistsError on popen-gw0): made here, in the main thread, and the labs' folders in it
         # by tempfile, which is
