@@ -15,8 +15,8 @@ It then runs the range design on the kernel at every constant delay of the range
 delay per trial, and prints the RMS after 30 trials relative to trial 0 (the issue's target: at most
 5 %, no trial above trial 0), what certify over the range costs at radius 0.1 (the lifted small-gain
 test along the trial) and the largest radius that test holds at every delay; then the same for the
-direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay against
-``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
+direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay, its feasibility LMI and
+``objective="rate"`` as the indirect row's, against ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
 adaptive experiment (tau_range 2..8 at tau 4) on plants of every true delay 1..8, from the indirect and
 from the direct range law. ``--inner`` times ``design_inner_loop`` on a process with a range alone
 (Theorem 1 re-tuned over the range) against the nominal design.
@@ -88,6 +88,7 @@ def main():
                   f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0,"
                   f" trials to 1 % of the reference peak: {rd.delays[d]['trials_to_1pct']}")
         _random_trials(loop, rng[0], rng[1])
+        _profile_bound(wide, rd.law)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -113,17 +114,37 @@ def _random_trials(loop, lo, hi, draws=50):
           f" {draws}; max over trials 1..30 {max(worst):.3f} x trial 0")
 
 
+def _profile_bound(process, law):
+    """What any learnt profile of this loop can do under a delay unknown in each trial: the least-squares
+    profile over every delay of the range (the stacked ``G_d v = r``) and, averaged over the delays, the RMS
+    no profile goes below (the least-squares residual), relative to trial 0's (the reference's RMS)."""
+    from ilc_control.analysis.delay import setpoint_map
+
+    T, p = process.samples, process.n_outputs
+    r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)[p:]
+    Gs = [setpoint_map(process, law, d)[p:] for d in process.delays]
+    v = np.linalg.lstsq(np.vstack(Gs), np.tile(r, len(Gs)), rcond=None)[0]
+    per = [100 * np.linalg.norm(r - G @ v) / np.linalg.norm(r) for G in Gs]
+    mean = float(np.sqrt(np.mean(np.square(per))))
+    print(f"    any learnt profile of this loop: at least {mean:.2f} % of trial 0 averaged (RMS) over the delays;"
+          f" the least-squares one leaves {min(per):.2f}..{max(per):.2f} % at the delays {process.delays[0]}..{process.delays[-1]}")
+
+
 def _direct(proc, wide, repeat):
     """The direct law over the range: the paper's (66) certified over it, today's direct design at one delay
     against ``design_over_delays`` from the paper's direct gains, and the range law on the kernel."""
     paper = ilc.cases.paper_gains(2, "direct").with_tau(proc.tau)
     over = ilc.certify(wide, paper, radius=0.0)
     _, t_design = best(lambda: ilc.design_direct_ilc(proc), repeat)
+    # the like-for-like reference: the indirect row's (objective "rate", the fastest certified contraction,
+    # as the range design picks the fastest certified law); the feasibility LMI above is the paper's (66)
+    _, t_rate = best(lambda: ilc.design_direct_ilc(proc, objective="rate"), repeat)
     rd, t_range = best(lambda: ilc.design_over_delays(wide, ilc.cases.paper_gains(2, "direct")), repeat)
     print(f"  direct law: the paper's (66) over the range certified {over.certified} (at its own delay"
           f" {over.delays[proc.tau].certified}), witness delay {over.witness_delay}")
-    print(f"  direct design at one delay {t_design:7.3f} s (design_direct_ilc); over the range {t_range:7.3f} s"
-          f" {t_range / t_design:5.2f}x (target <= 10x); {rd.searched} candidate(s) certified, filter pole"
+    print(f"  direct design at one delay {t_design:7.3f} s (design_direct_ilc), {t_rate:7.3f} s (objective='rate');"
+          f" over the range {t_range:7.3f} s: {t_range / t_design:5.2f}x the first, {t_range / t_rate:5.2f}x the"
+          f" second (target <= 10x); {rd.searched} candidate(s) certified, filter pole"
           f" {rd.law.filter_pole}, lead {rd.law.error_lead}, design delay {rd.law.tau}, certified {rd.certificate.certified}")
     loop = ilc.DirectILCLoop(wide, rd.law)
     lo, hi = wide.delays[0], wide.delays[-1]
@@ -132,6 +153,7 @@ def _direct(proc, wide, repeat):
         print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
               f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
     _random_trials(loop, lo, hi)
+    _profile_bound(wide, rd.law)
     print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
 
 
