@@ -391,3 +391,41 @@ def test_heavy_noise_widens_the_interval_rather_than_lying(proc4):
     y = y + 0.5 * np.max(np.abs(y)) * np.random.default_rng(2).standard_normal(y.size)
     est = ilc.estimate_delay(u, y, proc4)
     assert est.interval[0] <= 5 <= est.interval[1] and est.interval[1] > est.interval[0]
+
+
+def test_a_breakdown_of_the_switched_lmi_is_retried_and_never_said_as_no_solution(proc4, monkeypatch):
+    # the switched LMI broken down (a stand-in raising as CVXOPT's 'unknown' does): retried in balanced,
+    # then Lyapunov coordinates, one change for every loop (one Lyapunov matrix for all); broken down
+    # every time, the verdict says so, and does not say the LMI has no solution
+    import ilc_control.analysis.certificates as certs
+
+    rng = dataclasses.replace(proc4, tau_range=(3, 5), delay_varies="sample")
+    direct = ilc.cases.paper_gains(2, "direct").with_tau(4)
+    real, calls = certs.switched_stability_lmi, []
+
+    def breaking(times):
+        def lmi(loops, radius, common=True):
+            calls.append(loops)
+            prog = real(loops, radius, common=common)
+            if len(calls) <= times:
+                def broken(**kwargs):
+                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
+                prog.solve = broken
+            return prog
+        return lmi
+
+    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(2))
+    cert = ilc.certify(rng, direct, radius=0, part="inner")
+    assert cert.certified and len(calls) == 3
+    # the loops moved together: the first loop's Lyapunov factor R for all, so that one Lyapunov matrix
+    # still serves every delay
+    from ilc_control.analysis.causal_lmis import _lyapunov_factor
+
+    R = _lyapunov_factor(calls[0][0].A)
+    for before, after in zip(calls[0], calls[2]):
+        np.testing.assert_allclose(after.A, R @ before.A @ np.linalg.inv(R), atol=1e-9 * np.abs(after.A).max())
+    calls.clear()
+    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(3))
+    broke = ilc.certify(rng, direct, radius=0, part="inner")
+    reason = broke.delays[4].reason
+    assert not broke.certified and "broke down" in reason and "has no solution" not in reason

@@ -21,10 +21,10 @@ import numpy as np
 from .._blas import blas_threads_limited
 from .._progress import long_running
 from .._validation import as_seed
-from ..exceptions import CertificateError, Status
+from ..exceptions import CertificateError, DesignError, NumericalFailureError, Status
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
-from .causal_lmis import _radius, _solve, solve_loop_lmi, switched_stability_lmi
+from .causal_lmis import _radius, solve_balanced, solve_loop_lmi, switched_stability_lmi
 from .delay import DelayVerdict, _profile_map, between_trials, lifted_radius, profile_maps, profile_samples
 from .delay_robust import lifted_small_gain
 from .robust import RobustCertificate, _certify_one, _learning, _measure, _prepare, destabilising_search
@@ -256,7 +256,14 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
     R = max(delays[-1], law.tau)
     ctrl = law.controller(process)
     loops = {d: natural_loop(process, ctrl, delay=d, register=R) for d in delays}
-    sol = _solve(switched_stability_lmi(list(loops.values()), r))
+    broke = False
+    try:
+        # one Lyapunov matrix for every delay's loop, on one state space: one change of coordinates for all
+        sol = solve_balanced(lambda ls: switched_stability_lmi(ls, r), list(loops.values()), shared=True)
+    except NumericalFailureError:
+        sol, broke = None, True
+    except DesignError:
+        sol = None
     inner_ok = sol is not None
     worst, seq = 0.0, None
     for n in (1, 2, 3):                         # every delay sequence of period n, at Delta = 0
@@ -278,8 +285,10 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
     if learning and inner_ok:
         sequence, reason = _sequences_along(process, law, seed)
     elif not inner_ok:
-        reason = ("the switched robust-stability LMI has no solution, and no periodic delay sequence up to three"
-                  " samples long destabilises the loop within the trial")
+        reason = (("the solver broke down on the switched robust-stability LMI (in balanced and Lyapunov"
+                   " coordinates too): not certified, which is not a proof that no certificate exists" if broke else
+                   "the switched robust-stability LMI has no solution")
+                  + ", and no periodic delay sequence up to three samples long destabilises the loop within the trial")
     if bad is not None:
         reason = f"the periodic delay sequence {list(bad)} destabilises the loop within the trial (rho {worst:.4f})"
     certified = bool(inner_ok and not learning)

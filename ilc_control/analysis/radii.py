@@ -28,7 +28,7 @@ from .._validation import as_positive_float, as_seed, as_tolerance
 from ..exceptions import InfeasibleDesignError, NumericalFailureError
 from ..laws.causal import uncertainty_of
 from ..lmi import LMIProgram
-from .causal_lmis import (S_CAP, _solve, robust_stability_lmi, stabilisability_radius_lmi, stability_radius_lmi,
+from .causal_lmis import (S_CAP, _solve, solve_loop_lmi, stabilisability_radius_lmi, stability_radius_lmi,
                           trial_lmi, trial_radius_lmi)
 from .robust import _learning, _measure, _prepare, _trial, destabilising_search
 
@@ -196,7 +196,9 @@ def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: s
     trial = _trial(process, law, model) if learning else None
 
     def holds(r: float) -> bool:
-        if _solve(robust_stability_lmi(loop, r)) is None:
+        # a breakdown retried in other coordinates (solve_loop_lmi): one that persists is "not certified at
+        # r", so the radius found is certified, perhaps short of the largest
+        if solve_loop_lmi(loop, r) is None:
             return False
         if trial is None:
             return True

@@ -27,7 +27,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import as_positive_float, as_tolerance
-from .causal_lmis import _solve, robust_stability_lmi, trial_lmi
+from .causal_lmis import _solve, solve_loop_lmi, trial_lmi
 from .radii import MAX_HALVINGS
 from .robust import _prepare, _trial
 
@@ -158,6 +158,6 @@ def _learning_trial(process: Any, law: Any, r: float, model: str) -> tuple | Non
     """The law's repetitive process, or None if the loop within a trial is not certified at ``r``."""
     if not hasattr(law, "learning_gains"):
         raise TypeError(f"gains: a learning law (IndirectLaw or DirectLaw) has a rate; got {type(law).__name__}")
-    if _solve(robust_stability_lmi(law.uncertain_loop(process, model, "natural"), r)) is None:
+    if solve_loop_lmi(law.uncertain_loop(process, model, "natural"), r) is None:
         return None
     return _trial(process, law, model)
