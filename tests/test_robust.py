@@ -223,3 +223,42 @@ def test_a_certificate_without_the_search_does_not_report_a_worst_rho():
     assert quick.to_dict()["worst_rho"] is None
     full = ilc.certify(proc, law)
     assert full.searched and f"worst rho found {full.worst_rho:.4f}" in repr(full) and full.worst_rho > 1
+
+
+def test_a_breakdown_of_the_lmi_along_the_trial_is_retried_in_coordinates_that_keep_its_blocks(monkeypatch):
+    # the 2D LMI (30) broken down (a stand-in raising as CVXOPT's 'unknown' does): retried balanced, then
+    # with each diagonal block of Xi0 in its own Lyapunov coordinates (a contraction there), the blocks
+    # S = diag(S_state, S_pass) kept; broken down every time: not certified, no exception
+    import ilc_control.analysis.causal_lmis as cl
+
+    proc = ilc.cases.injection_molding(tau=4)
+    law = ilc.cases.paper_gains(2, "indirect")
+    real, calls = cl.trial_lmi, []
+
+    def breaking(times):
+        def lmi(Xi0, E, H, n_state, radius, rate=1.0):
+            calls.append((Xi0, n_state))
+            prog = real(Xi0, E, H, n_state, radius, rate)
+            if len(calls) <= times:
+                def broken(**kwargs):
+                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
+                prog.solve = broken
+            return prog
+        return lmi
+
+    assert ilc.certify(proc, law, model="delay_free", search=False).trial
+    monkeypatch.setattr(cl, "trial_lmi", breaking(2))
+    cert = ilc.certify(proc, law, model="delay_free", search=False)
+    assert cert.certified and cert.trial and len(calls) == 3
+    (X0, ns), (X2, _) = calls[0], calls[2]
+    # the same 2D system: the state and pass blocks' spectra kept, each block now a contraction
+    for sl in (slice(0, ns), slice(ns, None)):
+        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(X2[sl, sl])),
+                                   np.sort_complex(np.linalg.eigvals(X0[sl, sl])), atol=1e-7)
+        assert np.linalg.norm(X2[sl, sl], 2) < 1
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(X2)), np.sort_complex(np.linalg.eigvals(X0)),
+                               atol=1e-7)
+    calls.clear()
+    monkeypatch.setattr(cl, "trial_lmi", breaking(3))
+    broke = ilc.certify(proc, law, model="delay_free", search=False)
+    assert not broke.certified and broke.trial is False and broke.inner and len(calls) == 3

@@ -13,7 +13,7 @@ from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "solve_trial_lmi", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -168,6 +168,46 @@ def trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radiu
     prog.positive("eps > 0", lambda v, o: v.eps * o.eye(1))
     prog.bound("S <= I", S, 1.0)
     return prog
+
+
+def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radius: float,
+                    rate: float = 1.0) -> Any:
+    """:func:`trial_lmi` solved, or None; a solver breakdown retried, as :func:`solve_balanced` does for a
+    loop, in coordinates that keep its block structure ``S = diag(S_state, S_pass)``: ``Xi0 -> T^-1 Xi0 T``,
+    ``E -> T^-1 E``, ``H -> H T`` with ``T`` block diagonal, first the balancing of ``Xi0`` (diagonal, powers
+    of 2), then ``diag(R_state, R_pass)^-1``, the Lyapunov factors of the two diagonal blocks (each stable
+    wherever the 2D system is)."""
+    def balancing() -> tuple[np.ndarray, np.ndarray]:
+        d = matrix_balance(Xi0, permute=False, separate=True)[1][0]
+        return np.diag(d), np.diag(1.0 / d)
+
+    def lyapunov() -> tuple[np.ndarray, np.ndarray] | None:
+        from scipy.linalg import block_diag
+
+        Rs = [_lyapunov_factor(Xi0[sl, sl]) for sl in (slice(0, n_state), slice(n_state, None))]
+        if any(R is None for R in Rs):
+            return None
+        R = block_diag(*Rs)
+        return np.linalg.inv(R), R
+
+    try:
+        return trial_lmi(Xi0, E, H, n_state, radius, rate).solve()
+    except NumericalFailureError:
+        pass
+    except DesignError:
+        return None
+    for make in (balancing, lyapunov):
+        pair = make()
+        if pair is None:
+            return None
+        T, Ti = pair
+        try:
+            return trial_lmi(Ti @ Xi0 @ T, Ti @ E, H @ T, n_state, radius, rate).solve()
+        except NumericalFailureError:
+            continue
+        except DesignError:
+            return None
+    return None
 
 
 # -- the radius programs: one SDP for the largest radius -----------------------------------------

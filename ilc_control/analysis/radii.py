@@ -28,8 +28,8 @@ from .._validation import as_positive_float, as_seed, as_tolerance
 from ..exceptions import InfeasibleDesignError, NumericalFailureError
 from ..laws.causal import uncertainty_of
 from ..lmi import LMIProgram
-from .causal_lmis import (S_CAP, _solve, solve_loop_lmi, stabilisability_radius_lmi, stability_radius_lmi,
-                          trial_lmi, trial_radius_lmi)
+from .causal_lmis import (S_CAP, _solve, solve_loop_lmi, solve_trial_lmi, stabilisability_radius_lmi,
+                          stability_radius_lmi, trial_radius_lmi)
 from .robust import _learning, _measure, _prepare, _trial, destabilising_search
 
 __all__ = ["certified_radius", "stabilisability_radius", "destabilising_radius", "radius_optimum",
@@ -203,7 +203,7 @@ def certified_radius(process: Any, gains: Any, *, model: str = "causal", part: s
         if trial is None:
             return True
         Xi0, E, H, n_state = trial
-        return _solve(trial_lmi(Xi0, E, H, n_state, r)) is not None
+        return solve_trial_lmi(Xi0, E, H, n_state, r) is not None
 
     t_opt: Optimum | str | None = None
     if trial is not None:

@@ -34,7 +34,7 @@ from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop
 from ..lmi.program import Certificate
 from ..laws.repetitive import trial_process
-from .causal_lmis import _radius, _solve, _trial_measure, solve_loop_lmi, trial_lmi
+from .causal_lmis import _radius, _trial_measure, solve_loop_lmi, solve_trial_lmi
 from .delay import DelayVerdict
 
 __all__ = ["RobustCertificate", "destabilising_search"]
@@ -212,7 +212,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
     learning = _learning(law, part)
     if learning:
         Xi0, E, H, ns = _trial(process, law, model)
-        tsol = _solve(trial_lmi(Xi0, E, H, ns, r)) if inner_ok else None
+        tsol = solve_trial_lmi(Xi0, E, H, ns, r) if inner_ok else None
         trial_ok = tsol is not None
         if tsol is not None:
             certs["stability along the trial"] = tsol.certificate
