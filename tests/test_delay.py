@@ -401,20 +401,10 @@ def test_a_breakdown_of_the_switched_lmi_is_retried_and_never_said_as_no_solutio
 
     rng = dataclasses.replace(proc4, tau_range=(3, 5), delay_varies="sample")
     direct = ilc.cases.paper_gains(2, "direct").with_tau(4)
+    from breakdowns import breaking
+
     real, calls = certs.switched_stability_lmi, []
-
-    def breaking(times):
-        def lmi(loops, radius, common=True):
-            calls.append(loops)
-            prog = real(loops, radius, common=common)
-            if len(calls) <= times:
-                def broken(**kwargs):
-                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
-                prog.solve = broken
-            return prog
-        return lmi
-
-    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(2))
+    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(real, calls, 2))
     cert = ilc.certify(rng, direct, radius=0, part="inner")
     assert cert.certified and len(calls) == 3
     # the loops moved together: the first loop's Lyapunov factor R for all, so that one Lyapunov matrix
@@ -425,7 +415,7 @@ def test_a_breakdown_of_the_switched_lmi_is_retried_and_never_said_as_no_solutio
     for before, after in zip(calls[0], calls[2]):
         np.testing.assert_allclose(after.A, R @ before.A @ np.linalg.inv(R), atol=1e-9 * np.abs(after.A).max())
     calls.clear()
-    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(3))
+    monkeypatch.setattr(certs, "switched_stability_lmi", breaking(real, calls, 3))
     broke = ilc.certify(rng, direct, radius=0, part="inner")
     reason = broke.delays[4].reason
     assert not broke.certified and "broke down" in reason and "has no solution" not in reason

@@ -129,31 +129,21 @@ def test_a_solver_breakdown_is_retried_balanced_then_said_as_a_breakdown(proc4, 
     # NumericalFailureError, never "infeasible"
     import ilc_control.design.inner_range as ir
 
+    from breakdowns import breaking
+
     real, calls = ir.switched_stability_lmi, []
-
-    def breaking(times):
-        def lmi(loops, radius, common=True):
-            calls.append(loops)
-            prog = real(loops, radius, common=common)
-            if len(calls) <= times:
-                def broken(**kwargs):
-                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
-                prog.solve = broken
-            return prog
-        return lmi
-
-    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(1))
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(real, calls, 1))
     d = ilc.design_inner_loop(proc4, radius=0.0)
     assert d.certificate.holds and len(calls) == 2
     assert not np.allclose(calls[1][0].A, calls[0][0].A)          # the retry ran on the balanced loops
     calls.clear()
-    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(2))
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(real, calls, 2))
     d = ilc.design_inner_loop(proc4, radius=0.0)
     assert d.certificate.holds and len(calls) == 3
     # the second retry ran in Lyapunov coordinates, where every vertex's A is a contraction
     assert all(np.linalg.norm(loop.A, 2) < 1 for loop in calls[2])
     assert not all(np.linalg.norm(loop.A, 2) < 1 for loop in calls[0])
     calls.clear()
-    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(3))
+    monkeypatch.setattr(ir, "switched_stability_lmi", breaking(real, calls, 3))
     with pytest.raises(ilc.NumericalFailureError):
         ilc.design_inner_loop(proc4, radius=0.0)

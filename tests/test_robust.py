@@ -233,21 +233,13 @@ def test_a_breakdown_of_the_lmi_along_the_trial_is_retried_in_coordinates_that_k
 
     proc = ilc.cases.injection_molding(tau=4)
     law = ilc.cases.paper_gains(2, "indirect")
-    real, calls = cl.trial_lmi, []
+    from breakdowns import breaking
 
-    def breaking(times):
-        def lmi(Xi0, E, H, n_state, radius, rate=1.0):
-            calls.append((Xi0, n_state))
-            prog = real(Xi0, E, H, n_state, radius, rate)
-            if len(calls) <= times:
-                def broken(**kwargs):
-                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
-                prog.solve = broken
-            return prog
-        return lmi
+    real, calls = cl.trial_lmi, []
+    record = lambda args: (args[0], args[3])     # Xi0, n_state
 
     assert ilc.certify(proc, law, model="delay_free", search=False).trial
-    monkeypatch.setattr(cl, "trial_lmi", breaking(2))
+    monkeypatch.setattr(cl, "trial_lmi", breaking(real, calls, 2, record))
     cert = ilc.certify(proc, law, model="delay_free", search=False)
     assert cert.certified and cert.trial and len(calls) == 3
     (X0, ns), (X2, _) = calls[0], calls[2]
@@ -259,6 +251,6 @@ def test_a_breakdown_of_the_lmi_along_the_trial_is_retried_in_coordinates_that_k
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(X2)), np.sort_complex(np.linalg.eigvals(X0)),
                                atol=1e-7)
     calls.clear()
-    monkeypatch.setattr(cl, "trial_lmi", breaking(3))
+    monkeypatch.setattr(cl, "trial_lmi", breaking(real, calls, 3, record))
     broke = ilc.certify(proc, law, model="delay_free", search=False)
     assert not broke.certified and broke.trial is False and broke.inner and len(calls) == 3
