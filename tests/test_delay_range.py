@@ -130,12 +130,38 @@ def test_the_range_design_meets_the_targets_on_every_delay(designs, varies):
 def test_the_range_design_on_a_delay_that_changes_between_trials(designs):
     # a random delay for each trial: the kernel is the recursion written out with that trial's G_d, and no
     # trial is above trial 0 (the issue's other target, RMS after 30 trials <= 5 % of trial 0's, is
-    # missed by a hair on this sequence: 12.54 of 247.9, 5.06 %; one profile cannot fit every delay)
+    # missed by a hair on this sequence: 12.54 of 247.9, 5.06 %: the law learns towards the last trial's
+    # delay, see the floor below)
     proc, rd = designs["trial"]
     seq = np.random.default_rng(5).integers(3, 7, size=31)
     rms = ilc.ILCLoop(proc, rd).run(31, delay=seq, keep="rms").rms
     np.testing.assert_allclose(rms, rms57(proc, by_hand(rd.law, proc, seq, 31)), rtol=1e-8)
     assert np.max(rms[1:]) <= rms[0]
+
+
+def test_the_floor_is_what_no_learnt_profile_goes_below(designs):
+    # the floor: the least-squares profile over every delay of the range; its mean square is the residual,
+    # written here by scipy's QR (not numpy's least squares), and the profile the kernel learnt at one delay,
+    # run once at every delay of the range, stays above it (as every profile must)
+    from scipy.linalg import qr
+
+    from ilc_control.analysis.delay import setpoint_map
+
+    proc, rd = designs["trial"]
+    T = proc.samples
+    r = np.asarray(proc.reference, dtype=float).reshape(-1)
+    A = np.vstack([setpoint_map(proc, rd.law, d)[1:] for d in range(3, 7)])
+    b = np.tile(r[1:], 4)
+    Qm, _ = qr(A, mode="economic")
+    residual = np.linalg.norm(b - Qm @ (Qm.T @ b))
+    floor = rd.floor["any_profile_at_least"]
+    assert floor == pytest.approx(residual / np.sqrt(4 * (T - 1)), rel=1e-6)
+    assert sorted(rd.floor["least_squares"]) == [3, 4, 5, 6]
+    assert min(rd.floor["least_squares"].values()) <= floor <= max(rd.floor["least_squares"].values())
+    for d0 in (3, 6):
+        after = [ilc.ILCLoop(proc, rd).run(31, delay=[d0] * 30 + [d], keep="rms").rms[30] for d in range(3, 7)]
+        assert np.sqrt(np.mean(np.square(after))) >= floor, d0
+    assert rd.to_dict()["floor"]["any_profile_at_least"] == floor
 
 
 def test_a_delay_changing_between_trials_past_one_norm(designs):

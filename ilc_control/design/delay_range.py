@@ -74,7 +74,11 @@ class RangeDesign:
     lifted map of the profile, ``rms`` after each of ``trials`` trials from rest (the lifted recursion,
     nominal plant, no disturbance), ``converged_rms`` (the error the filter leaves), ``trials_to_1pct``
     (the first trial below 1 % of the reference's peak; None if never in 200 trials); ``searched``: the
-    candidates judged.
+    candidates judged; ``floor``: what any learnt profile of this loop can do when each trial's delay is
+    unknown until it runs (RMS (57), as ``rms``): ``"least_squares"`` the error at each delay of the one
+    profile fitting every delay of the range at once (least squares), and ``"any_profile_at_least"`` its
+    mean square over the delays, below which no profile's goes. A law learns towards the delay of the last
+    trial, so under a delay drawn anew each trial it stays above this floor.
     """
 
     law: IndirectLaw | DirectLaw
@@ -83,10 +87,13 @@ class RangeDesign:
     trials: int
     searched: int
     elapsed: float = field(default=0.0, compare=False)
+    floor: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"law": self.law.to_dict(), "certified": self.certificate.certified, "trials": self.trials,
                 "searched": self.searched, "elapsed": self.elapsed,
+                "floor": {"any_profile_at_least": self.floor.get("any_profile_at_least"),
+                          "least_squares": {str(d): v for d, v in self.floor.get("least_squares", {}).items()}},
                 "delays": {str(d): {k: (list(v) if isinstance(v, np.ndarray) else v) for k, v in row.items()}
                            for d, row in self.delays.items()}}
 
@@ -203,7 +210,7 @@ def _first_certified(process: Any, ranked: list[Any], r: np.ndarray, trials: int
             continue
         rows = {d: _costs(maps[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
         return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
-                           elapsed=time.perf_counter() - t0)
+                           elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
     failing = "" if best_fail is None else (f"; the best candidate's {best_fail[2]} " + ", ".join(
         f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
     raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
@@ -277,6 +284,15 @@ def _zero_phase(X: np.ndarray, poles: tuple[float, ...], C: int) -> np.ndarray:
         fwd = lfilter([1.0 - q], [1.0, -q], X[..., cols], axis=1)
         out[..., cols] = lfilter([1.0 - q], [1.0, -q], fwd[:, ::-1], axis=1)[:, ::-1]
     return out
+
+
+def _profile_floor(Gd: dict[int, np.ndarray], r: np.ndarray, p: int) -> dict[str, Any]:
+    """:attr:`RangeDesign.floor`: the least-squares profile of the stacked ``G_d v = r`` over the samples
+    (57) counts, its RMS at each delay, and their mean square (the residual: no profile has less)."""
+    A = np.vstack([G[p:] for G in Gd.values()])
+    v = np.linalg.lstsq(A, np.tile(r[p:], len(Gd)), rcond=None)[0]
+    per = {d: _rms57(r - G @ v, p) for d, G in Gd.items()}
+    return {"any_profile_at_least": float(np.sqrt(np.mean(np.square(list(per.values()))))), "least_squares": per}
 
 
 def _rms57(e: np.ndarray, p: int) -> float:
