@@ -88,7 +88,7 @@ def main():
                   f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0,"
                   f" trials to 1 % of the reference peak: {rd.delays[d]['trials_to_1pct']}")
         _random_trials(loop, rng[0], rng[1])
-        _profile_bound(wide, rd.law)
+        _floor(wide, rd)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -114,20 +114,16 @@ def _random_trials(loop, lo, hi, draws=50):
           f" {draws}; max over trials 1..30 {max(worst):.3f} x trial 0")
 
 
-def _profile_bound(process, law):
-    """What any learnt profile of this loop can do under a delay unknown in each trial: the least-squares
-    profile over every delay of the range (the stacked ``G_d v = r``) and, averaged over the delays, the RMS
-    no profile goes below (the least-squares residual), relative to trial 0's (the reference's RMS)."""
-    from ilc_control.analysis.delay import setpoint_map
-
+def _floor(process, rd):
+    """What any learnt profile of the range design's loop can do under a delay unknown in each trial
+    (``RangeDesign.floor``), relative to trial 0's (the reference's RMS)."""
     T, p = process.samples, process.n_outputs
-    r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)[p:]
-    Gs = [setpoint_map(process, law, d)[p:] for d in process.delays]
-    v = np.linalg.lstsq(np.vstack(Gs), np.tile(r, len(Gs)), rcond=None)[0]
-    per = [100 * np.linalg.norm(r - G @ v) / np.linalg.norm(r) for G in Gs]
-    mean = float(np.sqrt(np.mean(np.square(per))))
-    print(f"    any learnt profile of this loop: at least {mean:.2f} % of trial 0 averaged (RMS) over the delays;"
-          f" the least-squares one leaves {min(per):.2f}..{max(per):.2f} % at the delays {process.delays[0]}..{process.delays[-1]}")
+    r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
+    ref = float(np.sqrt(np.sum(r[p:] ** 2) / (T - 1)))
+    per = [100 * v / ref for v in rd.floor["least_squares"].values()]
+    print(f"    any learnt profile of this loop: at least {100 * rd.floor['any_profile_at_least'] / ref:.2f} % of"
+          f" trial 0 averaged (RMS) over the delays; the least-squares one leaves {min(per):.2f}..{max(per):.2f} %"
+          f" at the delays {process.delays[0]}..{process.delays[-1]}")
 
 
 def _direct(proc, wide, repeat):
@@ -153,7 +149,7 @@ def _direct(proc, wide, repeat):
         print(f"    delay {d:>2}: RMS after 30 trials {rms[30]:7.3f} = {100 * rms[30] / rms[0]:5.2f} % of trial 0,"
               f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
     _random_trials(loop, lo, hi)
-    _profile_bound(wide, rd.law)
+    _floor(wide, rd)
     print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
 
 

@@ -102,25 +102,36 @@ def test_inner_designs_hold_their_certificate_or_fail_typed(outputs, seed):
     assert cert.certified and cert.destabilising is None and cert.worst_rho < 1
 
 
+def _certified_in_other_coordinates(seed):
+    """The 2 x 2 plant of ``seed``, its inner design and certify's verdict on it (both must hold), and the
+    designed loop."""
+    p = random_process(seed, tau=0, outputs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+        d = ilc.design_inner_loop(p, model="delay_free")
+        cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)
+    assert d.certificate.holds and cert.certified and cert.destabilising is None and cert.worst_rho < 1
+    return d, d.law.uncertain_loop(p, "delay_free", "natural")
+
+
+def _same_loop(loop, moved, rtol, atol):
+    """python-control's frequency responses of the two channels (d -> y, Delta's) equal in both coordinates."""
+    w = np.linspace(0.01, 3.1, 40)
+    for sys_a, sys_b in ((ct.ss(loop.A, loop.Bd, loop.C, 0, True), ct.ss(moved.A, moved.Bd, moved.C, 0, True)),
+                         (ct.ss(loop.A, loop.D0, loop.F, 0, True), ct.ss(moved.A, moved.D0, moved.F, 0, True))):
+        np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
+                                   rtol=rtol, atol=atol)
+
+
 def test_a_badly_conditioned_loop_is_certified_in_balanced_coordinates():
     # found by the property test above: a 2 x 2 plant whose designed loop has cond(A) = 1.9e8; the solver
     # broke down on certify's robust-stability LMI at every radius from 0.19 (here), and certify retries a
     # breakdown in the loop's balanced coordinates, an exact similarity (powers of 2)
     from ilc_control.analysis.causal_lmis import balanced
 
-    p = random_process(38404, tau=0, outputs=2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
-        d = ilc.design_inner_loop(p, model="delay_free")
-        cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)
-    assert d.certificate.holds and cert.certified and cert.destabilising is None and cert.worst_rho < 1
-    loop = d.law.uncertain_loop(p, "delay_free", "natural")
+    _, loop = _certified_in_other_coordinates(38404)
     b = balanced(loop)
-    w = np.linspace(0.01, 3.1, 40)
-    for sys_a, sys_b in ((ct.ss(loop.A, loop.Bd, loop.C, 0, True), ct.ss(b.A, b.Bd, b.C, 0, True)),
-                         (ct.ss(loop.A, loop.D0, loop.F, 0, True), ct.ss(b.A, b.D0, b.F, 0, True))):
-        np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
-                                   rtol=1e-9, atol=1e-12)
+    _same_loop(loop, b, rtol=1e-9, atol=1e-12)
     assert not np.allclose(b.A, loop.A)         # the coordinates did change
 
 
@@ -128,25 +139,15 @@ def test_a_loop_far_from_normal_is_certified_in_lyapunov_coordinates():
     # found by the property test above: a 2 x 2 plant whose designed loop has spectral radius 0.146 but
     # norm 466 (cond(A) = 2.4e10); the solver broke down at every radius, in balanced coordinates too. In
     # Lyapunov coordinates (A^T P A - P = -I, z' = R z) its A is a contraction, and certify holds
-    from ilc_control.analysis.causal_lmis import balanced, lyapunov_coordinates, robust_stability_lmi
+    from ilc_control.analysis.causal_lmis import balanced, lyapunov_coordinates
 
-    p = random_process(5996, tau=0, outputs=2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
-        d = ilc.design_inner_loop(p, model="delay_free")
-        cert = ilc.certify(p, d.law, radius=d.radius, model="delay_free", part="inner", search=True)
-    assert d.certificate.holds and cert.certified and cert.destabilising is None and cert.worst_rho < 1
-    loop = d.law.uncertain_loop(p, "delay_free", "natural")
-    for coords in (loop, balanced(loop)):       # the breakdown this test is about
-        with pytest.raises(ilc.NumericalFailureError):
-            robust_stability_lmi(coords, d.radius).solve()
+    _, loop = _certified_in_other_coordinates(5996)
+    # what broke the solver, in numbers that do not depend on it (whether a solve breaks down depends on
+    # the machine's floating point): far from normal, which a diagonal scaling does not mend
+    assert np.linalg.cond(loop.A) > 1e10 and np.linalg.cond(balanced(loop).A) > 1e9
     m = lyapunov_coordinates(loop)
     assert np.linalg.norm(loop.A, 2) > 400 and np.linalg.norm(m.A, 2) < 1
-    w = np.linspace(0.01, 3.1, 40)
-    for sys_a, sys_b in ((ct.ss(loop.A, loop.Bd, loop.C, 0, True), ct.ss(m.A, m.Bd, m.C, 0, True)),
-                         (ct.ss(loop.A, loop.D0, loop.F, 0, True), ct.ss(m.A, m.D0, m.F, 0, True))):
-        np.testing.assert_allclose(ct.frequency_response(sys_b, w).complex, ct.frequency_response(sys_a, w).complex,
-                                   rtol=1e-8, atol=1e-10)
+    _same_loop(loop, m, rtol=1e-8, atol=1e-10)
     # an unstable loop has no Lyapunov coordinates: nothing to move it into
     assert lyapunov_coordinates(dataclasses.replace(loop, A=2.0 * np.eye(loop.A.shape[0]))) is None
 

@@ -177,37 +177,43 @@ def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int,
     ``E -> T^-1 E``, ``H -> H T`` with ``T`` block diagonal, first the balancing of ``Xi0`` (diagonal, powers
     of 2), then ``diag(R_state, R_pass)^-1``, the Lyapunov factors of the two diagonal blocks (each stable
     wherever the 2D system is)."""
-    def balancing() -> tuple[np.ndarray, np.ndarray]:
-        d = matrix_balance(Xi0, permute=False, separate=True)[1][0]
-        return np.diag(d), np.diag(1.0 / d)
+    def moved(T: np.ndarray, Ti: np.ndarray) -> LMIProgram:
+        return trial_lmi(Ti @ Xi0 @ T, Ti @ E, H @ T, n_state, radius, rate)
 
-    def lyapunov() -> tuple[np.ndarray, np.ndarray] | None:
+    def balancing() -> LMIProgram:
+        d = matrix_balance(Xi0, permute=False, separate=True)[1][0]
+        return moved(np.diag(d), np.diag(1.0 / d))
+
+    def lyapunov() -> LMIProgram | None:
         from scipy.linalg import block_diag
 
         Rs = [_lyapunov_factor(Xi0[sl, sl]) for sl in (slice(0, n_state), slice(n_state, None))]
         if any(R is None for R in Rs):
             return None
         R = block_diag(*Rs)
-        return np.linalg.inv(R), R
+        return moved(np.linalg.inv(R), R)
 
     try:
-        return trial_lmi(Xi0, E, H, n_state, radius, rate).solve()
-    except NumericalFailureError:
-        pass
+        return _first_solution([lambda: trial_lmi(Xi0, E, H, n_state, radius, rate), balancing, lyapunov])
     except DesignError:
         return None
-    for make in (balancing, lyapunov):
-        pair = make()
-        if pair is None:
-            return None
-        T, Ti = pair
+
+
+def _first_solution(builds: list[Any], **kwargs: Any) -> Any:
+    """The solution of the first of ``builds`` (each gives the same program in other coordinates, or None
+    where there are none) whose solve does not break down; the last breakdown raised if every one does. An
+    infeasibility is raised at once: coordinates do not change it."""
+    failure: NumericalFailureError | None = None
+    for build in builds:
+        prog = build()
+        if prog is None:
+            break
         try:
-            return trial_lmi(Ti @ Xi0 @ T, Ti @ E, H @ T, n_state, radius, rate).solve()
-        except NumericalFailureError:
-            continue
-        except DesignError:
-            return None
-    return None
+            return prog.solve(**kwargs)
+        except NumericalFailureError as exc:
+            failure = exc
+    assert failure is not None          # the first build always gives a program
+    raise failure
 
 
 # -- the radius programs: one SDP for the largest radius -----------------------------------------
@@ -328,18 +334,16 @@ def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = Fal
     margin 2.3e-5. A loop that is far from normal is not helped by a diagonal scaling (another random
     2 x 2 plant: spectral radius 0.146, norm 466, condition number 2.4e10, 'unknown' at every radius,
     balanced too); :func:`lyapunov_coordinates` makes its ``A`` a contraction."""
-    try:
-        return build(loops).solve(**kwargs)
-    except NumericalFailureError:
+    def balancing() -> Any:
         scale = matrix_balance(loops[0].A, permute=False, separate=True)[1][0] if shared else None
-        try:
-            return build([balanced(loop, scale) for loop in loops]).solve(**kwargs)
-        except NumericalFailureError:
-            R = _lyapunov_factor(loops[0].A) if shared else None
-            moved = [lyapunov_coordinates(loop, R) for loop in loops]
-            if any(m is None for m in moved):
-                raise
-            return build(moved).solve(**kwargs)
+        return build([balanced(loop, scale) for loop in loops])
+
+    def lyapunov() -> Any:
+        R = _lyapunov_factor(loops[0].A) if shared else None
+        moved = [lyapunov_coordinates(loop, R) for loop in loops]
+        return None if any(m is None for m in moved) else build(moved)
+
+    return _first_solution([lambda: build(loops), balancing, lyapunov], **kwargs)
 
 
 #: the largest condition number of the change to Lyapunov coordinates: its rounding (about 1e-16 times
