@@ -254,3 +254,20 @@ def test_a_breakdown_of_the_lmi_along_the_trial_is_retried_in_coordinates_that_k
     monkeypatch.setattr(cl, "trial_lmi", breaking(real, calls, 3, record))
     broke = ilc.certify(proc, law, model="delay_free", search=False)
     assert not broke.certified and broke.trial is False and broke.inner and len(calls) == 3
+
+
+def test_a_certificate_without_the_level_gives_the_same_verdict_without_its_solves(procs):
+    # the adaptive switch and the range checks want the verdict only: level=False leaves out the
+    # H-infinity minimisation, and nothing else
+    law = ilc.design_direct_ilc(procs[4], disturbance="none", objective="nominal_rate").law
+    full = ilc.certify(procs[4], law, radius=0.0, search=False)
+    bare = ilc.certify(procs[4], law, radius=0.0, search=False, level=False)
+    assert full.certified and bare.certified and bare.margin == full.margin and bare.gamma is None
+    assert set(full.certificates) - set(bare.certificates) == {"H-infinity level"}
+    # the level left out is a real one: python-control's frequency response of the loop's d -> y stays
+    # below it (an upper bound certified by its LMI)
+    nominal = law.uncertain_loop(procs[4]).statespace(0.0)[0, 1]
+    peak = np.max(np.abs(ct.frequency_response(nominal, np.linspace(1e-4, np.pi, 4000)).complex))
+    assert peak <= full.gamma
+    with pytest.raises(TypeError, match="level: expected True or False, got 'no'"):
+        ilc.certify(procs[4], law, level="no")

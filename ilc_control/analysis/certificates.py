@@ -34,7 +34,7 @@ __all__ = ["certify"]
 
 @long_running("certify")
 def certify(process: Any, gains: Any, *, radius: float | None = None, model: str = "causal", part: str = "all",
-            search: bool = True, seed: int = 0) -> RobustCertificate:
+            search: bool = True, seed: int = 0, level: bool = True) -> RobustCertificate:
     """Certify a law on the loop that runs (default) or on the paper's delay-free model.
 
     Parameters
@@ -49,6 +49,11 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
         ``"inner"`` judges the loop within a trial alone (the inner loop of an indirect law).
     search : bool
         Also search for a destabilising constant Delta.
+    level : bool
+        Also the H-infinity level ``gamma`` at the law's own delay (default). False leaves it out
+        (``gamma`` None) where only the verdict is wanted: its minimisation is the certificate's
+        costliest part (8.5 s of 9.6 s for a direct law at tau = 11, where the solver needs three
+        coordinates to reach it).
 
     Returns
     -------
@@ -65,16 +70,17 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     t0 = time.perf_counter()
     law, r = _prepare(process, gains, radius, model, part)
     seed = as_seed("seed", seed)
-    if not isinstance(search, bool):
-        raise TypeError(f"search: expected True or False, got {search!r}")
+    for name, flag in (("search", search), ("level", level)):
+        if not isinstance(flag, bool):
+            raise TypeError(f"{name}: expected True or False, got {flag!r}")
     if model == "delay_free":
-        return _certify_one(process, law, r, model, part, search, seed, t0)
+        return _certify_one(process, law, r, model, part, search, seed, t0, level)
     tau_c = law.design_tau(process)
     filtered = getattr(law, "filtered", False)      # no 2D form: along the trial the lifted map
     if process.delays == (tau_c,) and not filtered:
-        cert = _certify_one(process, law, r, model, part, search, seed, t0)
+        cert = _certify_one(process, law, r, model, part, search, seed, t0, level)
         return dataclasses.replace(cert, law_tau=tau_c, delays={tau_c: _own_verdict(process, law, part, cert, tau_c)})
-    return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0)
+    return _certify_delays(process, law.with_tau(tau_c), r, part, search, seed, t0, level)
 
 
 _PD_HINT = (" (the PD law integrates the error into profile samples a delay does not reach; a learning filter"
@@ -129,7 +135,7 @@ def _verdict_of(cert: RobustCertificate, delay: int) -> DelayVerdict:
 
 
 def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, seed: int,
-                    t0: float) -> RobustCertificate:
+                    t0: float, level: bool = True) -> RobustCertificate:
     """Every plant delay of ``process.delays`` under the law's own controller (see :mod:`.delay`)."""
     tau_c = law.tau
     varies = process.delay_varies
@@ -145,7 +151,7 @@ def _certify_delays(process: Any, law: Any, r: float, part: str, search: bool, s
     for d in process.delays:
         proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
         if d == tau_c and not getattr(law, "filtered", False):
-            c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0)
+            c = _certify_one(proc_d, law, r, "causal", part, search, seed, t0, level)
             verdicts[d] = _own_verdict(proc_d, law, part, c, d)
             certs.update({f"{k} (delay {d})": v for k, v in c.certificates.items()})
             if c.certified and c.margin is not None:

@@ -63,7 +63,7 @@ def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies:
 
     def verdict(d: int) -> DelayVerdict:
         proc_d = dataclasses.replace(process, tau=d, tau_range=None, delay_varies="constant")
-        cert = certify(proc_d, base.with_tau(tau_c), radius=radius, part=part, seed=seed)
+        cert = certify(proc_d, base.with_tau(tau_c), radius=radius, part=part, seed=seed, level=False)
         return cert.delays[d]
 
     verdicts: dict[int, DelayVerdict] = {tau_c: verdict(tau_c)}
@@ -88,7 +88,7 @@ def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies:
         # shrink it from the side of the worse bound until that certificate holds
         while (lo, hi) != (tau_c, tau_c):
             rng = dataclasses.replace(process, tau=tau_c, tau_range=(lo, hi), delay_varies=varies)
-            if certify(rng, base.with_tau(tau_c), radius=radius, part=part, seed=seed).certified:
+            if certify(rng, base.with_tau(tau_c), radius=radius, part=part, seed=seed, level=False).certified:
                 break
             if hi - tau_c >= tau_c - lo:
                 hi -= 1

@@ -185,8 +185,9 @@ def _learning(law: Any, part: str) -> bool:
 
 
 def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search: bool, seed: int,
-                 t0: float) -> RobustCertificate:
-    """The law on a plant with the law's own delay (or on the paper's delay-free model)."""
+                 t0: float, level: bool = True) -> RobustCertificate:
+    """The law on a plant with the law's own delay (or on the paper's delay-free model); ``level`` False
+    leaves the H-infinity level out (``gamma`` None)."""
     loop = law.uncertain_loop(process, model, "natural")
     certs: dict[str, Certificate] = {}
     sol = solve_loop_lmi(loop, r)
@@ -195,6 +196,7 @@ def _certify_one(process: Any, law: Any, r: float, model: str, part: str, search
     gamma = None
     if inner_ok:
         certs["robust stability"] = sol.certificate
+    if inner_ok and level:
         with warnings.catch_warnings():
             # a minimum approached but not attained: the back-off solve still certifies its level
             warnings.simplefilter("ignore", InaccurateSolutionWarning)

@@ -40,7 +40,7 @@ def check_adaptable(process: Any, runtime: Runtime) -> None:
                         f" its scheme), got a {type(runtime.law).__name__}")
     if len(process.delays) < 2:
         raise ValueError(f"adapt_delay: the process states one delay ({process.tau}): give it tau_range=(lo, hi)")
-    cert = certify(process, runtime.law, radius=0.0, search=False)
+    cert = certify(process, runtime.law, radius=0.0, search=False, level=False)
     if not cert.certified:
         bad = sorted(d for d, v in cert.delays.items() if not v.certified)
         raise ValueError(f"adapt_delay: the law the experiment starts with must be certified over the process's"
@@ -81,7 +81,7 @@ def switch_law(process: Any, runtime: Runtime, issued: np.ndarray, measured: np.
             law = design_indirect_ilc(proc_d, inner, objective="nominal_rate").law
     except DesignError as exc:
         return None, {"reason": f"no law designed for delay {d}: {exc}", "interval": [lo, hi]}
-    cert = certify(proc_d, law, radius=0.0, search=False)
+    cert = certify(proc_d, law, radius=0.0, search=False, level=False)
     if not cert.certified:
         return None, {"reason": f"the law designed for delay {d} is not certified there", "interval": [lo, hi]}
     fresh = Runtime(law, process, u_min=runtime.u_min, u_max=runtime.u_max, feedback_trial0=runtime.feedback_trial0)

@@ -101,7 +101,7 @@ def covers_the_range(name: str, process: Any, law: Any, radius: float) -> None:
     why = " (its loop within the trial is unstable there)" if bad else ""
     if not bad:
         part = "all" if isinstance(law, (IndirectLaw, DirectLaw)) else "inner"
-        cert = certify(process, law, radius=radius, part=part, search=False)
+        cert = certify(process, law, radius=radius, part=part, search=False, level=False)
         if cert.certified:
             return
         bad = sorted(d for d, v in cert.delays.items() if not v.certified)

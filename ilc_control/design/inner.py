@@ -177,7 +177,8 @@ def _over_the_range(process: BatchProcess, nominal: Design) -> Design:
     # a loop unstable at some delay of the range is not covered: the certificate (seconds at tau = 10) only
     # for a law that may be
     if (not unstable_delays(process, nominal.law)
-            and certify(process, nominal.law, radius=nominal.radius, part="inner", search=False).certified):
+            and certify(process, nominal.law, radius=nominal.radius, part="inner", search=False,
+                        level=False).certified):
         return nominal
     return range_inner_loop(process, nominal, nominal.radius)
 

@@ -1,5 +1,4 @@
-"""Every gain of a learning law at once, for the largest certified radius or the fastest certified rate:
-alternating convex steps.
+"""Every gain of a learning law at once, for the largest certified radius or the fastest rate: convex steps.
 
 The certificate of a law on the loop that runs (:func:`~ilc_control.certify`) has two Lyapunov
 matrices: ``P`` for robust stability within a trial, ``S = diag(S_state, S_pass)`` for stability
@@ -391,7 +390,8 @@ def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iteration
         else:
             rate = min(1.0, rate + goal.tol)
         sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
-    checks = {"certified at the radius (certify's LMIs)": certify(process, law, radius=r, search=False).certified}
+    cert = certify(process, law, radius=r, search=False, level=False)
+    checks = {"certified at the radius (certify's LMIs)": cert.certified}
     measures = {"iterations": float(iterations)}
     if goal.objective == "rate":
         measures["rate"] = rate

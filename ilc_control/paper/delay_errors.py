@@ -124,7 +124,7 @@ def range_key(tau: int, kind: str) -> str:
 
 def range_tasks(trials: int, *, quick: bool, adaptive: bool = False) -> list[tuple[str, Any]]:
     """The range-robust laws' rows as a pool's tasks (none in a quick run: four range designs, about 14 s of
-    a worker), and with ``adaptive`` the adaptive experiment's (about 50 s of a worker at tau 4, 110 s at
+    a worker), and with ``adaptive`` the adaptive experiment's (about 23 s of a worker at tau 4, 45 s at
     tau 10)."""
     tasks = [] if quick else [(f"range-robust {kind} law, tau = {tau}", partial(range_row, tau, trials, kind))
                               for tau in RANGES for kind in RANGE_GAINS]

@@ -144,7 +144,7 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
 
     ``adaptive``: also run the adaptive experiment (``Experiment(..., adapt_delay=True)``) on a plant of every
-    true delay of fig. 18, drawn there beside the paper's laws and the range laws (about two minutes more).
+    true delay of fig. 18, drawn there beside the paper's laws and the range laws (about 45 s more on two cores).
 
     ``workers``: processes that compute the certified-radius table and the radius map (the
     radii, most of the time) while this one simulates and draws; default every core this
