@@ -409,7 +409,7 @@ def test_a_breakdown_of_the_switched_lmi_is_retried_and_never_said_as_no_solutio
     assert cert.certified and len(calls) == 3
     # the loops moved together: the first loop's Lyapunov factor R for all, so that one Lyapunov matrix
     # still serves every delay
-    from ilc_control.analysis.causal_lmis import _lyapunov_factor
+    from ilc_control.analysis.coordinates import _lyapunov_factor
 
     R = _lyapunov_factor(calls[0][0].A)
     for before, after in zip(calls[0], calls[2]):

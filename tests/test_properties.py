@@ -127,7 +127,7 @@ def test_a_badly_conditioned_loop_is_certified_in_balanced_coordinates():
     # found by the property test above: a 2 x 2 plant whose designed loop has cond(A) = 1.9e8; the solver
     # broke down on certify's robust-stability LMI at every radius from 0.19 (here), and certify retries a
     # breakdown in the loop's balanced coordinates, an exact similarity (powers of 2)
-    from ilc_control.analysis.causal_lmis import balanced
+    from ilc_control.analysis.coordinates import balanced
 
     _, loop = _certified_in_other_coordinates(38404)
     b = balanced(loop)
@@ -139,7 +139,7 @@ def test_a_loop_far_from_normal_is_certified_in_lyapunov_coordinates():
     # found by the property test above: a 2 x 2 plant whose designed loop has spectral radius 0.146 but
     # norm 466 (cond(A) = 2.4e10); the solver broke down at every radius, in balanced coordinates too. In
     # Lyapunov coordinates (A^T P A - P = -I, z' = R z) its A is a contraction, and certify holds
-    from ilc_control.analysis.causal_lmis import balanced, lyapunov_coordinates
+    from ilc_control.analysis.coordinates import balanced, lyapunov_coordinates
 
     _, loop = _certified_in_other_coordinates(5996)
     # what broke the solver, in numbers that do not depend on it (whether a solve breaks down depends on

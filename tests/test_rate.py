@@ -224,3 +224,32 @@ def test_one_objective_vocabulary_names_what_each_design_accepts(inner):
     with pytest.raises(ValueError, match=r"expected one of 'feasible', 'rate', 'nominal_rate', 'radius' for the"
                                          r" learning designs, got 'fast'"):
         ilc.design_indirect_ilc(proc, inner, objective="fast")
+
+
+def test_a_rate_whose_solves_break_down_is_found_in_other_coordinates_and_its_constant_still_bounds(proc01,
+                                                                                                 monkeypatch):
+    # every solve of (30) as posed breaks down (a stand-in): the bisection's solves are retried in balanced
+    # coordinates, which keep S = diag(S_state, S_pass); S is mapped back to the coordinates posed, so the
+    # constant the rate carries is the posed error's
+    import ilc_control.analysis.causal_lmis as cl
+    from breakdowns import breaking
+    from ilc_control.analysis.robust import _trial
+
+    gains = ilc.cases.paper_gains(1, "indirect")
+    Xi0, E, H, ns = _trial(proc01, gains, "causal")
+    plain = ilc.certified_rate(proc01, gains, tol=1e-2)
+    calls = []
+    monkeypatch.setattr(cl, "trial_lmi", breaking(cl.trial_lmi, calls, 0,
+                                                  when=lambda args: np.array_equal(args[0], Xi0)))
+    moved = ilc.certified_rate(proc01, gains, tol=1e-2)
+    assert len(calls) >= 2 * 7 and moved.certified and abs(moved.rate - plain.rate) <= 1e-2
+    ratios = _rms_ratios(proc01, gains)
+    assert np.all(ratios <= moved.constant * moved.rate ** np.arange(1, ratios.shape[1] + 1) * (1 + 1e-9))
+    # the mapped S satisfies (30) on the posed Xi0, checked here by numpy (radius 0: the nominal term)
+    sol = cl.solve_trial_lmi(Xi0, E, H, ns, 0.0, rate=moved.rate)
+    S = np.block([[sol.values["S1"], np.zeros((ns, Xi0.shape[0] - ns))],
+                  [np.zeros((Xi0.shape[0] - ns, ns)), sol.values["S2"]]])
+    target = S.copy()
+    target[ns:, ns:] *= moved.rate ** 2
+    assert np.max(np.linalg.eigvalsh(Xi0.T @ S @ Xi0 - target)) < 0
+    assert np.min(np.linalg.eigvalsh(S)) > 0

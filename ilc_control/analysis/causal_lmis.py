@@ -11,6 +11,7 @@ from scipy.linalg import matrix_balance
 from ..exceptions import DesignError, NumericalFailureError
 from ..laws.causal import UncertainLoop
 from ..lmi import LMIProgram
+from .coordinates import _lyapunov_factor, balanced, lyapunov_coordinates
 from .stability import analyse_xi
 
 __all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "solve_trial_lmi", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
@@ -176,8 +177,12 @@ def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int,
     loop, in coordinates that keep its block structure ``S = diag(S_state, S_pass)``: ``Xi0 -> T^-1 Xi0 T``,
     ``E -> T^-1 E``, ``H -> H T`` with ``T`` block diagonal, first the balancing of ``Xi0`` (diagonal, powers
     of 2), then ``diag(R_state, R_pass)^-1``, the Lyapunov factors of the two diagonal blocks (each stable
-    wherever the 2D system is)."""
+    wherever the 2D system is). ``S1``, ``S2`` are returned in the coordinates posed (``T^-T S' T^-1``, a
+    congruence: the LMI holds there as in the coordinates solved), which the rate's constant reads."""
+    posed: list[np.ndarray] = []            # T^-1 of the last program built: the one solved
+
     def moved(T: np.ndarray, Ti: np.ndarray) -> LMIProgram:
+        posed.append(Ti)
         return trial_lmi(Ti @ Xi0 @ T, Ti @ E, H @ T, n_state, radius, rate)
 
     def balancing() -> LMIProgram:
@@ -194,9 +199,16 @@ def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int,
         return moved(np.linalg.inv(R), R)
 
     try:
-        return _first_solution([lambda: trial_lmi(Xi0, E, H, n_state, radius, rate), balancing, lyapunov])
+        sol = _first_solution([lambda: trial_lmi(Xi0, E, H, n_state, radius, rate), balancing, lyapunov])
     except DesignError:
         return None
+    if not posed:
+        return sol
+    values = dict(sol.values)
+    for name, sl in (("S1", slice(0, n_state)), ("S2", slice(n_state, None))):
+        Ti = posed[-1][sl, sl]
+        values[name] = Ti.T @ sol.values[name] @ Ti
+    return dataclasses.replace(sol, values=values)
 
 
 def _first_solution(builds: list[Any], **kwargs: Any) -> Any:
@@ -344,48 +356,3 @@ def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = Fal
         return None if any(m is None for m in moved) else build(moved)
 
     return _first_solution([lambda: build(loops), balancing, lyapunov], **kwargs)
-
-
-#: the largest condition number of the change to Lyapunov coordinates: its rounding (about 1e-16 times
-#: this, relative) stays far below the certificates' margin (1e-7 absolute on entries of order one)
-LYAPUNOV_COND = 1e6
-
-
-def _lyapunov_factor(A: np.ndarray) -> np.ndarray | None:
-    """``R`` upper triangular with ``R^T R = P``, ``A^T P A - P = -I``; None if ``A`` is not stable or ``R``
-    too badly conditioned to move a loop exactly enough."""
-    from scipy.linalg import cholesky, solve_discrete_lyapunov
-
-    if _radius(A) >= 1:
-        return None
-    P = solve_discrete_lyapunov(A.T, np.eye(A.shape[0]))
-    try:
-        R = cholesky((P + P.T) / 2, lower=False)
-    except np.linalg.LinAlgError:
-        return None
-    return R if np.isfinite(R).all() and np.linalg.cond(R) <= LYAPUNOV_COND else None
-
-
-def lyapunov_coordinates(loop: UncertainLoop, R: np.ndarray | None = None) -> UncertainLoop | None:
-    """The loop in the coordinates ``z' = R z``, ``R^T R = P`` the nominal Lyapunov matrix
-    (``A^T P A - P = -I``), or the given ``R``: there ``A' = R A R^-1`` has norm below 1, however far ``A``
-    is from normal. None where the nominal loop is not stable (no such ``P``) or ``R`` has a condition
-    number above :data:`LYAPUNOV_COND`."""
-    R = _lyapunov_factor(loop.A) if R is None else R
-    if R is None:
-        return None
-
-    def right(M: np.ndarray) -> np.ndarray:          # M R^-1, by a triangular solve
-        return np.linalg.solve(R.T, M.T).T
-
-    return dataclasses.replace(loop, A=right(R @ loop.A), Bw=R @ loop.Bw, Bd=R @ loop.Bd, C=right(loop.C),
-                               D0=R @ loop.D0, F=right(loop.F), Cv=right(loop.Cv))
-
-
-def balanced(loop: UncertainLoop, scale: np.ndarray | None = None) -> UncertainLoop:
-    """The same loop in the coordinates ``z = T z'``, ``T = diag(s)`` the balancing of ``A`` (powers of 2), or
-    ``s = scale`` (one scaling for the loops of one state space)."""
-    s = matrix_balance(loop.A, permute=False, separate=True)[1][0] if scale is None else np.asarray(scale)
-    Ti = (1.0 / s)[:, None]
-    return dataclasses.replace(loop, A=Ti * loop.A * s, Bw=Ti * loop.Bw, Bd=Ti * loop.Bd, C=loop.C * s,
-                               D0=Ti * loop.D0, F=loop.F * s, Cv=loop.Cv * s)

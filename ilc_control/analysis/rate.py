@@ -27,7 +27,7 @@ import numpy as np
 
 from .._progress import long_running
 from .._validation import as_positive_float, as_tolerance
-from .causal_lmis import _solve, solve_loop_lmi, trial_lmi
+from .causal_lmis import solve_loop_lmi, solve_trial_lmi
 from .radii import MAX_HALVINGS
 from .robust import _prepare, _trial
 
@@ -127,7 +127,7 @@ def certified_rate(process: Any, gains: Any, *, radius: float | None = None, mod
     law, r = _prepare(process, gains, radius, model, "all")
     tol = as_tolerance("tol", tol)
     trial = _learning_trial(process, law, r, model)
-    found = None if trial is None else rate_bisection(lambda lam: _solve(_rate_lmi(trial, r, lam)), tol)
+    found = None if trial is None else rate_bisection(lambda lam: _rate_solution(trial, r, lam), tol)
     if found is None:
         return Rate(None, float("inf"), r, tol)
     lam, sol = found
@@ -143,15 +143,17 @@ def rate_certificate(process: Any, gains: Any, rate: float, *, radius: float | N
     if lam > 1:
         raise ValueError(f"rate: expected a rate in (0, 1], got {rate!r}")
     trial = _learning_trial(process, law, r, model)
-    sol = None if trial is None else _solve(_rate_lmi(trial, r, lam))
+    sol = None if trial is None else _rate_solution(trial, r, lam)
     if sol is None:
         return Rate(None, float("inf"), r, 0.0)
     return Rate(lam, _pass_constant(sol.values["S2"]), r, 0.0)
 
 
-def _rate_lmi(trial: tuple, radius: float, lam: float) -> Any:
+def _rate_solution(trial: tuple, radius: float, lam: float) -> Any:
+    """(30) at rate ``lam`` solved (a breakdown retried in other coordinates), ``S2`` in the coordinates of
+    ``trial``, or None."""
     Xi0, E, H, n_state = trial
-    return trial_lmi(Xi0, E, H, n_state, radius, rate=lam)
+    return solve_trial_lmi(Xi0, E, H, n_state, radius, rate=lam)
 
 
 def _learning_trial(process: Any, law: Any, r: float, model: str) -> tuple | None:
