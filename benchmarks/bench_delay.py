@@ -89,6 +89,7 @@ def main():
                   f" trials to 1 % of the reference peak: {rd.delays[d]['trials_to_1pct']}")
         _random_trials(loop, rng[0], rng[1])
         _floor(wide, rd)
+        _falling_gain(wide, rd)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -126,6 +127,58 @@ def _floor(process, rd):
           f" at the delays {process.delays[0]}..{process.delays[-1]}")
 
 
+def _falling_gain(process, rd, draws=50):
+    """What two other learning rules would do on the range law's loop, by the lifted recursion on the same
+    sequences as :func:`_random_trials`: a learning gain that falls from trial to trial (the filtered update
+    relaxed, ``v <- (1 - g_k) v + g_k Q (v + Lambda e)``), whose profile settles where the mean of the delays'
+    maps is inverted; and the best profile for the delays seen so far, each trial's delay known once it ran
+    (least squares over the trials run, or over the distinct delays seen, each counted once: the band's
+    profile of ``RangeDesign.floor`` once every delay has run). None is built in the toolbox: this measures
+    whether they would reach 5 % on every sequence."""
+    from ilc_control.analysis.delay import filter_matrix, setpoint_map, update_matrix
+
+    T, p, delays = process.samples, process.n_outputs, process.delays
+    r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
+    G = {d: setpoint_map(process, rd.law, d) for d in delays}
+    Lam, Q = update_matrix(rd.law, T, p), filter_matrix(rd.law, T, p)
+    I = np.eye(T * p)
+
+    def rms(e):
+        return float(np.sqrt(np.sum(e[p:] ** 2) / (T - 1)))
+
+    mean = sum(G.values()) / len(G)
+    v_mean = np.linalg.solve(I - Q @ (I - Lam @ mean), Q @ Lam @ r)
+    at = ", ".join(f"{100 * rms(r - G[d] @ v_mean) / rms(r):.2f} %" for d in delays)
+    print(f"    a falling gain settles at the profile inverting the mean map: {at} at the delays"
+          f" {delays[0]}..{delays[-1]}")
+    seqs = [np.random.default_rng(seed).integers(delays[0], delays[-1] + 1, size=31) for seed in range(draws)]
+    rules = {"the law as built (lifted)": lambda k: 1.0, "gain 1 / (1 + k / 5)": lambda k: 1.0 / (1 + k / 5),
+             "gain 1 / (1 + k / 10)": lambda k: 1.0 / (1 + k / 10)}
+    for name, gain in rules.items():
+        final = []
+        for seq in seqs:
+            v = np.zeros(T * p)
+            for k, d in enumerate(seq[:30]):
+                v = (1 - gain(k)) * v + gain(k) * (Q @ (v + Lam @ (r - G[d] @ v)))
+            final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
+        _print_draws(f"{name:<26}", np.array(final))
+    rows = {d: G[d][p:] for d in delays}
+    for name, seen in (("the delays seen, known    ", lambda seq: list(seq[:30])),
+                       ("each delay seen once      ", lambda seq: sorted(set(seq[:30].tolist())))):
+        final = []
+        for seq in seqs:
+            # the least-squares profile of the trials run (stacked), the next trial's error at its delay
+            A = np.vstack([rows[d] for d in seen(seq)])
+            v = np.linalg.lstsq(A, np.tile(r[p:], A.shape[0] // rows[delays[0]].shape[0]), rcond=None)[0]
+            final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
+        _print_draws(name, np.array(final))
+
+
+def _print_draws(name, final):
+    print(f"      {name} RMS after 30 trials {final.min():.2f} / {np.median(final):.2f} / {final.max():.2f} %,"
+          f" at most 5 % in {int(np.sum(final <= 5))} of {final.size}")
+
+
 def _direct(proc, wide, repeat):
     """The direct law over the range: the paper's (66) certified over it, today's direct design at one delay
     against ``design_over_delays`` from the paper's direct gains, and the range law on the kernel."""
@@ -150,6 +203,7 @@ def _direct(proc, wide, repeat):
               f" max over trials 1..30 {np.max(rms[1:]) / rms[0]:.3f} x trial 0")
     _random_trials(loop, lo, hi)
     _floor(wide, rd)
+    _falling_gain(wide, rd)
     print(f"    the small-gain test along the trial holds to radius {_largest_radius(wide, rd.law):.3f} at every delay")
 
 
