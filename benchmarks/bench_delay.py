@@ -172,6 +172,19 @@ def _falling_gain(process, rd, draws=50):
             v = np.linalg.lstsq(A, np.tile(r[p:], A.shape[0] // rows[delays[0]].shape[0]), rcond=None)[0]
             final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
         _print_draws(name, np.array(final))
+    # the same with white noise of 1 % of the reference's peak on every measured output: each delay's target
+    # r - e + G_d v (its error as measured, what the profile did removed) averaged over the trials it ran
+    noise, rs, final = 0.01 * float(np.max(np.abs(r))), np.random.default_rng(0), []
+    for seq in seqs:
+        target, v = {}, np.zeros(T * p)
+        for d in seq[:30]:
+            e = r - (G[d] @ v + noise * rs.standard_normal(T * p))
+            target[d] = e + G[d] @ v if d not in target else 0.5 * (target[d] + e + G[d] @ v)
+            seen = sorted(target)
+            v = np.linalg.lstsq(np.vstack([rows[x] for x in seen]), np.concatenate([target[x][p:] for x in seen]),
+                                rcond=None)[0]
+        final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
+    _print_draws("each seen once, 1 % noise ", np.array(final))
 
 
 def _print_draws(name, final):
