@@ -106,7 +106,8 @@ def _certify(args):
         law = _saved_law(args.law)
     else:
         law = cases.paper_gains(args.case, args.kind).with_tau(proc.tau)
-    cert = certify(proc, law, radius=args.radius)
+    # the H-infinity level only when asked: it is the certificate's costliest part (most of 5 s at tau 10)
+    cert = certify(proc, law, radius=args.radius, level=args.level)
     tau_c = law.design_tau(proc)
     print(f"{type(law).__name__} designed for delay {tau_c} on {proc.name or 'the process'}, radius {cert.radius:g}:"
           f" {'CERTIFIED' if cert.certified else 'NOT certified'}")
@@ -115,6 +116,9 @@ def _certify(args):
               f"  ({v.how}){'  ' + v.reason if v.reason else ''}")
     if cert.margin is not None:
         print(f"  margin of the certificate: {cert.margin:.3g}")
+    if args.level:
+        print("  H-infinity level d -> y at the law's delay: " + (f"{cert.gamma:.6g}" if cert.gamma is not None else
+                                                                  "none certified"))
     if cert.destabilising is not None:
         print(f"  destabilising witness: Delta = {np.round(cert.destabilising, 4).tolist()}"
               + (f" at delay {cert.witness_delay}" if cert.witness_delay is not None else ""))
@@ -331,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     cer.add_argument("--varies", choices=("constant", "trial", "sample"), default="constant",
                      help="with --tau-range: how the delay varies (default constant)")
     cer.add_argument("--no-margin", action="store_true", help="do not search the delay margin")
+    cer.add_argument("--level", action="store_true",
+                     help="also certify and print the H-infinity level from the disturbance to the output (slower)")
     cer.set_defaults(func=_certify)
     comp = sub.add_parser("compile", help="compile the simulation kernels into numba's cache (once per install:"
                                          " later processes start at once)")

@@ -5,6 +5,7 @@ import dataclasses
 import json
 import sys
 
+import control as ct
 import numpy as np
 import pytest
 
@@ -61,7 +62,15 @@ def test_certify_on_the_command_line(tmp_path, capsys):
     lpath.write_text(json.dumps(law.to_dict()))
     assert main(["certify", "--process", str(ppath), "--law", str(lpath), "--radius", "0"]) == 0
     out = capsys.readouterr().out
-    assert "CERTIFIED" in out and "delay margin: 4..4" in out
+    assert "CERTIFIED" in out and "delay margin: 4..4" in out and "H-infinity" not in out
+    # the level only when asked, the library's own (python-control's peak of d -> y lies under it)
+    assert main(["certify", "--process", str(ppath), "--law", str(lpath), "--radius", "0", "--no-margin",
+                 "--level"]) == 0
+    printed = float(capsys.readouterr().out.split("H-infinity level d -> y at the law's delay: ")[1].split()[0])
+    gamma = ilc.certify(proc, law, radius=0.0).gamma
+    assert printed == pytest.approx(gamma, rel=1e-5)
+    nominal = law.uncertain_loop(proc).statespace(0.0)[0, 1]
+    assert np.max(np.abs(ct.frequency_response(nominal, np.linspace(1e-4, np.pi, 2000)).complex)) <= printed
     # over a range the same law is not (the loop within the trial is unstable one sample off): exit 1
     assert main(["certify", "--process", str(ppath), "--law", str(lpath), "--radius", "0", "--tau-range", "3:5",
                  "--no-margin"]) == 1
