@@ -13,7 +13,9 @@ Run by hand: ``python benchmarks/bench_delay.py [--repeat 3]``. On the paper's p
 
 It then runs the range design on the kernel at every constant delay of the range and on a random
 delay per trial, and prints the RMS after 30 trials relative to trial 0 (the issue's target: at most
-5 %, no trial above trial 0), what certify over the range costs at radius 0.1 (the lifted small-gain
+5 %, no trial above trial 0), what other learning rules would do on the same random sequences (a falling
+gain; the delays seen, each trial's delay known; each delay seen counted once, also under 1 % output
+noise: the lifted recursion, none of them built), what certify over the range costs at radius 0.1 (the lifted small-gain
 test along the trial) and the largest radius that test holds at every delay; then the same for the
 direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay, its feasibility LMI and
 ``objective="rate"`` as the indirect row's, against ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
