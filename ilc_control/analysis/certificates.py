@@ -52,8 +52,7 @@ def certify(process: Any, gains: Any, *, radius: float | None = None, model: str
     level : bool
         Also the H-infinity level ``gamma`` at the law's own delay (default). False leaves it out
         (``gamma`` None) where only the verdict is wanted: its minimisation is the certificate's
-        costliest part (8.5 s of 9.6 s for a direct law at tau = 11, where the solver needs three
-        coordinates to reach it).
+        costliest part (a direct law at tau = 11: 8.9 s with it, 0.21 s without).
 
     Returns
     -------
