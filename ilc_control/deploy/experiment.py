@@ -38,6 +38,7 @@ from .watchdog import Watched
 from .runtime import Runtime
 from .store import append_record, experiment_identity, read_store
 from .adapt import check_adaptable, switch_law
+from .per_delay import per_delay_learning
 from .cycles import check_cycle_plant, cycle_trial
 from .watch import DelayFlag, DelayWatch
 
@@ -90,6 +91,10 @@ class Experiment:
         Start with ``law`` (certified over the process's ``tau_range``), estimate the plant's delay
         from the first trial with commands, then run a law designed and certified for that delay
         (:mod:`ilc_control.deploy.adapt`); the switch is in :attr:`switch` and the store.
+    learn_per_delay : bool
+        A delay that changes from trial to trial: the set-point learnt per delay, each trial's delay
+        estimated from its records (:mod:`ilc_control.deploy.per_delay`; an indirect law certified
+        within the trial over the process's ``tau_range``).
     step_timeout : float, optional
         Seconds the plant has to answer each ``reset()`` and ``step(u)`` (a rig that stops answering):
         its calls then run in a worker thread, and one that does not answer in time aborts the trial
@@ -111,7 +116,7 @@ class Experiment:
                  store: str | Path | None = None, contains_delay: bool = False, u_offset: Any = None,
                  y_offset: Any = None, x0: Any = None, params: dict | None = None, u_min: Any = None,
                  u_max: Any = None, feedback_trial0: bool = False, watch_delay: str | None = None,
-                 adapt_delay: bool = False, step_timeout: float | None = None) -> None:
+                 adapt_delay: bool = False, step_timeout: float | None = None, learn_per_delay: bool = False) -> None:
         # long because every argument is checked here, before anything runs or a store is touched
         self.runtime = Runtime(law, process, u_min=u_min, u_max=u_max, feedback_trial0=feedback_trial0)
         if watch_delay is not None:
@@ -131,7 +136,7 @@ class Experiment:
         if self.cycle_level:
             check_cycle_plant(plant, self.runtime, noise=noise, u_offset=u_offset, y_offset=y_offset, x0=x0,
                               params=params, step_timeout=step_timeout, watch_delay=watch_delay,
-                              adapt_delay=adapt_delay or None)
+                              adapt_delay=adapt_delay or None, learn_per_delay=learn_per_delay or None)
         self.plant = plant if self.cycle_level else as_plant(plant, process, x0=x0, params=params)
         for name in ("ninputs", "noutputs"):
             want = process.n_inputs if name == "ninputs" else process.n_outputs
@@ -172,6 +177,7 @@ class Experiment:
         self.adapt_delay = adapt_delay
         if adapt_delay:
             check_adaptable(process, self.runtime)
+        self.per_delay = per_delay_learning(process, self.runtime, learn_per_delay, adapt_delay)
         #: the law switched to, and after which trial (None until then)
         self.switch: dict[str, Any] | None = None
         self._identity = experiment_identity(self, STORE_SCHEMA)
@@ -190,6 +196,8 @@ class Experiment:
         self.switch = next(({"after_trial": r["trial"], **r["switch"]} for r in records if "switch" in r), None)
         if records:
             self.runtime = Runtime.from_state(records[-1]["state"], self.process)
+        if self.per_delay is not None:
+            self.per_delay.restore(records)
 
     # -- running -------------------------------------------------------------------------------------
     def _noise(self, rng: np.random.Generator, t: int, p: int) -> np.ndarray:
@@ -287,6 +295,9 @@ class Experiment:
             if new is not None:
                 self.runtime, rec["switch"], rec["state"] = new, why, new.state()
                 self.switch = {"after_trial": k, **why}
+        if self.per_delay is not None:
+            self.runtime, rec["per_delay"] = self.per_delay.after_trial(rt, setpoint)
+            rec["state"] = self.runtime.state()
         return rec
 
     def run(self, trials: int, *, progress: bool = False,

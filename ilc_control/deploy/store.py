@@ -91,4 +91,5 @@ def experiment_identity(ex: Any, schema: int) -> dict[str, Any]:
             "contains_delay": ex.contains_delay, "offsets": h.hexdigest()[:16],
             "u_min": None if rt.u_min is None else rt.u_min.tolist(),
             "u_max": None if rt.u_max is None else rt.u_max.tolist(), "feedback_trial0": rt.feedback_trial0,
-            **({"adapt_delay": True} if ex.adapt_delay else {})}
+            **({"adapt_delay": True} if ex.adapt_delay else {}),
+            **({"learn_per_delay": True} if getattr(ex, "per_delay", None) is not None else {})}

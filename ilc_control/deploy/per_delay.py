@@ -1,0 +1,142 @@
+"""The set-point learnt per delay, for a plant whose delay changes from trial to trial within the range.
+
+A learning law on such a plant learns towards the delays of the last few trials, and a trial whose delay
+is far from the ones before misses: the range law of :func:`~ilc_control.design_over_delays` ends above
+5 % of trial 0's error on 13 to 20 of 50 random delay sequences, though one set-point (the band of
+``RangeDesign.floor``) leaves under 5 % at every delay. Learning per delay reaches it:
+
+* after each trial the delay it ran with is the one whose loop model explains the trial's error best,
+  by a likelihood-ratio test at level 0.01 (:meth:`PerDelay.trial_delay`). The model-free ARX estimate
+  the adaptive experiment uses (:func:`~ilc_control.estimate_delay`) is too weak here: on the case study
+  with white output noise of 1 % of the reference's peak it pinned one delay in 11 of 150 trials, and its
+  most likely delay was right in 39;
+* that trial's error with what its set-point did removed on the model, ``e + G_d v`` (``G_d`` the law's
+  map from the set-point to the output at delay ``d``, :func:`~ilc_control.analysis.delay.setpoint_map`),
+  is a measurement of what delay ``d`` asks for (the reference less a repetitive disturbance); its mean
+  over the trials that delay ran is kept;
+* the next set-point is the least-squares fit of every delay's target seen, each delay counted once,
+  however often it ran (fitting the trials as they came weights a delay drawn rarely less: 41-47 of 50).
+
+A trial whose data do not pin one delay of the range keeps the law's own update. Measured on the case
+study (``benchmarks/bench_delay.py``, the lifted recursion): at most 5 % after 30 trials on all 50
+sequences at tau 4 (delays 3..6) and tau 10 (8..12), also with white output noise of 1 % of the
+reference's peak. No certificate along the trial is claimed: with the model exact the set-point is a
+fixed function of the targets, but a model error feeds back through the fit, and no bound on that is
+computed here.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .runtime import Runtime
+
+#: the level of the likelihood-ratio test that must prefer one delay's loop over every other's
+LEVEL = 0.01
+
+__all__ = ["PerDelay", "per_delay_learning"]
+
+
+class PerDelay:
+    """The per-delay learning of one experiment: its targets, and the set-point they give."""
+
+    def __init__(self, process: Any, runtime: Runtime) -> None:
+        from ..analysis.certificates import certify
+        from ..laws import IndirectLaw
+
+        if not isinstance(runtime.law, IndirectLaw):
+            raise TypeError("learn_per_delay: expected an indirect law (its set-point is what is learnt per delay;"
+                            f" a direct law's feed-forward is rebuilt from each trial), got a"
+                            f" {type(runtime.law).__name__}")
+        if len(process.delays) < 2:
+            raise ValueError(f"learn_per_delay: the process states one delay ({process.tau}): give it"
+                             " tau_range=(lo, hi)")
+        cert = certify(process, runtime.law, radius=0.0, part="inner", search=False, level=False)
+        if not cert.certified:
+            bad = sorted(d for d, v in cert.delays.items() if not v.certified)
+            raise ValueError(f"learn_per_delay: the law's loop within the trial must be certified over the process's"
+                             f" delays {process.delays[0]}..{process.delays[-1]}; it is not at {bad}."
+                             " ilc.design_over_delays(process) designs one")
+        self.process = process
+        self.targets: dict[int, np.ndarray] = {}
+        self.counts: dict[int, int] = {}
+        self._maps: dict[int, np.ndarray] = {}
+
+    def _map(self, law: Any, d: int) -> np.ndarray:
+        from ..analysis.delay import setpoint_map
+
+        if d not in self._maps:
+            self._maps[d] = setpoint_map(self.process, law, d)
+        return self._maps[d]
+
+    def trial_delay(self, law: Any, e: np.ndarray, v: np.ndarray) -> tuple[int | None, dict[str, Any]]:
+        """The delay whose loop explains a trial's error ``e`` under its set-point ``v`` best: ``(delay,
+        {"ratio": ...})``, or ``(None, why)`` where the likelihood ratio does not prefer one delay over
+        every other at :data:`LEVEL`.
+
+        Each delay's error is predicted as its target less what the set-point does there, ``rho_d - G_d v``
+        (the reference for a delay not seen yet); with Gaussian noise of unknown variance on the ``n``
+        samples the ratio of the best delay against the next is ``n log(R_next / R_best)`` of their
+        residuals, against the chi-square quantile of one degree of freedom."""
+        from scipy.stats import chi2
+
+        p = self.process.n_outputs
+        r = np.asarray(self.process.reference, dtype=float).reshape(-1)
+        R = {d: float(np.sum((e - (self.targets.get(d, r) - self._map(law, d) @ v))[p:] ** 2))
+             for d in self.process.delays}
+        best = min(R, key=lambda d: R[d])
+        rest = min(R[d] for d in R if d != best)
+        n = e.size - p
+        if not rest > R[best] * np.exp(chi2.ppf(1 - LEVEL, 1) / n):
+            return None, {"reason": f"no delay's loop explains the trial better than the others' (residuals"
+                                    f" {', '.join(f'{d}: {R[d]:.4g}' for d in sorted(R))})"}
+        return best, {"ratio": float(n * np.log(rest / R[best])) if R[best] > 0 else None}
+
+    def after_trial(self, rt: Runtime, setpoint: Any) -> tuple[Runtime, dict[str, Any]]:
+        """``(the runtime of the next trial, the record)`` after a trial that ran the set-point ``setpoint``
+        ``(p, T)``."""
+        v = np.asarray(setpoint, dtype=float).T.reshape(-1)
+        e = rt.errors.T.reshape(-1)
+        d, why = self.trial_delay(rt.law, e, v)
+        if d is None:                       # the law's own update stands
+            return rt, {**why, **self._saved()}
+        G = self._map(rt.law, d)
+        target = e + G @ v
+        n = self.counts.get(d, 0)
+        self.targets[d] = target if n == 0 else self.targets[d] + (target - self.targets[d]) / (n + 1)
+        self.counts[d] = n + 1
+        p, T = self.process.n_outputs, self.process.samples
+        seen = sorted(self.targets)
+        # t = 0 is not reached by any set-point (the output at rest): the fit is over t = 1..alpha
+        A = np.vstack([self._map(rt.law, x)[p:] for x in seen])
+        v = np.linalg.lstsq(A, np.concatenate([self.targets[x][p:] for x in seen]), rcond=None)[0]
+        if not np.all(np.isfinite(v)):      # fail safe: never a non-finite set-point
+            return rt, {"delay": d, **why, "reason": "the fit is not finite; the law's own update stands",
+                        **self._saved()}
+        state = rt.state()
+        state["setpoint"] = v.reshape(T, p).tolist()
+        return Runtime.from_state(state, self.process), {"delay": d, **why, **self._saved()}
+
+    def _saved(self) -> dict[str, Any]:
+        return {"targets": {str(d): t.tolist() for d, t in self.targets.items()},
+                "counts": {str(d): n for d, n in self.counts.items()}}
+
+    def restore(self, records: list[dict[str, Any]]) -> None:
+        """The targets after the last stored trial (its record's ``per_delay``)."""
+        last = next((r["per_delay"] for r in reversed(records) if "per_delay" in r), None)
+        self.targets, self.counts = {}, {}
+        if last is not None:
+            self.targets = {int(d): np.asarray(t, dtype=float) for d, t in last["targets"].items()}
+            self.counts = {int(d): int(n) for d, n in last["counts"].items()}
+
+
+def per_delay_learning(process: Any, runtime: Runtime, learn: Any, adapt: bool) -> PerDelay | None:
+    """The experiment's ``learn_per_delay`` checked: its learning, or None when not asked."""
+    if not isinstance(learn, bool):
+        raise TypeError(f"learn_per_delay: expected True or False, got {learn!r}")
+    if learn and adapt:
+        raise ValueError("learn_per_delay: not with adapt_delay (one switches the law for one delay, the other"
+                         " learns for every delay of the range); choose one")
+    return PerDelay(process, runtime) if learn else None

@@ -1,0 +1,142 @@
+"""The set-point learnt per delay (Experiment(..., learn_per_delay=True)) on a plant whose delay changes
+from trial to trial: judged against the lifted recursion written here from the rule's definition, the
+issue's 5 % target, the range law without it, and a resumed store."""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+from ilc_control.analysis.delay import filter_matrix, setpoint_map, update_matrix
+
+
+class Switching:
+    """The model's delay-free plant behind its own register of ``seq[k]`` samples in trial ``k``."""
+
+    def __init__(self, plant, seq):
+        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, plant.C))
+        self.seq, self.k = [int(d) for d in seq], -1
+
+    def fingerprint(self):
+        return "switching " + " ".join(map(str, self.seq))
+
+    def reset(self):
+        self.k += 1
+        self.x = np.zeros(self.A.shape[0])
+        self.reg = [np.zeros(self.B.shape[1])] * self.seq[self.k]
+        return self.C @ self.x
+
+    def step(self, u):
+        self.reg.append(np.atleast_1d(np.asarray(u, dtype=float)))
+        self.x = self.A @ self.x + self.B @ self.reg.pop(0)
+        return self.C @ self.x
+
+
+@pytest.fixture(scope="module")
+def wide():
+    return dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6), delay_varies="trial")
+
+
+@pytest.fixture(scope="module")
+def law(wide):
+    return ilc.design_over_delays(wide, ilc.cases.paper_gains(1, "indirect")).law
+
+
+def _sequence(seed):
+    return np.random.default_rng(seed).integers(3, 7, size=31)
+
+
+def _lifted(proc, law, seq):
+    """The rule by its definition: trial 0 the law's own update (nothing issued yet to estimate a delay
+    from), then each delay's target ``e + G_d v`` averaged over its trials, the set-point the least squares
+    over the delays seen, each once; the RMS (57) of every trial."""
+    T, p = proc.samples, proc.n_outputs
+    r = np.asarray(proc.reference, dtype=float).reshape(-1)
+    G = {d: setpoint_map(proc, law, d) for d in proc.delays}
+    Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
+    v, targets, counts, out = np.zeros(T * p), {}, {}, []
+    for k, d in enumerate(seq):
+        e = r - G[d] @ v
+        out.append(np.sqrt(np.sum(e[p:] ** 2) / (T - 1)))
+        if k == 0:
+            v = Q @ (v + Lam @ e)
+            continue
+        n = counts.get(d, 0)
+        targets[d] = (e + G[d] @ v) if n == 0 else targets[d] + (e + G[d] @ v - targets[d]) / (n + 1)
+        counts[d] = n + 1
+        seen = sorted(targets)
+        v = np.linalg.lstsq(np.vstack([G[x][p:] for x in seen]), np.concatenate([targets[x][p:] for x in seen]),
+                            rcond=None)[0]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("seed", [3, 10])
+def test_the_set_point_learnt_per_delay_is_the_rule_and_reaches_5_percent_where_the_range_law_does_not(
+        wide, law, seed):
+    seq = _sequence(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        ex = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True)
+        rms = ex.run(31).rms
+    # each trial's delay read from its records (trial 0 issues nothing: no estimate, the law's own update)
+    assert [r["per_delay"].get("delay") for r in ex._trials] == [None] + [int(d) for d in seq[1:]]
+    np.testing.assert_allclose(rms, _lifted(wide, law, seq), rtol=0, atol=1e-9 * rms[0])
+    # the issue's target: after 30 trials at most 5 % of trial 0's, no trial above it
+    assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
+    # the range law alone, on the same sequence (the kernel): above it on these two draws (5.2 % and 8.5 %;
+    # 15 of the bench's 50 draws)
+    plain = ilc.ILCLoop(wide, law).run(31, delay=seq, keep="rms").rms
+    assert plain[30] > 0.05 * plain[0]
+
+
+def test_with_measurement_noise_each_trial_s_delay_is_still_read_and_the_target_still_reached(wide, law):
+    # white noise of 1 % of the reference's peak (the issue's level for estimate_delay): every trial's delay
+    # is still the one the plant ran, the RMS (noise included, about 1.2 % of trial 0's) still ends under 5 %
+    seq = _sequence(10)
+    peak = float(np.max(np.abs(wide.reference)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        ex = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True,
+                            noise=0.01 * peak, seed=1)
+        rms = ex.run(31).rms
+    assert [r["per_delay"].get("delay") for r in ex._trials[1:]] == [int(d) for d in seq[1:]]
+    assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
+    # before any set-point there is nothing to tell the delays apart: no delay named, the law's own update
+    assert "no delay's loop explains the trial better" in ex._trials[0]["per_delay"]["reason"]
+
+
+def test_a_resumed_store_gives_the_uninterrupted_run_bitwise(wide, law, tmp_path):
+    seq = _sequence(0)
+    whole = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True)
+    full = whole.run(16).rms
+    store = tmp_path / "per_delay.jsonl"
+    first = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True,
+                           store=store)
+    first.run(9)
+    plant = Switching(wide.plant, seq)
+    plant.k = 8                                 # the rig goes on from where the stored trials ended
+    again = ilc.Experiment(law, wide, plant, contains_delay=True, learn_per_delay=True, store=store)
+    assert np.array_equal(again.run(16).rms, full)
+    # a store of this experiment is not resumed by one that does not learn per delay
+    with pytest.raises(ilc.StoreError, match="holds another experiment .its learn_per_delay differ"):
+        ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, store=store).run(17)
+
+
+def test_what_the_per_delay_learning_refuses(wide, law):
+    plant = Switching(wide.plant, _sequence(0))
+    with pytest.raises(TypeError, match="learn_per_delay: expected True or False, got 'yes'"):
+        ilc.Experiment(law, wide, plant, contains_delay=True, learn_per_delay="yes")
+    with pytest.raises(ValueError, match="not with adapt_delay"):
+        ilc.Experiment(law, wide, plant, contains_delay=True, learn_per_delay=True, adapt_delay=True)
+    with pytest.raises(TypeError, match="expected an indirect law"):
+        ilc.Experiment(ilc.cases.paper_gains(2, "direct").with_tau(4), wide, plant, contains_delay=True,
+                       learn_per_delay=True)
+    with pytest.raises(ValueError, match="states one delay"):
+        ilc.Experiment(law, dataclasses.replace(wide, tau=5, tau_range=None), plant, contains_delay=True,
+                       learn_per_delay=True)
+    # the paper's law is unstable within the trial one sample off its delay: refused, naming the delays
+    with pytest.raises(ValueError, match=r"it is not at \[3, 5, 6\]"):
+        ilc.Experiment(ilc.cases.paper_gains(1, "indirect").with_tau(4), wide, plant, contains_delay=True,
+                       learn_per_delay=True)
