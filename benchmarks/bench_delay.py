@@ -15,7 +15,8 @@ It then runs the range design on the kernel at every constant delay of the range
 delay per trial, and prints the RMS after 30 trials relative to trial 0 (the issue's target: at most
 5 %, no trial above trial 0), what other learning rules would do on the same random sequences (a falling
 gain; the delays seen, each trial's delay known; each delay seen counted once, also under 1 % output
-noise: the lifted recursion, none of them built), what certify over the range costs at radius 0.1 (the lifted small-gain
+noise: the lifted recursion), ``Experiment(..., learn_per_delay=True)`` (the last rule as built, its
+delays read from each trial) on the same sequences with and without that noise, what certify over the range costs at radius 0.1 (the lifted small-gain
 test along the trial) and the largest radius that test holds at every delay; then the same for the
 direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay, its feasibility LMI and
 ``objective="rate"`` as the indirect row's, against ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the
@@ -92,6 +93,7 @@ def main():
         _random_trials(loop, rng[0], rng[1])
         _floor(wide, rd)
         _falling_gain(wide, rd)
+        _per_delay(wide, rd.law, t_ct)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -187,6 +189,37 @@ def _falling_gain(process, rd, draws=50):
                                 rcond=None)[0]
         final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
     _print_draws("each seen once, 1 % noise ", np.array(final))
+
+
+def _per_delay(process, law, t_ct, draws=50):
+    """``Experiment(..., learn_per_delay=True)`` on plants whose delay is drawn each trial (the sequences of
+    :func:`_random_trials`), without and with white output noise of 1 % of the reference's peak: the RMS
+    after 30 trials, how many trials named their delay right, and a trial's cost against the plain
+    experiment's and python-control's one trial."""
+    lo, hi = process.delays[0], process.delays[-1]
+    peak = float(np.max(np.abs(process.reference)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        for noise in (0.0, 0.01 * peak):
+            final, right, wrong, cost = [], 0, 0, {True: 0.0, False: 0.0}
+            for seed in range(draws):
+                seq = np.random.default_rng(seed).integers(lo, hi + 1, size=31)
+                for learn in (True, False) if seed < 5 else (True,):
+                    ex = ilc.Experiment(law, process, ilc.plant_with_trial_delays(process.plant, seq), contains_delay=True,
+                                        learn_per_delay=learn, noise=noise, seed=seed)
+                    t0 = time.perf_counter()
+                    rms = ex.run(31).rms
+                    if seed < 5:
+                        cost[learn] += time.perf_counter() - t0
+                    if learn:
+                        final.append(100 * rms[30] / rms[0])
+                        named = ex.per_delay.named[1:]
+                        right += sum(n == d for n, d in zip(named, seq[1:]))
+                        wrong += sum(n is not None and n != d for n, d in zip(named, seq[1:]))
+            _print_draws(f"per delay, noise {noise:4.1f}    ", np.array(final))
+            print(f"        delays named right in {right} of {30 * draws} trials, wrong in {wrong}; a trial"
+                  f" {cost[True] / 155 * 1e3:.1f} ms ({cost[True] / cost[False]:.2f}x the plain experiment's,"
+                  f" {cost[True] / 155 / t_ct:.0f}x python-control's one trial)")
 
 
 def _print_draws(name, final):

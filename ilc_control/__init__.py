@@ -55,6 +55,7 @@ _LAZY = {
     "Experiment": "deploy.experiment",
     "Plant": "deploy.plants",
     "plant_from_functions": "deploy.plants",
+    "plant_with_trial_delays": "deploy.trial_delays",
     "export_controller": "deploy.export",
     "stability_along_trial": "analysis.stability",
     "finite_trial_convergence": "analysis.stability",

@@ -50,6 +50,7 @@ from .model.plant import plant_from_tf as plant_from_tf
 from .deploy.experiment import Experiment as Experiment
 from .deploy.plants import Plant as Plant
 from .deploy.plants import plant_from_functions as plant_from_functions
+from .deploy.trial_delays import plant_with_trial_delays as plant_with_trial_delays
 from .deploy.runtime import Runtime as Runtime
 from .deploy.export import export_controller as export_controller
 from .model.process import BatchProcess as BatchProcess

@@ -1,5 +1,5 @@
 """The set-point learnt per delay (Experiment(..., learn_per_delay=True)) on a plant whose delay changes
-from trial to trial: judged against the lifted recursion written here from the rule's definition, the
+from trial to trial (ilc.plant_with_trial_delays, itself checked against python-control): judged against the lifted recursion written here from the rule's definition, the
 issue's 5 % target, the range law without it, and a resumed store."""
 
 import dataclasses
@@ -12,26 +12,8 @@ import ilc_control as ilc
 from ilc_control.analysis.delay import filter_matrix, setpoint_map, update_matrix
 
 
-class Switching:
-    """The model's delay-free plant behind its own register of ``seq[k]`` samples in trial ``k``."""
-
-    def __init__(self, plant, seq):
-        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, plant.C))
-        self.seq, self.k = [int(d) for d in seq], -1
-
-    def fingerprint(self):
-        return "switching " + " ".join(map(str, self.seq))
-
-    def reset(self):
-        self.k += 1
-        self.x = np.zeros(self.A.shape[0])
-        self.reg = [np.zeros(self.B.shape[1])] * self.seq[self.k]
-        return self.C @ self.x
-
-    def step(self, u):
-        self.reg.append(np.atleast_1d(np.asarray(u, dtype=float)))
-        self.x = self.A @ self.x + self.B @ self.reg.pop(0)
-        return self.C @ self.x
+def Switching(plant, seq, first_trial=0):
+    return ilc.plant_with_trial_delays(plant, [int(d) for d in seq], first_trial=first_trial)
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +63,7 @@ def test_the_set_point_learnt_per_delay_is_the_rule_and_reaches_5_percent_where_
         ex = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True)
         rms = ex.run(31).rms
     # each trial's delay read from its records (trial 0 issues nothing: no estimate, the law's own update)
-    assert [r["per_delay"].get("delay") for r in ex._trials] == [None] + [int(d) for d in seq[1:]]
+    assert ex.per_delay.named == [None] + [int(d) for d in seq[1:]]
     np.testing.assert_allclose(rms, _lifted(wide, law, seq), rtol=0, atol=1e-9 * rms[0])
     # the issue's target: after 30 trials at most 5 % of trial 0's, no trial above it
     assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
@@ -101,7 +83,7 @@ def test_with_measurement_noise_each_trial_s_delay_is_still_read_and_the_target_
         ex = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True,
                             noise=0.01 * peak, seed=1)
         rms = ex.run(31).rms
-    assert [r["per_delay"].get("delay") for r in ex._trials[1:]] == [int(d) for d in seq[1:]]
+    assert ex.per_delay.named[1:] == [int(d) for d in seq[1:]]
     assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
     # before any set-point there is nothing to tell the delays apart: no delay named, the law's own update
     assert "no delay's loop explains the trial better" in ex._trials[0]["per_delay"]["reason"]
@@ -115,10 +97,9 @@ def test_a_resumed_store_gives_the_uninterrupted_run_bitwise(wide, law, tmp_path
     first = ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, learn_per_delay=True,
                            store=store)
     first.run(9)
-    plant = Switching(wide.plant, seq)
-    plant.k = 8                                 # the rig goes on from where the stored trials ended
+    plant = Switching(wide.plant, seq, first_trial=9)       # rebuilt where the stored trials ended
     again = ilc.Experiment(law, wide, plant, contains_delay=True, learn_per_delay=True, store=store)
-    assert np.array_equal(again.run(16).rms, full)
+    assert np.array_equal(again.run(16).rms, full) and again.per_delay.named == whole.per_delay.named
     # a store of this experiment is not resumed by one that does not learn per delay
     with pytest.raises(ilc.StoreError, match="holds another experiment .its learn_per_delay differ"):
         ilc.Experiment(law, wide, Switching(wide.plant, seq), contains_delay=True, store=store).run(17)
@@ -140,3 +121,38 @@ def test_what_the_per_delay_learning_refuses(wide, law):
     with pytest.raises(ValueError, match=r"it is not at \[3, 5, 6\]"):
         ilc.Experiment(ilc.cases.paper_gains(1, "indirect").with_tau(4), wide, plant, contains_delay=True,
                        learn_per_delay=True)
+
+
+def test_a_plant_with_a_delay_per_trial_is_python_control_s_delayed_plant_in_each_trial(wide):
+    # each trial against control.forced_response of ilc.add_input_delay(plant, d), from rest
+    import control as ct
+
+    delays = [4, 6, 0, 3]
+    plant = ilc.plant_with_trial_delays(wide.plant, delays)
+    rng = np.random.default_rng(5)
+    for k, d in enumerate(delays):
+        u = rng.standard_normal(40)
+        y = [plant.reset()] + [plant.step(u[t]) for t in range(39)]
+        assert plant.trial == k
+        want = ct.forced_response(ilc.add_input_delay(wide.plant, d), T=np.arange(40), U=u).outputs
+        np.testing.assert_allclose(np.ravel(y), want, rtol=0, atol=1e-12 * np.abs(want).max())
+    with pytest.raises(ValueError, match="given for 4 trials; trial 4 was begun"):
+        plant.reset()
+    # a plant rebuilt to resume is the same plant to a store, whatever trial it starts at
+    assert ilc.plant_with_trial_delays(wide.plant, delays, first_trial=2).fingerprint() == plant.fingerprint()
+    assert ilc.plant_with_trial_delays(wide.plant, [4, 6, 0, 4]).fingerprint() != plant.fingerprint()
+
+
+@pytest.mark.parametrize("args, exc, words", [
+    (dict(delays=[4, -1]), ValueError, "at least 0 samples, got -1"),
+    (dict(delays=[4.5, 3]), TypeError, "a sequence of integers, one per trial"),
+    (dict(delays=[]), TypeError, "a sequence of integers"),
+    (dict(delays=[4, 5], first_trial=2), ValueError, r"first_trial: expected a trial in 0..1, got 2"),
+])
+def test_what_a_plant_with_a_delay_per_trial_refuses(wide, args, exc, words):
+    with pytest.raises(exc, match=words):
+        ilc.plant_with_trial_delays(wide.plant, **args)
+    import control as ct
+
+    with pytest.raises(ValueError, match="expected a discrete control.StateSpace"):
+        ilc.plant_with_trial_delays(ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), [4])

@@ -10,7 +10,9 @@ from .machine import SimulatedMachine
 from .opcua import OpcUaPlant
 from .plants import FunctionPlant, Plant, as_plant, plant_from_functions
 from .runtime import Runtime
+from .trial_delays import TrialDelayPlant, plant_with_trial_delays
 from .watch import DelayFlag, DelayWatch
 
 __all__ = ["DelayFlag", "DelayWatch", "Experiment", "FunctionPlant", "OpcUaPlant", "Plant", "Runtime",
-           "SimulatedMachine", "as_plant", "export_controller", "plant_from_functions"]
+           "SimulatedMachine", "TrialDelayPlant", "as_plant", "export_controller", "plant_from_functions",
+           "plant_with_trial_delays"]

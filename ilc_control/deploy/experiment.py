@@ -93,8 +93,8 @@ class Experiment:
         (:mod:`ilc_control.deploy.adapt`); the switch is in :attr:`switch` and the store.
     learn_per_delay : bool
         A delay that changes from trial to trial: the set-point learnt per delay, each trial's delay
-        estimated from its records (:mod:`ilc_control.deploy.per_delay`; an indirect law certified
-        within the trial over the process's ``tau_range``).
+        named from its records (:mod:`ilc_control.deploy.per_delay`; an indirect law certified within
+        the trial over the process's ``tau_range``); ``experiment.per_delay.named`` after each trial.
     step_timeout : float, optional
         Seconds the plant has to answer each ``reset()`` and ``step(u)`` (a rig that stops answering):
         its calls then run in a worker thread, and one that does not answer in time aborts the trial
@@ -236,6 +236,7 @@ class Experiment:
             return {"trial": k, "aborted": f"the plant raised {type(exc).__name__}: {exc}"}
 
     def _trial_on(self, rt: Runtime, plant: Any, T: int, k: int) -> dict:
+        # long: one pass over the samples, the plant's checks inline; then the adaptive switch, the learning per delay
         rng = np.random.default_rng([self.seed, k])
         y_out, u_out = np.zeros((T, rt.p)), np.zeros((T, rt.m))
         setpoint = rt.setpoint          # the profile this trial uses (learnt when the last one ended)

@@ -60,6 +60,8 @@ class PerDelay:
                              f" delays {process.delays[0]}..{process.delays[-1]}; it is not at {bad}."
                              " ilc.design_over_delays(process) designs one")
         self.process = process
+        #: the delay named after each trial (None where none was)
+        self.named: list[int | None] = []
         self.targets: dict[int, np.ndarray] = {}
         self.counts: dict[int, int] = {}
         self._maps: dict[int, np.ndarray] = {}
@@ -100,6 +102,7 @@ class PerDelay:
         v = np.asarray(setpoint, dtype=float).T.reshape(-1)
         e = rt.errors.T.reshape(-1)
         d, why = self.trial_delay(rt.law, e, v)
+        self.named.append(d)
         if d is None:                       # the law's own update stands
             return rt, {**why, **self._saved()}
         G = self._map(rt.law, d)
@@ -126,6 +129,7 @@ class PerDelay:
     def restore(self, records: list[dict[str, Any]]) -> None:
         """The targets after the last stored trial (its record's ``per_delay``)."""
         last = next((r["per_delay"] for r in reversed(records) if "per_delay" in r), None)
+        self.named = [r["per_delay"].get("delay") if "per_delay" in r else None for r in records]
         self.targets, self.counts = {}, {}
         if last is not None:
             self.targets = {int(d): np.asarray(t, dtype=float) for d, t in last["targets"].items()}
