@@ -17,12 +17,13 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
 * the next set-point is the least-squares fit of every delay's target seen, each delay counted once,
   however often it ran (fitting the trials as they came weights a delay drawn rarely less: 41-47 of 50).
 
-A trial whose data do not pin one delay of the range keeps the law's own update. Measured on the case
-study (``benchmarks/bench_delay.py``, the lifted recursion): at most 5 % after 30 trials on all 50
-sequences at tau 4 (delays 3..6) and tau 10 (8..12), also with white output noise of 1 % of the
-reference's peak. No certificate along the trial is claimed: with the model exact the set-point is a
-fixed function of the targets, but a model error feeds back through the fit, and no bound on that is
-computed here.
+A trial that names no delay keeps the law's own update. Measured on the case study by the experiment
+itself (``benchmarks/bench_delay.py``, 50 sequences, Theorem 1's range law): every trial from 1 on named
+its delay right, and the RMS after 30 trials is at most 5 % of trial 0's on all 50 at tau 4 (delays 3..6)
+and tau 10 (8..12); with white output noise of 1 % of the reference's peak on 50 and 48 of 50 (the noise
+itself about 1.2 % of trial 0's). No certificate along the trial is claimed: with the model exact the
+set-point is a fixed function of the targets, but a model error feeds back through the fit, and no bound
+on that is computed here.
 """
 
 from __future__ import annotations
