@@ -177,18 +177,23 @@ def _falling_gain(process, rd, draws=50):
             final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
         _print_draws(name, np.array(final))
     # the same with white noise of 1 % of the reference's peak on every measured output: each delay's target
-    # r - e + G_d v (its error as measured, what the profile did removed) averaged over the trials it ran
+    # e + G_d v (its error as measured, what the profile did removed) averaged over the trials it ran, as
+    # Experiment(..., learn_per_delay=True) keeps it
     noise, rs, final = 0.01 * float(np.max(np.abs(r))), np.random.default_rng(0), []
     for seq in seqs:
-        target, v = {}, np.zeros(T * p)
+        target, count, v = {}, {}, np.zeros(T * p)
         for d in seq[:30]:
             e = r - (G[d] @ v + noise * rs.standard_normal(T * p))
-            target[d] = e + G[d] @ v if d not in target else 0.5 * (target[d] + e + G[d] @ v)
+            count[d] = count.get(d, 0) + 1
+            target[d] = e + G[d] @ v if count[d] == 1 else target[d] + (e + G[d] @ v - target[d]) / count[d]
             seen = sorted(target)
             v = np.linalg.lstsq(np.vstack([rows[x] for x in seen]), np.concatenate([target[x][p:] for x in seen]),
                                 rcond=None)[0]
         final.append(100 * rms(r - G[seq[30]] @ v) / rms(r))
     _print_draws("each seen once, 1 % noise ", np.array(final))
+    # what carries the noise to the profile: the pseudo-inverse of every delay's map stacked
+    print(f"        the stacked maps of delays {delays[0]}..{delays[-1]} have condition number"
+          f" {np.linalg.cond(np.vstack(list(rows.values()))):.3g}")
 
 
 def _per_delay(process, law, t_ct, draws=50):
@@ -201,7 +206,7 @@ def _per_delay(process, law, t_ct, draws=50):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.ModelWarning)
         for noise in (0.0, 0.01 * peak):
-            final, right, wrong, cost = [], 0, 0, {True: 0.0, False: 0.0}
+            final, right, wrong, cost, timed = [], 0, 0, {True: 0.0, False: 0.0}, 5 * 31    # 5 sequences timed
             for seed in range(draws):
                 seq = np.random.default_rng(seed).integers(lo, hi + 1, size=31)
                 for learn in (True, False) if seed < 5 else (True,):
@@ -218,8 +223,8 @@ def _per_delay(process, law, t_ct, draws=50):
                         wrong += sum(n is not None and n != d for n, d in zip(named, seq[1:]))
             _print_draws(f"per delay, noise {noise:4.1f}    ", np.array(final))
             print(f"        delays named right in {right} of {30 * draws} trials, wrong in {wrong}; a trial"
-                  f" {cost[True] / 155 * 1e3:.1f} ms ({cost[True] / cost[False]:.2f}x the plain experiment's,"
-                  f" {cost[True] / 155 / t_ct:.0f}x python-control's one trial)")
+                  f" {cost[True] / timed * 1e3:.1f} ms ({cost[True] / cost[False]:.2f}x the plain experiment's,"
+                  f" {cost[True] / timed / t_ct:.0f}x python-control's one trial)")
 
 
 def _print_draws(name, final):
