@@ -64,6 +64,8 @@ _LAZY = {
     "certify": "analysis.certificates",
     "delay_margin": "analysis.margin",
     "DelayMargin": "analysis.margin",
+    "certify_per_delay": "analysis.per_delay",
+    "PerDelayCertificate": "analysis.per_delay",
     "estimate_delay": "analysis.estimate",
     "DelayEstimate": "analysis.estimate",
     "certified_radius": "analysis.radii",

@@ -71,6 +71,8 @@ from .design.delay_range import design_over_delays as design_over_delays
 from .design.delay_tradeoff import DelayTradeoff as DelayTradeoff
 from .design.delay_tradeoff import delay_tradeoff as delay_tradeoff
 from .analysis.margin import delay_margin as delay_margin
+from .analysis.per_delay import PerDelayCertificate as PerDelayCertificate
+from .analysis.per_delay import certify_per_delay as certify_per_delay
 from .analysis.estimate import DelayEstimate as DelayEstimate
 from .analysis.estimate import estimate_delay as estimate_delay
 from .exceptions import (CertificateError as CertificateError, DelayMismatchError as DelayMismatchError,

@@ -51,6 +51,25 @@ def law():
 
 
 @pytest.fixture(scope="session")
+def trial_wide():
+    """The case study at tau 4 whose delay is drawn each trial from 3..6 (``delay_varies="trial"``): what the
+    per-delay learning's tests run."""
+    import dataclasses
+
+    import ilc_control as ilc
+
+    return dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6), delay_varies="trial")
+
+
+@pytest.fixture(scope="session")
+def trial_law(trial_wide):
+    """The range law of the paper's Case 1 gains over ``trial_wide``."""
+    import ilc_control as ilc
+
+    return ilc.design_over_delays(trial_wide, ilc.cases.paper_gains(1, "indirect")).law
+
+
+@pytest.fixture(scope="session")
 def quick_reproduction(tmp_path_factory):
     """One ``reproduce --quick --trials 10`` for the whole suite (it takes a minute or two)."""
     from ilc_control.__main__ import main

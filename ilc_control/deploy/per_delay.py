@@ -17,13 +17,15 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
 * the next set-point is the least-squares fit of every delay's target seen, each delay counted once,
   however often it ran (fitting the trials as they came weights a delay drawn rarely less: 41-47 of 50).
 
-A trial that names no delay keeps the law's own update. Measured on the case study by the experiment
-itself (``benchmarks/bench_delay.py``, 50 sequences, Theorem 1's range law): every trial from 1 on named
-its delay right, and the RMS after 30 trials is at most 5 % of trial 0's on all 50 at tau 4 (delays 3..6)
-and tau 10 (8..12); with white output noise of 1 % of the reference's peak on 50 and 48 of 50 (the noise
-itself about 1.2 % of trial 0's). No certificate along the trial is claimed: with the model exact the
-set-point is a fixed function of the targets, but a model error feeds back through the fit, and no bound
-on that is computed here.
+A trial that names no delay keeps the fit of the targets (before any delay is named, trial 0, the law's
+own update: it is what excites the plant). Measured on the case study by the experiment itself
+(``benchmarks/bench_delay.py``, 50 sequences, Theorem 1's range law): every trial from 1 on named its
+delay right, and the RMS after 30 trials is at most 5 % of trial 0's on all 50 at tau 4 (delays 3..6) and
+tau 10 (8..12); with white output noise of 1 % of the reference's peak on 50 and 48 of 50 (the noise
+itself about 1.2 % of trial 0's). With the model exact the set-point is a fixed function of the targets;
+a model error feeds back through the fit, and :func:`~ilc_control.certify_per_delay` bounds that loop
+(:meth:`PerDelay.certificate`): the targets converge for every uncertainty in the radius it certifies,
+as long as each trial's delay is named right or not at all.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ class PerDelay:
                              f" delays {process.delays[0]}..{process.delays[-1]}; it is not at {bad}."
                              " ilc.design_over_delays(process) designs one")
         self.process = process
+        self._law = runtime.law
         #: the delay named after each trial (None where none was)
         self.named: list[int | None] = []
         self.targets: dict[int, np.ndarray] = {}
@@ -104,24 +107,38 @@ class PerDelay:
         e = rt.errors.T.reshape(-1)
         d, why = self.trial_delay(rt.law, e, v)
         self.named.append(d)
-        if d is None:                       # the law's own update stands
-            return rt, {**why, **self._saved()}
-        G = self._map(rt.law, d)
-        target = e + G @ v
+        if d is None:
+            if not self.targets:            # nothing learnt yet: the law's own update excites the plant
+                return rt, {**why, **self._saved()}
+            # the fit of the targets stays: the certificate (analysis.per_delay) covers only a set-point
+            # that is the fit of the targets
+            return self._fitted(rt, why)
+        target = e + self._map(rt.law, d) @ v
         n = self.counts.get(d, 0)
         self.targets[d] = target if n == 0 else self.targets[d] + (target - self.targets[d]) / (n + 1)
         self.counts[d] = n + 1
+        return self._fitted(rt, {"delay": d, **why})
+
+    def _fitted(self, rt: Runtime, why: dict[str, Any]) -> tuple[Runtime, dict[str, Any]]:
+        """The runtime of the next trial with the least-squares fit of the targets as its set-point."""
         p, T = self.process.n_outputs, self.process.samples
         seen = sorted(self.targets)
         # t = 0 is not reached by any set-point (the output at rest): the fit is over t = 1..alpha
         A = np.vstack([self._map(rt.law, x)[p:] for x in seen])
         v = np.linalg.lstsq(A, np.concatenate([self.targets[x][p:] for x in seen]), rcond=None)[0]
         if not np.all(np.isfinite(v)):      # fail safe: never a non-finite set-point
-            return rt, {"delay": d, **why, "reason": "the fit is not finite; the law's own update stands",
-                        **self._saved()}
+            return rt, {**why, "reason": "the fit is not finite; the law's own update stands", **self._saved()}
         state = rt.state()
         state["setpoint"] = v.reshape(T, p).tolist()
-        return Runtime.from_state(state, self.process), {"delay": d, **why, **self._saved()}
+        return Runtime.from_state(state, self.process), {**why, **self._saved()}
+
+    def certificate(self, radius: float | None = None) -> Any:
+        """The certificate along the trial of this learning (:func:`~ilc_control.certify_per_delay`) at
+        ``radius`` (default the process's), for the process's ``delay_varies``: state ``"trial"`` for a delay
+        that changes between trials ("constant" judges each delay alone)."""
+        from ..analysis.per_delay import certify_per_delay
+
+        return certify_per_delay(self.process, self._law, radius)
 
     def _saved(self) -> dict[str, Any]:
         return {"targets": {str(d): t.tolist() for d, t in self.targets.items()},
