@@ -94,6 +94,7 @@ def main():
         _floor(wide, rd)
         _falling_gain(wide, rd)
         _per_delay(wide, rd.law, t_ct)
+        _per_delay_certificate(wide, rd.law, t_one)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
         print(f"  certify over range at radius 0.1 {t_at:7.3f} s ({t_at / t_over:5.2f}x at radius 0),"
@@ -225,6 +226,65 @@ def _per_delay(process, law, t_ct, draws=50):
             print(f"        delays named right in {right} of {30 * draws} trials, wrong in {wrong}; a trial"
                   f" {cost[True] / timed * 1e3:.1f} ms ({cost[True] / cost[False]:.2f}x the plain experiment's,"
                   f" {cost[True] / timed / t_ct:.0f}x python-control's one trial)")
+
+
+def _per_delay_certificate(process, law, t_one, draws=20):
+    """``ilc.certify_per_delay``: its cost against one ``certify`` at the law's delay, the largest radius it
+    certifies (bisection, 1 %) for a constant delay and one that changes between trials; then, at half the
+    latter, ``draws`` plants with a random constant Delta of that norm and a random delay per trial: the
+    experiment (its delays named from the trials) against the rule with every delay named right."""
+    from ilc_control.analysis.delay import setpoint_map
+
+    for varies in ("constant", "trial"):
+        proc = dataclasses.replace(process, delay_varies=varies)
+        c, t_c = best(lambda: ilc.certify_per_delay(proc, law, radius=0.02), 1)
+        lo, hi = 0.0, 0.5
+        while hi - lo > 1e-2 * hi:
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if ilc.certify_per_delay(proc, law, radius=mid).certified else (lo, mid)
+        print(f"    certify_per_delay, {varies:8}: {t_c:6.2f} s at radius 0.02 ({t_c / t_one:5.2f}x one certify),"
+              f" {len(c.bounds)} seen set(s), bound {c.bound:.3f} at {c.worst}; certified to radius {lo:.4f}")
+    r = lo / 2
+    T, p = process.samples, process.n_outputs
+    ref = np.asarray(process.reference, dtype=float).reshape(-1)
+    G0 = {d: setpoint_map(process, law, d) for d in process.delays}
+    rng, lo_d, hi_d = np.random.default_rng(11), process.delays[0], process.delays[-1]
+    final, oracle, right, wrong, none = [], [], 0, 0, 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        for seed in range(draws):
+            D = rng.uniform(-1, 1, size=(2, 2))
+            D = r * D / np.linalg.norm(D, 2)
+            dA, dB = process.uncertainty.perturbation(D)
+            plant = ct.ss(process.A + dA, process.B + dB, process.C, np.zeros((p, process.n_inputs)), process.plant.dt)
+            seq = [int(d) for d in np.random.default_rng(seed).integers(lo_d, hi_d + 1, size=31)]
+            ex = ilc.Experiment(law, process, ilc.plant_with_trial_delays(plant, seq), contains_delay=True,
+                                learn_per_delay=True)
+            res = ex.run(31)
+            rms = res.rms
+            final.append(100 * rms[30] / rms[0])
+            named = ex.per_delay.named[1:]
+            right += sum(n == d for n, d in zip(named, seq[1:]))
+            wrong += sum(n is not None and n != d for n, d in zip(named, seq[1:]))
+            none += sum(n is None for n in named)
+            # the same rule with every trial's delay named right, from the experiment's trial-1 set-point
+            Gd = {d: setpoint_map(process, law, d, D) for d in process.delays}
+            v = np.asarray(res.setpoints[1], dtype=float).reshape(-1)
+            targets, counts = {}, {}
+            for d in seq[1:30]:
+                t = ref - Gd[d] @ v + G0[d] @ v
+                n = counts.get(d, 0)
+                targets[d] = t if n == 0 else targets[d] + (t - targets[d]) / (n + 1)
+                counts[d] = n + 1
+                seen = sorted(targets)
+                v = np.linalg.lstsq(np.vstack([G0[x][p:] for x in seen]), np.concatenate([targets[x][p:] for x in seen]),
+                                    rcond=None)[0]
+            e = ref - Gd[seq[30]] @ v
+            oracle.append(100 * np.sqrt(np.sum(e[p:] ** 2) / (T - 1)) / rms[0])
+    print(f"    on {draws} uncertain plants (a constant Delta of norm {r:.4f}, a random delay per trial): delays named"
+          f" right in {right} of {30 * draws} trials, wrong in {wrong}, none in {none}")
+    _print_draws("per delay, as named ", np.array(final))
+    _print_draws("per delay, named right", np.array(oracle))
 
 
 def _print_draws(name, final):
