@@ -16,7 +16,8 @@ delay per trial, and prints the RMS after 30 trials relative to trial 0 (the iss
 5 %, no trial above trial 0), what other learning rules would do on the same random sequences (a falling
 gain; the delays seen, each trial's delay known; each delay seen counted once, also under 1 % output
 noise: the lifted recursion), ``Experiment(..., learn_per_delay=True)`` (the last rule as built, its
-delays read from each trial) on the same sequences with and without that noise, what certify over the range costs at radius 0.1 (the lifted small-gain
+delays read from each trial) on the same sequences with and without that noise, ``certify_per_delay``
+(its cost, the largest radius it certifies, and that learning on 20 plants off the model), what certify over the range costs at radius 0.1 (the lifted small-gain
 test along the trial) and the largest radius that test holds at every delay; then the same for the
 direct law (the paper's (66) over the range, ``design_direct_ilc`` at one delay, its feasibility LMI and
 ``objective="rate"`` as the indirect row's, against ``design_over_delays`` of the direct gains, the range law's RMS). ``--adaptive 30`` adds the

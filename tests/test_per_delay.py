@@ -77,7 +77,7 @@ def test_with_measurement_noise_each_trial_s_delay_is_still_read_and_the_target_
     assert ex.per_delay.named[1:] == [int(d) for d in seq[1:]]
     assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
     # before any set-point there is nothing to tell the delays apart: no delay named, the law's own update
-    assert "no delay's loop explains the trial better" in ex._trials[0]["per_delay"]["reason"]
+    assert "no delay's plant explains the trial better" in ex._trials[0]["per_delay"]["reason"]
 
 
 def test_a_resumed_store_gives_the_uninterrupted_run_bitwise(trial_wide, trial_law, tmp_path):

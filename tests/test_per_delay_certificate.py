@@ -7,6 +7,7 @@ import dataclasses
 import itertools
 import warnings
 
+import control as ct
 import numpy as np
 import pytest
 
@@ -51,6 +52,19 @@ def test_the_bound_is_above_the_fit_gain_of_every_sampled_uncertainty(trial_wide
     assert const.bounds == {s: cert.bounds[s] for s in const.bounds} and const.bound < cert.bounds[(3, 4)]
 
 
+def _fixed_point(process, law, Delta):
+    """``(r, G0, Gd, star)``: the reference, the model's and the plant's maps at each delay, and the targets'
+    fixed point (rows 1..alpha) with every delay seen, ``rho_d = r - dG_d P rho``."""
+    p = process.n_outputs
+    r = np.asarray(process.reference, dtype=float).reshape(-1)
+    G0 = {d: setpoint_map(process, law, d) for d in process.delays}
+    Gd = {d: setpoint_map(process, law, d, Delta) for d in process.delays}
+    P = np.linalg.pinv(np.vstack([G0[d][p:] for d in process.delays]))
+    K = np.vstack([(Gd[d] - G0[d])[p:] @ P for d in process.delays])
+    star = np.linalg.solve(np.eye(K.shape[0]) + K, np.tile(r[p:], len(process.delays)))
+    return r, G0, Gd, star.reshape(len(process.delays), -1)
+
+
 def _rule(G_plant, G_model, r, seq, p):
     """The rule by its definition with each trial's delay named right, on a plant whose maps are
     ``G_plant`` (the model's ``G_model``): the targets (rows 1..alpha) after each trial."""
@@ -77,12 +91,7 @@ def test_on_an_uncertain_plant_the_targets_never_move_away_from_their_fixed_poin
     # distance of a delay's target from the fixed point never grows, and each visit shrinks it
     p = trial_wide.n_outputs
     Delta = _deltas(0.02, 1, seed)[0]
-    r = np.asarray(trial_wide.reference, dtype=float).reshape(-1)
-    G0 = {d: setpoint_map(trial_wide, trial_law, d) for d in trial_wide.delays}
-    Gd = {d: setpoint_map(trial_wide, trial_law, d, Delta) for d in trial_wide.delays}
-    P = np.linalg.pinv(np.vstack([G0[d][p:] for d in trial_wide.delays]))
-    K = np.vstack([(Gd[d] - G0[d])[p:] @ P for d in trial_wide.delays])
-    star = np.linalg.solve(np.eye(K.shape[0]) + K, np.tile(r[p:], 4)).reshape(4, -1)
+    r, G0, Gd, star = _fixed_point(trial_wide, trial_law, Delta)
     seq = [int(d) for d in np.random.default_rng(seed).integers(3, 7, size=41)]
     first = max(seq[1:].index(d) + 1 for d in trial_wide.delays)      # the trial the last new delay ran
     assert first < 20
@@ -91,15 +100,42 @@ def test_on_an_uncertain_plant_the_targets_never_move_away_from_their_fixed_poin
     assert np.all(np.diff(dist) <= 1e-9 * dist[0]) and dist[-1] < dist[0]
 
 
+def test_on_an_uncertain_plant_the_experiment_names_every_delay_and_its_targets_contract(trial_wide, trial_law, cert):
+    # a plant 2 % off the model (a constant Delta of norm 0.02, the certificate's radius): every trial's delay
+    # named right from its commands and outputs, the uncertainty itself found by the fit, and the targets'
+    # distance from their fixed point (the rule's, on the plant's own maps) never growing once every delay ran
+    p = trial_wide.n_outputs
+    Delta = _deltas(0.02, 1, 3)[0]
+    dA, dB = trial_wide.uncertainty.perturbation(Delta)
+    plant = ct.ss(trial_wide.A + dA, trial_wide.B + dB, trial_wide.C, np.zeros((p, trial_wide.n_inputs)),
+                  trial_wide.plant.dt)
+    seq = [int(d) for d in np.random.default_rng(7).integers(3, 7, size=31)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        ex = ilc.Experiment(trial_law, trial_wide, ilc.plant_with_trial_delays(plant, seq), contains_delay=True,
+                            learn_per_delay=True)
+        rms = ex.run(31).rms
+    assert ex.per_delay.named == [None] + seq[1:]
+    np.testing.assert_allclose(ex.per_delay.namer.fitted, Delta, rtol=0, atol=1e-6 * 0.02)
+    star = _fixed_point(trial_wide, trial_law, Delta)[3]
+    first = max(seq[1:].index(d) + 1 for d in trial_wide.delays)
+    dist = np.array([max(np.linalg.norm(np.asarray(rec["per_delay"]["targets"][str(d)])[p:] - star[i])
+                         for i, d in enumerate(trial_wide.delays)) for rec in ex._trials[first:]])
+    assert first < 15 and np.all(np.diff(dist) <= 1e-9 * dist[0]) and dist[-1] < dist[0]
+    assert rms[30] <= 0.05 * rms[0] and np.all(rms[1:] <= rms[0])
+
+
 def test_a_trial_that_names_no_delay_keeps_the_fit(trial_wide, trial_law):
-    # white noise of 5 % of the reference's peak: some trials after the first named one name none
+    # white noise of 20 % of the reference's peak: some trials after the first named one name none (and
+    # those named are named right)
     seq = np.random.default_rng(0).integers(3, 7, size=16)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ilc.ModelWarning)
         ex = ilc.Experiment(trial_law, trial_wide, ilc.plant_with_trial_delays(trial_wide.plant, [int(d) for d in seq]),
                             contains_delay=True, learn_per_delay=True,
-                            noise=0.05 * float(np.max(np.abs(trial_wide.reference))), seed=1)
+                            noise=0.2 * float(np.max(np.abs(trial_wide.reference))), seed=1)
         sp = ex.run(16).setpoints
+    assert all(n == d for n, d in zip(ex.per_delay.named[1:], seq[1:]) if n is not None)
     unnamed = [k for k, d in enumerate(ex.per_delay.named) if d is None and k > 1]
     assert unnamed
     # the experiment's certificate is this function's on its process and law

@@ -297,7 +297,8 @@ class Experiment:
                 self.runtime, rec["switch"], rec["state"] = new, why, new.state()
                 self.switch = {"after_trial": k, **why}
         if self.per_delay is not None:
-            self.runtime, rec["per_delay"] = self.per_delay.after_trial(rt, setpoint)
+            self.runtime, rec["per_delay"] = self.per_delay.after_trial(
+                rt, setpoint, np.array(issued).reshape(-1, rt.m), np.array(seen).reshape(-1, rt.p))
             rec["state"] = self.runtime.state()
         return rec
 

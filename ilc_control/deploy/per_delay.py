@@ -5,11 +5,13 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
 5 % of trial 0's error on 13 to 20 of 50 random delay sequences, though one set-point (the band of
 ``RangeDesign.floor``) leaves under 5 % at every delay. Learning per delay reaches it:
 
-* after each trial the delay it ran with is the one whose loop model explains the trial's error best,
-  by a likelihood-ratio test at level 0.01 (:meth:`PerDelay.trial_delay`). The model-free ARX estimate
-  the adaptive experiment uses (:func:`~ilc_control.estimate_delay`) is too weak here: on the case study
-  with white output noise of 1 % of the reference's peak it pinned one delay in 11 of 150 trials, and its
-  most likely delay was right in 39;
+* after each trial the delay it ran with is the one whose model plant, with the stated uncertainty's
+  coefficients fitted, explains the trial's commands and outputs best, by a likelihood-ratio test at level
+  0.01 (:class:`~ilc_control.deploy.naming.DelayNamer`). Two weaker tests came first. The model-free ARX
+  estimate the adaptive experiment uses (:func:`~ilc_control.estimate_delay`): on the case study with
+  white output noise of 1 % of the reference's peak it pinned one delay in 11 of 150 trials, and its most
+  likely delay was right in 39. The error each delay's loop predicts from its learnt target: right on
+  the model, but on plants 1.5 % off it named 106 of 600 trials wrong;
 * that trial's error with what its set-point did removed on the model, ``e + G_d v`` (``G_d`` the law's
   map from the set-point to the output at delay ``d``, :func:`~ilc_control.analysis.delay.setpoint_map`),
   is a measurement of what delay ``d`` asks for (the reference less a repetitive disturbance); its mean
@@ -18,14 +20,11 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
   however often it ran (fitting the trials as they came weights a delay drawn rarely less: 41-47 of 50).
 
 A trial that names no delay keeps the fit of the targets (before any delay is named, trial 0, the law's
-own update: it is what excites the plant). Measured on the case study by the experiment itself
-(``benchmarks/bench_delay.py``, 50 sequences, Theorem 1's range law): every trial from 1 on named its
-delay right, and the RMS after 30 trials is at most 5 % of trial 0's on all 50 at tau 4 (delays 3..6) and
-tau 10 (8..12); with white output noise of 1 % of the reference's peak on 50 and 48 of 50 (the noise
-itself about 1.2 % of trial 0's). With the model exact the set-point is a fixed function of the targets;
-a model error feeds back through the fit, and :func:`~ilc_control.certify_per_delay` bounds that loop
-(:meth:`PerDelay.certificate`): the targets converge for every uncertainty in the radius it certifies,
-as long as each trial's delay is named right or not at all.
+own update: it is what excites the plant). With the model exact the set-point is a fixed function of the
+targets; a model error feeds back through the fit, and :func:`~ilc_control.certify_per_delay` bounds that
+loop (:meth:`PerDelay.certificate`): the targets converge for every uncertainty in the radius it
+certifies, as long as each trial's delay is named right or not at all. What it reaches on the case study
+is measured by ``benchmarks/bench_delay.py`` (``benchmarks/RESULTS.md``).
 """
 
 from __future__ import annotations
@@ -34,10 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from .naming import DelayNamer
 from .runtime import Runtime
-
-#: the level of the likelihood-ratio test that must prefer one delay's loop over every other's
-LEVEL = 0.01
 
 __all__ = ["PerDelay", "per_delay_learning"]
 
@@ -68,7 +65,10 @@ class PerDelay:
         self.named: list[int | None] = []
         self.targets: dict[int, np.ndarray] = {}
         self.counts: dict[int, int] = {}
+        #: names each trial's delay from what it issued and measured
+        self.namer = DelayNamer(process)
         self._maps: dict[int, np.ndarray] = {}
+        self._plants: dict[tuple[int, int], np.ndarray] = {}
 
     def _map(self, law: Any, d: int) -> np.ndarray:
         from ..analysis.delay import setpoint_map
@@ -77,35 +77,13 @@ class PerDelay:
             self._maps[d] = setpoint_map(self.process, law, d)
         return self._maps[d]
 
-    def trial_delay(self, law: Any, e: np.ndarray, v: np.ndarray) -> tuple[int | None, dict[str, Any]]:
-        """The delay whose loop explains a trial's error ``e`` under its set-point ``v`` best: ``(delay,
-        {"ratio": ...})``, or ``(None, why)`` where the likelihood ratio does not prefer one delay over
-        every other at :data:`LEVEL`.
-
-        Each delay's error is predicted as its target less what the set-point does there, ``rho_d - G_d v``
-        (the reference for a delay not seen yet); with Gaussian noise of unknown variance on the ``n``
-        samples the ratio of the best delay against the next is ``n log(R_next / R_best)`` of their
-        residuals, against the chi-square quantile of one degree of freedom."""
-        from scipy.stats import chi2
-
-        p = self.process.n_outputs
-        r = np.asarray(self.process.reference, dtype=float).reshape(-1)
-        R = {d: float(np.sum((e - (self.targets.get(d, r) - self._map(law, d) @ v))[p:] ** 2))
-             for d in self.process.delays}
-        best = min(R, key=lambda d: R[d])
-        rest = min(R[d] for d in R if d != best)
-        n = e.size - p
-        if not rest > R[best] * np.exp(chi2.ppf(1 - LEVEL, 1) / n):
-            return None, {"reason": f"no delay's loop explains the trial better than the others' (residuals"
-                                    f" {', '.join(f'{d}: {R[d]:.4g}' for d in sorted(R))})"}
-        return best, {"ratio": float(n * np.log(rest / R[best])) if R[best] > 0 else None}
-
-    def after_trial(self, rt: Runtime, setpoint: Any) -> tuple[Runtime, dict[str, Any]]:
+    def after_trial(self, rt: Runtime, setpoint: Any, issued: np.ndarray,
+                    seen: np.ndarray) -> tuple[Runtime, dict[str, Any]]:
         """``(the runtime of the next trial, the record)`` after a trial that ran the set-point ``setpoint``
-        ``(p, T)``."""
+        ``(p, T)``, issued the commands ``issued`` and measured ``seen`` (:meth:`DelayNamer.name`)."""
         v = np.asarray(setpoint, dtype=float).T.reshape(-1)
         e = rt.errors.T.reshape(-1)
-        d, why = self.trial_delay(rt.law, e, v)
+        d, why = self.namer.name(issued, seen)
         self.named.append(d)
         if d is None:
             if not self.targets:            # nothing learnt yet: the law's own update excites the plant
@@ -113,6 +91,7 @@ class PerDelay:
             # the fit of the targets stays: the certificate (analysis.per_delay) covers only a set-point
             # that is the fit of the targets
             return self._fitted(rt, why)
+        self.namer.learn(d)
         target = e + self._map(rt.law, d) @ v
         n = self.counts.get(d, 0)
         self.targets[d] = target if n == 0 else self.targets[d] + (target - self.targets[d]) / (n + 1)
@@ -142,16 +121,19 @@ class PerDelay:
 
     def _saved(self) -> dict[str, Any]:
         return {"targets": {str(d): t.tolist() for d, t in self.targets.items()},
-                "counts": {str(d): n for d, n in self.counts.items()}}
+                "counts": {str(d): n for d, n in self.counts.items()},
+                "namer": self.namer.state()}
 
     def restore(self, records: list[dict[str, Any]]) -> None:
         """The targets after the last stored trial (its record's ``per_delay``)."""
         last = next((r["per_delay"] for r in reversed(records) if "per_delay" in r), None)
         self.named = [r["per_delay"].get("delay") if "per_delay" in r else None for r in records]
         self.targets, self.counts = {}, {}
+        self.namer = DelayNamer(self.process)
         if last is not None:
             self.targets = {int(d): np.asarray(t, dtype=float) for d, t in last["targets"].items()}
             self.counts = {int(d): int(n) for d, n in last["counts"].items()}
+            self.namer.restore(last["namer"])
 
 
 def per_delay_learning(process: Any, runtime: Runtime, learn: Any, adapt: bool) -> PerDelay | None:
