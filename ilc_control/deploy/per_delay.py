@@ -133,7 +133,8 @@ class PerDelay:
         if last is not None:
             self.targets = {int(d): np.asarray(t, dtype=float) for d, t in last["targets"].items()}
             self.counts = {int(d): int(n) for d, n in last["counts"].items()}
-            self.namer.restore(last["namer"])
+            # a store written before the fit was kept has none: the fits start from zero again
+            self.namer.restore(last.get("namer", {"fitted": None}))
 
 
 def per_delay_learning(process: Any, runtime: Runtime, learn: Any, adapt: bool) -> PerDelay | None:
