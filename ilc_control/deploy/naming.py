@@ -88,11 +88,12 @@ class DelayNamer:
 
     def _residual(self, d: int, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Delay ``d``'s residual on the outputs ``y`` ``(S p,)`` after the uncertainty's coefficients are
-        fitted by Gauss-Newton (at most :data:`FIT_STEPS` steps from ``Delta = 0``, each halved until it
+        fitted by Gauss-Newton (at most :data:`FIT_STEPS` steps from :meth:`_start`, each halved until it
         lowers the residual; one that does not after 12 halvings ends the fit)."""
         S = u.shape[0]
         ud = np.zeros_like(u)
-        ud[d:] = u[:S - d]                      # the register: what reaches the plant at each step
+        if d < S:
+            ud[d:] = u[:S - d]                  # the register: what reaches the plant at each step
         Delta, r, J = self._start(ud, y)
         for _ in range(FIT_STEPS if J.shape[1] else 0):
             if r @ r <= 1e-24 * (y @ y):        # explained to rounding (the model itself): nothing to fit
