@@ -11,7 +11,7 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
   estimate the adaptive experiment uses (:func:`~ilc_control.estimate_delay`): on the case study with
   white output noise of 1 % of the reference's peak it pinned one delay in 11 of 150 trials, and its most
   likely delay was right in 39. The error each delay's loop predicts from its learnt target: right on
-  the model, but on plants 1.5 % off it named 106 of 600 trials wrong;
+  the model, but on plants with a constant ``||Delta|| = 0.015`` it named 106 of 600 trials wrong;
 * that trial's error with what its set-point did removed on the model, ``e + G_d v`` (``G_d`` the law's
   map from the set-point to the output at delay ``d``, :func:`~ilc_control.analysis.delay.setpoint_map`),
   is a measurement of what delay ``d`` asks for (the reference less a repetitive disturbance); its mean
@@ -68,7 +68,6 @@ class PerDelay:
         #: names each trial's delay from what it issued and measured
         self.namer = DelayNamer(process)
         self._maps: dict[int, np.ndarray] = {}
-        self._plants: dict[tuple[int, int], np.ndarray] = {}
 
     def _map(self, law: Any, d: int) -> np.ndarray:
         from ..analysis.delay import setpoint_map
