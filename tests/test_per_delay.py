@@ -149,3 +149,20 @@ def test_what_a_plant_with_a_delay_per_trial_refuses(trial_wide, args, exc, word
 
     with pytest.raises(ValueError, match="expected a discrete control.StateSpace"):
         ilc.plant_with_trial_delays(ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), [4])
+
+
+def test_a_plant_of_two_inputs_and_outputs_has_each_trial_s_delay_named_from_both_channels():
+    # the coupled 2 x 2 process of the watch's tests, its delay drawn each trial from 1..4: every trial from 1
+    # on named right (the commands and outputs of both channels in one residual), no trial above trial 0
+    from test_watch import _coupled
+
+    two = dataclasses.replace(_coupled(), alpha=60, tau_range=(1, 4), delay_varies="trial",
+                              reference=np.vstack([np.sin(np.linspace(0, np.pi, 61)), 0.5 * np.ones(61)]))
+    law = ilc.design_over_delays(two).law
+    seq = [int(d) for d in np.random.default_rng(0).integers(1, 5, size=16)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        ex = ilc.Experiment(law, two, Switching(two.plant, seq), contains_delay=True, learn_per_delay=True)
+        rms = ex.run(16).rms
+    assert ex.per_delay.named == [None] + seq[1:]
+    assert np.all(rms[1:] <= rms[0])
