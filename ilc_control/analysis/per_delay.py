@@ -47,7 +47,7 @@ from scipy.optimize import minimize_scalar
 
 from .._blas import blas_threads_limited
 from .._validation import as_positive_float
-from .delay_robust import lifted_uncertainty
+from .delay_robust import _largest, lifted_uncertainty
 
 __all__ = ["PerDelayCertificate", "certify_per_delay", "FIT_GAIN_TOL"]
 
@@ -150,14 +150,14 @@ class _Gain:
         Z, self.Hqv, self.H, self.r2 = lifted.Hyp[p:], lifted.Hqv, lifted.Hqp, r * r
         self.ZZ, self.E = Z.T @ Z, np.eye(self.H.shape[1]) - self.r2 * (self.H.T @ self.H)
         self.QQ, self.HQ = self.Hqv.T @ self.Hqv, self.H.T @ self.Hqv
-        self.cache: dict[float, tuple[np.ndarray, np.ndarray] | None] = {}
+        self.cache: dict[float, np.ndarray | None] = {}
         # M = lambda E - Z'Z > 0 needs E > 0 (r ||Hqp|| < 1) and lambda above Z'Z's largest eigenvalue
         # relative to E: the multipliers searched are lambda_min (1 + e^t)
         e = np.linalg.eigvalsh(self.E)
         self.lam_min = (float(eigh(self.ZZ, self.E, eigvals_only=True)[-1]) if r > 0 and e[0] > 0 else np.inf)
 
-    def W(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(lambda, W)`` at ``lambda = lambda_min (1 + e^t)``, or None where ``M`` has no Cholesky factor."""
+    def W(self, t: float) -> np.ndarray | None:
+        """``W`` at ``lambda = lambda_min (1 + e^t)``, or None where ``M`` has no Cholesky factor."""
         if t not in self.cache:
             lam = self.lam_min * (1 + np.exp(t))
             try:
@@ -167,12 +167,15 @@ class _Gain:
             else:
                 X = np.linalg.solve(c, lam * self.r2 * self.HQ)
                 W = lam * self.r2 * self.QQ + X.T @ X
-                self.cache[t] = (np.array(lam), (W + W.T) / 2)
+                self.cache[t] = (W + W.T) / 2
         return self.cache[t]
 
     def squared(self, t: float, R: np.ndarray) -> float:
-        w = self.W(t)
-        return np.inf if w is None else _largest(R.T @ w[1] @ R)
+        W = self.W(t)
+        if W is None:
+            return np.inf
+        N = R.T @ W @ R
+        return _largest((N + N.T) / 2)
 
     def bound(self, R: np.ndarray) -> tuple[float, float]:
         """``(the bound on the gain, the multiplier lambda that gives it)``."""
@@ -190,7 +193,6 @@ class _Gain:
         t = float(found.x) if found.fun < vals[i] else float(grid[i])
         return float(np.sqrt(min(found.fun, vals[i]))), float(self.lam_min * (1 + np.exp(t)))
 
-
     def confirms(self, R: np.ndarray, gain: float, lam: float) -> bool:
         """The quadratic form ``gain^2 |x|^2 - |Z p|^2 - lambda (r^2 |q|^2 - |p|^2)`` (``q = Hqv R x + Hqp p``)
         is positive definite: its matrix has a Cholesky factor."""
@@ -205,8 +207,3 @@ class _Gain:
         except np.linalg.LinAlgError:
             return False
         return True
-
-
-def _largest(N: np.ndarray) -> float:
-    n = N.shape[0]
-    return float(eigh((N + N.T) / 2, eigvals_only=True, subset_by_index=[n - 1, n - 1], driver="evr")[0])
