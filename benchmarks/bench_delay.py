@@ -54,8 +54,12 @@ def main():
                          " direct (about 2 min)")
     ap.add_argument("--inner", action="store_true",
                     help="only the inner loop over the range: design_inner_loop on the range against the nominal design")
+    ap.add_argument("--adaptive-only", action="store_true", help="with --adaptive: that experiment alone")
     args = ap.parse_args()
     warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+    if args.adaptive and args.adaptive_only:
+        _adaptive(args.adaptive)
+        return
     if args.inner:
         _inner(args.repeat)
         return
@@ -364,7 +368,9 @@ def _largest_radius(proc, law, tol=1e-2):
 def _adaptive(trials):
     """The adaptive experiment (tau 4, tau_range 2..8, the issue's target) on plants of every delay
     tau - 3 .. tau + 4 (each with its own register): RMS after 30 trials against the reference's; from the
-    indirect range law, then from the direct one (which switches to a direct law)."""
+    indirect range law, then from the direct one (which switches to a direct law). The seconds of the first
+    plant include what the experiments of one process share (``deploy.adapt`` keeps the starting law's
+    certificate and the delay-free design); the later plants reuse them."""
     proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(2, 8))
     r_rms = float(np.sqrt(np.mean(np.asarray(proc.reference)[1:] ** 2)))
     for kind, case in (("indirect", 1), ("direct", 2)):

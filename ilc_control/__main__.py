@@ -298,8 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--workers", type=int, default=None,
                      help="processes for the certificates' radii (default: every core; 1: none)")
-    rep.add_argument("--adaptive", action="store_true",
-                     help="also run the adaptive experiment on every true delay of fig. 18 (about 45 s more on two cores)")
+    rep.add_argument("--adaptive", action=argparse.BooleanOptionalAction, default=None,
+                     help="the adaptive experiment on every true delay of fig. 18 (default: in the full run, not"
+                          " with --quick)")
     rep.set_defaults(func=_reproduce)
     sw = sub.add_parser("sweep", help="design, certify and simulate the case study over delays and radii;"
                                       " resumes from the records already in --out")

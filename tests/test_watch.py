@@ -252,6 +252,19 @@ def test_the_adaptive_experiment_learns_on_a_plant_of_any_delay_of_the_range(pro
     r_rms = np.sqrt(np.mean(np.asarray(proc.reference)[1:] ** 2))
     assert res.rms[30] < 0.01 * r_rms and np.max(res.rms[1:]) <= res.rms[0]
     assert res.rms[2] == pytest.approx(res.rms[0], rel=1e-12)   # the new law from rest: trial 0's error
+    # the switch designs on the delay-free model; the same scheme designed on the loop that runs at d (its
+    # LMIs over the register of d samples) gives the same inner loop and the same certified rate, and
+    # learning gains equal to 1e-3: the rate objective fixes the rate on its grid, and the gains within it
+    # are the margin's maximiser, which the two problems place a little apart
+    at_d = dataclasses.replace(proc, tau=d, tau_range=None)
+    inner = ilc.design_inner_loop(at_d, radius=0.0)
+    causal = ilc.design_indirect_ilc(at_d, inner, objective="nominal_rate").law
+    switched = ilc.law_from_dict(ex.switch["law"])
+    for k in ("L", "K1", "K2"):
+        np.testing.assert_allclose(getattr(switched, k), getattr(causal, k), rtol=1e-6, atol=1e-9)
+    for k in ("K3", "K4"):
+        np.testing.assert_allclose(getattr(switched, k), getattr(causal, k), rtol=1e-3)
+    assert ilc.certified_rate(at_d, switched, radius=0.0).rate == ilc.certified_rate(at_d, causal, radius=0.0).rate
 
 
 def test_an_adapted_experiment_resumes_as_if_never_stopped(proc, range_law, tmp_path):
@@ -293,7 +306,7 @@ def test_the_adaptive_experiment_with_a_direct_law(tmp_path):
 
 
 def test_the_reproductions_adaptive_row(proc, range_law, tmp_path):
-    # what `reproduce --adaptive` draws in fig. 18 (there from the direct range law; here from the indirect
+    # what the full `reproduce` draws in fig. 18 (there from the direct range law; here from the indirect
     # one of the fixture, which the suite designs once): the experiment on a plant of delay 3 (in the range:
     # it switches for 3, the plant's, built here) and of delay 1 (outside: no switch, the starting law's
     # trials, which are the kernel's on delay 1)
@@ -315,8 +328,11 @@ def test_the_reproductions_adaptive_row(proc, range_law, tmp_path):
     from ilc_control.__main__ import build_parser
     from ilc_control.paper.reproduce import reproduce
 
+    # in the full run by default (None), not in a quick one; a flag either way
+    assert build_parser().parse_args(["reproduce"]).adaptive is None
     assert build_parser().parse_args(["reproduce", "--adaptive"]).adaptive is True
-    with pytest.raises(TypeError, match="adaptive: expected True or False, got 'yes'"):
+    assert build_parser().parse_args(["reproduce", "--no-adaptive"]).adaptive is False
+    with pytest.raises(TypeError, match=r"adaptive: expected True, False or None \(the full run's default\), got 'yes'"):
         reproduce(tmp_path / "out", adaptive="yes")
     assert not (tmp_path / "out").exists()
 

@@ -11,11 +11,12 @@ design).
 Beside them, in the full run, the laws :func:`~ilc_control.design_over_delays` certifies over a range of
 delays (3..6 at tau = 4, 8..12 at tau = 10): an indirect law (the paper's Case 1 inner loop detuned) and
 a direct one (the paper's Case 2 direct gains (66) detuned), run on the same plants: what a law designed
-for the range does where the paper's do not. With ``adaptive=True`` (``reproduce --adaptive``) the adaptive
-experiment too (``Experiment(..., adapt_delay=True)``, on a plant with its own delay register): it starts
-with the direct law certified over :data:`ADAPT_RANGES`, estimates the delay from its first trial and
-switches to (60) designed for it. It redesigns for each plant (2-10 s per delay at tau 4, 11-22 s at
-tau 10), more than the full run's budget holds for sixteen plants: it is asked for.
+for the range does where the paper's do not. Then the adaptive experiment (``Experiment(...,
+adapt_delay=True)``, on a plant with its own delay register; in the full run, or with ``adaptive=True``):
+it starts with the direct law certified over :data:`ADAPT_RANGES`, estimates the delay from its first
+trial and switches to (60) designed for it. Its switches design once on the delay-free model and certify
+at each plant's delay (:mod:`ilc_control.deploy.adapt`), about 10 s of a worker at each nominal delay;
+designed on the loop at each delay, they took 28 s and 61 s, more than the full run's budget held.
 """
 
 from __future__ import annotations
@@ -124,7 +125,7 @@ def range_key(tau: int, kind: str) -> str:
 
 def range_tasks(trials: int, *, quick: bool, adaptive: bool = False) -> list[tuple[str, Any]]:
     """The range-robust laws' rows as a pool's tasks (none in a quick run: four range designs, about 14 s of
-    a worker), and with ``adaptive`` the adaptive experiment's (about 23 s of a worker at tau 4, 45 s at
+    a worker), and with ``adaptive`` the adaptive experiment's (about 10 s of a worker at tau 4, 12 s at
     tau 10)."""
     tasks = [] if quick else [(f"range-robust {kind} law, tau = {tau}", partial(range_row, tau, trials, kind))
                               for tau in RANGES for kind in RANGE_GAINS]

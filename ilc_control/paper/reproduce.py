@@ -140,11 +140,12 @@ def _settings_record(settings: Settings, proc: Any) -> dict[str, Any]:
 
 def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None, seed: int = 0,
               quick: bool = False, realisations: int | None = None, progress: bool = True,
-              figures: bool = True, workers: int | None = None, adaptive: bool = False) -> dict[str, Any]:
+              figures: bool = True, workers: int | None = None, adaptive: bool | None = None) -> dict[str, Any]:
     """Run the whole reproduction and write ``results.json``, ``report.md`` and the figures.
 
-    ``adaptive``: also run the adaptive experiment (``Experiment(..., adapt_delay=True)``) on a plant of every
-    true delay of fig. 18, drawn there beside the paper's laws and the range laws (about 45 s more on two cores).
+    ``adaptive``: run the adaptive experiment (``Experiment(..., adapt_delay=True)``) on a plant of every
+    true delay of fig. 18, drawn there beside the paper's laws and the range laws (about 22 s of a worker);
+    default: in the full run, not in a quick one.
 
     ``workers``: processes that compute the certified-radius table and the radius map (the
     radii, most of the time) while this one simulates and draws; default every core this
@@ -156,9 +157,10 @@ def reproduce(out: str | Path = "ilc-reproduction", *, trials: int | None = None
     # the designs, the simulations' figures are drawn while it computes the certificates).
     from tqdm.auto import tqdm
 
-    if not isinstance(adaptive, bool):
-        raise TypeError(f"adaptive: expected True or False, got {adaptive!r}")
+    if adaptive is not None and not isinstance(adaptive, bool):
+        raise TypeError(f"adaptive: expected True, False or None (the full run's default), got {adaptive!r}")
     settings = Settings.make(trials=trials, seed=seed, quick=quick, realisations=realisations)
+    adaptive = not settings.quick if adaptive is None else adaptive
     from ..sim.engine import default_threads
     workers = default_threads() if workers is None else as_int("workers", workers, minimum=1)
     out = Path(out)
