@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ilc_control as ilc
-from ilc_control.design.joint import _Affine, _groups
+from ilc_control.design.joint import Affine, _groups
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_the_direct_law_designed_jointly_is_certified_further(proc, start, joint
 
 def test_the_certificate_is_affine_in_the_direct_gains_but_not_in_all_indirect_ones(proc, start):
     law = start.law
-    aff = _Affine(proc, law, law.GAINS)
+    aff = Affine(proc, law, law.GAINS)
     dg = np.random.default_rng(7).normal(size=aff.g0.size)
     exact, _ = aff.matrices(aff.g0 + dg)
     for key, value in aff.at(dg).items():
@@ -56,7 +56,7 @@ def test_the_certificate_is_affine_in_the_direct_gains_but_not_in_all_indirect_o
     assert _groups(proc, law) == [law.GAINS]
     indirect = ilc.cases.paper_gains(2, "indirect")
     with pytest.raises(ilc.DesignError, match="not affine"):
-        _Affine(proc, indirect, indirect.GAINS)
+        Affine(proc, indirect, indirect.GAINS)
     assert _groups(proc, indirect) == [("L", "K1", "K2"), ("K3", "K4")]
 
 
@@ -119,3 +119,91 @@ def test_every_door_that_takes_a_law_takes_the_joint_design(proc, joint):
     assert ilc.certified_radius(proc, joint, tol=1e-2) == pytest.approx(ilc.certified_radius(proc, law, tol=1e-2))
     assert ilc.destabilising_radius(proc, joint) == ilc.destabilising_radius(proc, law)
     np.testing.assert_array_equal(ilc.DirectILCLoop(proc, joint).run(3).rms, ilc.DirectILCLoop(proc, law).run(3).rms)
+
+
+def test_a_breakdown_in_the_lyapunov_step_is_retried_in_other_coordinates(proc, start, monkeypatch):
+    # the guide's rule: a solver breakdown is retried, then reported as a numerical failure. Both solves of
+    # the Lyapunov step (the loop's P, the 2D LMI's S) break down as posed, once each step (a stand-in); the
+    # retry solves them in other coordinates and the gains step is posed there too, so the step has a
+    # solution (before, the iteration ended with "a step has no solution"). Its margin is another one
+    # there, so its direction is another: measured, it improved the radius by less than tol (from the
+    # 0.737 to 0.763 of the unbroken step). What it returns is certified, judged by certify and
+    # certified_radius (neither broken)
+    import ilc_control.analysis.causal_lmis as cl
+    import ilc_control.design.joint as joint_module
+
+    armed, broken = {"robust": False, "trial": False}, {"robust": 0, "trial": 0}
+    real_step = joint_module._lyapunov
+
+    def step(*args, **kwargs):
+        armed.update(robust=True, trial=True)
+        try:
+            return real_step(*args, **kwargs)
+        finally:
+            armed.update(robust=False, trial=False)
+
+    def breaking_first(real, name):
+        def build(*args, **kwargs):
+            prog = real(*args, **kwargs)
+            if armed[name]:
+                armed[name] = False
+                broken[name] += 1
+
+                def solve(**_):
+                    raise ilc.NumericalFailureError("the solver ended 'unknown' (a stand-in)")
+                prog.solve = solve
+            return prog
+        return build
+
+    monkeypatch.setattr(joint_module, "_lyapunov", step)
+    monkeypatch.setattr(cl, "robust_stability_lmi", breaking_first(cl.robust_stability_lmi, "robust"))
+    monkeypatch.setattr(cl, "trial_lmi", breaking_first(cl.trial_lmi, "trial"))
+    jd = ilc.joint_design(proc, start, iterations=1)
+    assert broken["robust"] >= 1 and broken["trial"] >= 1
+    reason = jd.history[1]["reason"] or ""
+    assert "no solution" not in reason and "stand-in" not in reason
+    assert jd.design.radius >= jd.start_value * (1 - 1e-3)
+    monkeypatch.undo()
+    assert ilc.certify(proc, jd.law, radius=jd.design.radius, search=False).certified
+    assert ilc.certified_radius(proc, jd.law, tol=1e-3) >= jd.design.radius * (1 - 1e-3)
+
+
+def test_the_retried_solves_say_where_they_solved_and_hold_there_and_as_posed(proc, start, monkeypatch):
+    # P of the loop and S of the 2D LMI, solved after the posed form broke down, checked by numpy (radius 0:
+    # the nominal Lyapunov inequalities) in the coordinates returned and, by the congruence, as posed; the
+    # affine matrices the gains step reads, moved there, are the loop's own moved; every form broken: a
+    # numerical failure, not an infeasibility
+    import ilc_control.analysis.causal_lmis as cl
+    from breakdowns import breaking
+
+    def negative(X):
+        return np.max(np.linalg.eigvalsh((X + X.T) / 2)) < 0
+
+    loop = start.law.uncertain_loop(proc, "causal", "natural")
+    monkeypatch.setattr(cl, "robust_stability_lmi", breaking(cl.robust_stability_lmi, [], 1))
+    P, M = cl.robust_lyapunov_moved(loop, 0.0)
+    assert M is not None            # not as posed: the posed form broke down
+    A = M @ loop.A @ np.linalg.inv(M)
+    assert negative(A.T @ P @ A - P) and negative(-P)
+    assert negative(loop.A.T @ (M.T @ P @ M) @ loop.A - M.T @ P @ M)
+    aff = Affine(proc, start.law, start.law.GAINS)      # the 2D LMI on the state the gains step reads
+    Xi0, E, H, ns = aff.M0["Xi0"], aff.M0["E"], aff.M0["H"], aff.ns
+    monkeypatch.setattr(cl, "trial_lmi", breaking(cl.trial_lmi, [], 1))
+    sol, N = cl.trial_lmi_moved(Xi0, E, H, ns, 0.0)
+    assert N is not None and np.count_nonzero(N[:ns, ns:]) == 0 == np.count_nonzero(N[ns:, :ns])
+    S = np.block([[sol.values["S1"], np.zeros((ns, Xi0.shape[0] - ns))],
+                  [np.zeros((Xi0.shape[0] - ns, ns)), sol.values["S2"]]])
+    X = N @ Xi0 @ np.linalg.inv(N)
+    assert negative(X.T @ S @ X - S) and negative(-S)
+    assert negative(Xi0.T @ (N.T @ S @ N) @ Xi0 - N.T @ S @ N)
+    there = aff.moved(M, N).at(np.full(aff.g0.size, 0.1))
+    here = aff.at(np.full(aff.g0.size, 0.1))
+    np.testing.assert_allclose(there["A"], M @ here["A"] @ np.linalg.inv(M), atol=1e-9)
+    np.testing.assert_allclose(there["Xi0"], N @ here["Xi0"] @ np.linalg.inv(N), atol=1e-9)
+    np.testing.assert_allclose(there["F"] @ M, here["F"], atol=1e-9)
+    monkeypatch.setattr(cl, "robust_stability_lmi", breaking(cl.robust_stability_lmi, [], 10))
+    with pytest.raises(ilc.NumericalFailureError, match="stand-in"):
+        cl.robust_lyapunov_moved(loop, 0.0)
+    monkeypatch.setattr(cl, "trial_lmi", breaking(cl.trial_lmi, [], 10))
+    with pytest.raises(ilc.NumericalFailureError, match="stand-in"):
+        cl.trial_lmi_moved(Xi0, E, H, ns, 0.0)

@@ -14,7 +14,8 @@ from ..lmi import LMIProgram
 from .coordinates import _lyapunov_factor, balanced, lyapunov_coordinates
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "solve_trial_lmi", "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "solve_trial_lmi", "trial_lmi_solution", "trial_lmi_moved", "robust_lyapunov_moved",
+           "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 
 #: bound on Q = P^-1 in the H-infinity LMI (not homogeneous), as W <= 1e4 I in Theorem 1 (ERRATA A9)
@@ -173,17 +174,41 @@ def trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radiu
 
 def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radius: float,
                     rate: float = 1.0) -> Any:
-    """:func:`trial_lmi` solved, or None; a solver breakdown retried, as :func:`solve_balanced` does for a
-    loop, in coordinates that keep its block structure ``S = diag(S_state, S_pass)``: ``Xi0 -> T^-1 Xi0 T``,
-    ``E -> T^-1 E``, ``H -> H T`` with ``T`` block diagonal, first the balancing of ``Xi0`` (diagonal, powers
-    of 2), then ``diag(R_state, R_pass)^-1``, the Lyapunov factors of the two diagonal blocks (each stable
-    wherever the 2D system is). ``S1``, ``S2`` are returned in the coordinates posed (``T^-T S' T^-1``, a
-    congruence: the LMI holds there as in the coordinates solved), which the rate's constant reads."""
-    posed: list[np.ndarray] = []            # T^-1 of the last program built: the one solved
+    """:func:`trial_lmi_solution`, or None where it has no solution or every solve broke down (the
+    certificates' reading: nothing certified)."""
+    try:
+        return trial_lmi_solution(Xi0, E, H, n_state, radius, rate)
+    except DesignError:
+        return None
 
-    def moved(T: np.ndarray, Ti: np.ndarray) -> LMIProgram:
-        posed.append(Ti)
-        return trial_lmi(Ti @ Xi0 @ T, Ti @ E, H @ T, n_state, radius, rate)
+
+def trial_lmi_solution(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radius: float,
+                       rate: float = 1.0, **kwargs: Any) -> Any:
+    """:func:`trial_lmi_moved`'s solution with ``S1``, ``S2`` in the coordinates posed (``N^T S' N``, a
+    congruence: the LMI holds there as in the coordinates solved), which the rate's constant reads."""
+    sol, N = trial_lmi_moved(Xi0, E, H, n_state, radius, rate, **kwargs)
+    if N is None:
+        return sol
+    values = dict(sol.values)
+    for name, sl in (("S1", slice(0, n_state)), ("S2", slice(n_state, None))):
+        values[name] = N[sl, sl].T @ sol.values[name] @ N[sl, sl]
+    return dataclasses.replace(sol, values=values)
+
+
+def trial_lmi_moved(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int, radius: float,
+                    rate: float = 1.0, **kwargs: Any) -> tuple[Any, np.ndarray | None]:
+    """:func:`trial_lmi` solved (``kwargs`` to its ``solve``), and the coordinates ``z' = N z`` it was solved in
+    (None: as posed). A solver breakdown is retried, as :func:`solve_balanced` does for a loop, in
+    coordinates that keep its block structure ``S = diag(S_state, S_pass)``: ``Xi0 -> N Xi0 N^-1``,
+    ``E -> N E``, ``H -> H N^-1`` with ``N`` block diagonal, first the balancing of ``Xi0`` (diagonal, powers
+    of 2), then ``diag(R_state, R_pass)``, the Lyapunov factors of the two diagonal blocks (each stable
+    wherever the 2D system is). Raises as :meth:`LMIProgram.solve` does: an infeasibility at once, a
+    breakdown once every form broke down."""
+    posed: list[np.ndarray] = []            # N of the last program built: the one solved
+
+    def moved(Ni: np.ndarray, N: np.ndarray) -> LMIProgram:
+        posed.append(N)
+        return trial_lmi(N @ Xi0 @ Ni, N @ E, H @ Ni, n_state, radius, rate)
 
     def balancing() -> LMIProgram:
         d = matrix_balance(Xi0, permute=False, separate=True)[1][0]
@@ -198,17 +223,8 @@ def solve_trial_lmi(Xi0: np.ndarray, E: np.ndarray, H: np.ndarray, n_state: int,
         R = block_diag(*Rs)
         return moved(np.linalg.inv(R), R)
 
-    try:
-        sol = _first_solution([lambda: trial_lmi(Xi0, E, H, n_state, radius, rate), balancing, lyapunov])
-    except DesignError:
-        return None
-    if not posed:
-        return sol
-    values = dict(sol.values)
-    for name, sl in (("S1", slice(0, n_state)), ("S2", slice(n_state, None))):
-        Ti = posed[-1][sl, sl]
-        values[name] = Ti.T @ sol.values[name] @ Ti
-    return dataclasses.replace(sol, values=values)
+    sol = _first_solution([lambda: trial_lmi(Xi0, E, H, n_state, radius, rate), balancing, lyapunov], **kwargs)
+    return sol, (posed[-1] if posed else None)
 
 
 def _first_solution(builds: list[Any], **kwargs: Any) -> Any:
@@ -331,6 +347,28 @@ def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
         return solve_balanced(lambda loops: robust_stability_lmi(loops[0], radius, hinf=hinf), [loop], **kwargs)
     except DesignError:
         return None
+
+
+def robust_lyapunov_moved(loop: UncertainLoop, radius: float, **kwargs: Any) -> tuple[np.ndarray, np.ndarray | None]:
+    """``P`` of :func:`robust_stability_lmi` at ``radius`` (``kwargs`` to its ``solve``) and the coordinates
+    ``z' = M z`` it was solved in (None: as posed; there the LMI's ``P`` is ``M^-T P' M^-1``). A breakdown is
+    retried as :func:`solve_balanced` does for one loop."""
+    moves: list[Any] = [lambda: (None, loop)]
+    scale = matrix_balance(loop.A, permute=False, separate=True)[1][0]
+    moves.append(lambda: (np.diag(1.0 / scale), balanced(loop, scale)))
+    R = _lyapunov_factor(loop.A)
+    if R is not None:
+        moves.append(lambda: (R, lyapunov_coordinates(loop, R)))
+    used: list[Any] = []
+
+    def build(move: Any) -> Any:
+        def program() -> LMIProgram:
+            M, moved = move()
+            used.append(M)
+            return robust_stability_lmi(moved, radius)
+        return program
+
+    return _first_solution([build(m) for m in moves], **kwargs).values["P"], used[-1]
 
 
 def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = False, **kwargs: Any) -> Any:

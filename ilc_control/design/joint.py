@@ -39,7 +39,7 @@ import numpy as np
 from .._progress import long_running
 from .._validation import as_int, as_positive_float, as_tolerance
 from ..analysis import certified_radius, certified_rate, certify
-from ..analysis.causal_lmis import robust_stability_lmi, trial_lmi
+from ..analysis.causal_lmis import robust_lyapunov_moved, trial_lmi_moved, trial_lmi_solution
 from ..exceptions import (NOT_CERTIFIED, DesignError, InaccurateSolutionWarning, InfeasibleDesignError,
                           NumericalFailureError, Status)
 from ..laws import DirectLaw, IndirectLaw, as_law
@@ -48,6 +48,7 @@ from ..laws.repetitive import trial_process
 from ..lmi import LMIProgram
 from ..model import BatchProcess
 from .common import at_nominal_delay, check_process, covers_the_range, ilc_design
+from .joint_affine import Affine
 from .objectives import JOINT, check_objective_name
 from .result import Design
 
@@ -96,72 +97,27 @@ class JointDesign:
                 f" {self.iterations} iterations)")
 
 
-class _Affine:
-    """The certificate's matrices as affine functions of the flattened gains."""
-
-    KEYS = ("A", "D0", "F", "Xi0", "E", "H")
-
-    def __init__(self, process: BatchProcess, law: Any, names: tuple[str, ...]) -> None:
-        self.process, self.law = process, law
-        self.names = names
-        self.shapes = [np.shape(getattr(law, k)) for k in self.names]
-        self.g0 = np.concatenate([np.ravel(getattr(law, k)) for k in self.names]).astype(float)
-        self.M0, self.ns = self.matrices(self.g0)
-        self.basis = []
-        for i in range(self.g0.size):
-            Mi, _ = self.matrices(self.g0 + np.eye(self.g0.size)[i])
-            self.basis.append({k: Mi[k] - self.M0[k] for k in self.KEYS})
-        self._verify()
-
-    def law_at(self, g: np.ndarray, source: str = "") -> Any:
-        parts, i = {}, 0
-        for name, shape in zip(self.names, self.shapes):
-            k = int(np.prod(shape))
-            parts[name] = g[i:i + k].reshape(shape)
-            i += k
-        return dataclasses.replace(self.law, **parts, source=source or self.law.source)
-
-    def matrices(self, g: np.ndarray) -> tuple[dict[str, np.ndarray], int]:
-        law = self.law_at(g)
-        within = law.uncertain_loop(self.process, "causal", "natural")
-        Xi0, E, H, ns = trial_process(law.uncertain_loop(self.process, "causal", "plant"), *law.learning_gains)
-        return {"A": within.A, "D0": within.D0, "F": within.F, "Xi0": Xi0, "E": E, "H": H}, ns
-
-    def at(self, dg: np.ndarray) -> dict[str, np.ndarray]:
-        return {k: self.M0[k] + sum(d * B[k] for d, B in zip(dg, self.basis)) for k in self.KEYS}
-
-    def _verify(self) -> None:
-        """The gains step rests on affinity: checked at a random point, to round-off."""
-        dg = np.random.default_rng(0).normal(size=self.g0.size)
-        exact, _ = self.matrices(self.g0 + dg)
-        predicted = self.at(dg)
-        for k in self.KEYS:
-            scale = 1.0 + float(np.max(np.abs(exact[k])))
-            if np.max(np.abs(exact[k] - predicted[k])) > 1e-9 * scale:
-                raise DesignError(f"joint_design: the certificate's {k} is not affine in the gains"
-                                  f" {', '.join(self.names)} of this law", status=Status.NOT_AFFINE)
-
-
-def _lyapunov(aff: _Affine, r: float, solver: str, rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def _lyapunov(aff: Affine, r: float, solver: str, rate: float = 1.0) -> tuple[np.ndarray, np.ndarray, Affine]:
     """``P`` and ``S`` of the certificate for ``aff``'s own gains at radius ``r`` and ``rate`` (margins
-    maximised)."""
-    within = aff.law.uncertain_loop(aff.process, "causal", "natural")
-    P = robust_stability_lmi(within, r).solve(solver=solver).values["P"]
-    M = aff.M0
-    sol = trial_lmi(M["Xi0"], M["E"], M["H"], aff.ns, r, rate=rate).solve(solver=solver).values
-    Nx, ns = M["Xi0"].shape[0], aff.ns
-    S = np.block([[sol["S1"], np.zeros((ns, Nx - ns))], [np.zeros((Nx - ns, ns)), sol["S2"]]])
+    maximised), and ``aff`` in the coordinates they were solved in (a breakdown is retried in others; the
+    gains step is posed there too: measured with a stand-in breakdown, ``P`` and ``S`` mapped back to the
+    coordinates posed left that step a margin of 4.3e-11, under the solver's floor)."""
+    P, M = robust_lyapunov_moved(aff.law.uncertain_loop(aff.process, "causal", "natural"), r, solver=solver)
+    X = aff.M0
+    sol, N = trial_lmi_moved(X["Xi0"], X["E"], X["H"], aff.ns, r, rate=rate, solver=solver)
+    Nx, ns = X["Xi0"].shape[0], aff.ns
+    S = np.block([[sol.values["S1"], np.zeros((ns, Nx - ns))], [np.zeros((Nx - ns, ns)), sol.values["S2"]]])
     if rate == 1.0:
-        return P, S
+        return P, S, aff.moved(M, N)
     # the rate's gains step is a minimisation, with every LMI asked to hold by an absolute 1e-7; both
     # LMIs are homogeneous in their Lyapunov matrix and multiplier, and scaled to a smallest eigenvalue of
     # 1 their margins are not lost under it (as solved, S <= I, the step was infeasible at the current
     # gains). The radius's step maximises the margin instead, and keeps the matrices as solved: scaled,
     # its margin fell under the solver's floor (1e-9) one iteration in
-    return P / np.linalg.eigvalsh(P)[0], S / np.linalg.eigvalsh(S)[0]
+    return P / np.linalg.eigvalsh(P)[0], S / np.linalg.eigvalsh(S)[0], aff.moved(M, N)
 
 
-def _gains_step(aff: _Affine, P: np.ndarray, S: np.ndarray, r: float, solver: str,
+def _gains_step(aff: Affine, P: np.ndarray, S: np.ndarray, r: float, solver: str,
                 fastest: bool = False) -> np.ndarray:
     """The gains certified with ``P``, ``S`` fixed at radius ``r``, the margin maximised (``aff``'s own
     gains are one); ``fastest``: the pass block asked to shrink by ``t = rate^2``, ``t`` minimised."""
@@ -237,13 +193,13 @@ class _Goal:
         """``new`` beats ``old`` by more than ``tol`` (relative for a radius, absolute for a rate)."""
         return new > old * (1 + self.tol) if self.objective == "radius" else new < old - self.tol
 
-    def step(self, aff: _Affine, value: float, inside: float, solver: str) -> np.ndarray:
+    def step(self, aff: Affine, value: float, inside: float, solver: str) -> np.ndarray:
         """The Lyapunov step a little inside ``value``, then the gains step: the gains proposed."""
         if self.objective == "radius":
-            P, S = _lyapunov(aff, value * (1 - inside), solver)
-            return _gains_step(aff, P, S, value * (1 - inside), solver)
-        P, S = _lyapunov(aff, self.radius, solver, rate=min(1.0, value * (1 + inside)))
-        return _gains_step(aff, P, S, self.radius, solver, fastest=True)
+            P, S, there = _lyapunov(aff, value * (1 - inside), solver)
+            return _gains_step(there, P, S, value * (1 - inside), solver)
+        P, S, there = _lyapunov(aff, self.radius, solver, rate=min(1.0, value * (1 + inside)))
+        return _gains_step(there, P, S, self.radius, solver, fastest=True)
 
 
 def _groups(process: BatchProcess, law: Any) -> list[tuple[str, ...]]:
@@ -251,13 +207,13 @@ def _groups(process: BatchProcess, law: Any) -> list[tuple[str, ...]]:
     law), else the loop's within a trial, then the learning gains (the indirect law, whose learning gains
     reach the plant through ``K1``)."""
     try:
-        _Affine(process, law, law.GAINS)
+        Affine(process, law, law.GAINS)
         return [law.GAINS]
     except DesignError:
         return [law.inner.GAINS, ("K3", "K4")]
 
 
-def _iterate(process: BatchProcess, aff: _Affine, value: float, goal: _Goal, solver: str) -> tuple | str:
+def _iterate(process: BatchProcess, aff: Affine, value: float, goal: _Goal, solver: str) -> tuple | str:
     """One iteration on ``aff``'s gains: ``(law, its value, step)`` if it beats ``value`` by more than the
     goal's ``tol``, else why not."""
     reason = ""
@@ -275,7 +231,7 @@ def _iterate(process: BatchProcess, aff: _Affine, value: float, goal: _Goal, sol
     return reason
 
 
-def _line_search(process: BatchProcess, aff: _Affine, g: np.ndarray, change: np.ndarray,
+def _line_search(process: BatchProcess, aff: Affine, g: np.ndarray, change: np.ndarray,
                  goal: _Goal) -> tuple[float, float]:
     """The goal's value along ``g + step * change``, the step doubled from 1 while it does not get worse."""
     sign = 1.0 if goal.objective == "radius" else -1.0
@@ -359,7 +315,7 @@ def joint_design(process: BatchProcess, start: Any = None, *, objective: str = "
     for it in range(1, iterations + 1):
         row: dict = {"iteration": it, objective: value, "steps": (), "improved": False, "reason": None}
         for names in groups:
-            found = _iterate(process, _Affine(process, law, names), value, goal, solver)
+            found = _iterate(process, Affine(process, law, names), value, goal, solver)
             if isinstance(found, str):
                 row["reason"], row["steps"] = found, row["steps"] + (0.0,)
                 continue
@@ -383,13 +339,13 @@ def _final(process: BatchProcess, law: Any, goal: _Goal, value: float, iteration
                                           f" ({iterations} alternating convex iterations), radius {r:.6g}")
     trial = trial_process(learning_loop(law, process, "causal"), *law.learning_gains)
     try:
-        sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
+        sol = trial_lmi_solution(*trial, r, rate=rate, solver=solver)
     except NOT_CERTIFIED:   # certified at the value itself; its margin may be thinner than this solve's
         if goal.objective == "radius":
             r *= 1 - INSIDE[0]
         else:
             rate = min(1.0, rate + goal.tol)
-        sol = trial_lmi(*trial, r, rate=rate).solve(solver=solver)
+        sol = trial_lmi_solution(*trial, r, rate=rate, solver=solver)
     cert = certify(process, law, radius=r, search=False, level=False)
     checks = {"certified at the radius (certify's LMIs)": cert.certified}
     measures = {"iterations": float(iterations)}
