@@ -55,8 +55,22 @@ def main():
     ap.add_argument("--inner", action="store_true",
                     help="only the inner loop over the range: design_inner_loop on the range against the nominal design")
     ap.add_argument("--adaptive-only", action="store_true", help="with --adaptive: that experiment alone")
+    ap.add_argument("--per-delay-kernel", action="store_true",
+                    help="only the kernel's learning per delay, on the range law of Theorem 1's loop")
     args = ap.parse_args()
     warnings.simplefilter("ignore", ilc.InaccurateSolutionWarning)
+    if args.per_delay_kernel:
+        for tau, rng in ((4, (3, 6)), (10, (8, 12))):
+            proc = ilc.cases.injection_molding(tau=tau)
+            wide = dataclasses.replace(proc, tau_range=rng, delay_varies="trial")
+            law = ilc.cases.paper_gains(1, "indirect").with_tau(tau)
+            cl = law.closed_loop(proc)
+            _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples),
+                                                      U=np.ones((cl.ninputs, proc.samples))), args.repeat)
+            rd = ilc.design_over_delays(wide, ilc.design_inner_loop(proc, radius=0.0))
+            print(f"tau {tau}, range {rng[0]}..{rng[1]}; python-control, one trial of the inner loop: {t_ct * 1e3:.2f} ms")
+            _per_delay_kernel(wide, rd.law, t_ct)
+        return
     if args.adaptive and args.adaptive_only:
         _adaptive(args.adaptive)
         return
@@ -99,6 +113,7 @@ def main():
         _floor(wide, rd)
         _falling_gain(wide, rd)
         _per_delay(wide, rd.law, t_ct)
+        _per_delay_kernel(wide, rd.law, t_ct)
         _per_delay_certificate(wide, rd.law, t_one)
         # at a radius: the lifted small-gain test along the trial at every delay of the range
         at, t_at = best(lambda: ilc.certify(wide, rd.law, radius=0.1, search=False), args.repeat)
@@ -231,6 +246,44 @@ def _per_delay(process, law, t_ct, draws=50):
             print(f"        delays named right in {right} of {30 * draws} trials, wrong in {wrong}; a trial"
                   f" {cost[True] / timed * 1e3:.1f} ms ({cost[True] / cost[False]:.2f}x the plain experiment's,"
                   f" {cost[True] / timed / t_ct:.0f}x python-control's one trial)")
+
+
+def _per_delay_kernel(process, law, t_ct, draws=50, realisations=1000):
+    """``ILCLoop.run(..., learn_per_delay=True)`` on the sequences of :func:`_per_delay` (each trial's delay
+    known): the RMS after 30 trials, the time of one sequence against the experiment's (its first five
+    sequences, noise-free) and python-control's one trial; then ``realisations`` runs of a ``Delta(t)`` of
+    radius 0.02 drawn anew each trial on one sequence, with and without learning per delay."""
+    lo, hi = process.delays[0], process.delays[-1]
+    loop = ilc.ILCLoop(process, law)
+    final, t_kernel, t_ex = [], 0.0, 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ilc.ModelWarning)
+        for seed in range(draws):
+            seq = np.random.default_rng(seed).integers(lo, hi + 1, size=31)
+            t0 = time.perf_counter()
+            rms = loop.run(31, delay=seq, learn_per_delay=True, keep="rms").rms
+            t_kernel += time.perf_counter() - t0
+            final.append(100 * rms[30] / rms[0])
+            if seed < 5:
+                ex = ilc.Experiment(law, process, ilc.plant_with_trial_delays(process.plant, seq), contains_delay=True,
+                                    learn_per_delay=True)
+                t0 = time.perf_counter()
+                ex.run(31)
+                t_ex += time.perf_counter() - t0
+    _print_draws("per delay, the kernel     ", np.array(final))
+    print(f"        a sequence of 31 trials {t_kernel / draws * 1e3:.1f} ms ({t_ex / 5 / (t_kernel / draws):.1f}x faster"
+          f" than the experiment, {t_kernel / draws / t_ct:.0f}x python-control's one trial)")
+    small = dataclasses.replace(process, uncertainty=dataclasses.replace(process.uncertainty, radius=0.02))
+    seq = np.random.default_rng(0).integers(lo, hi + 1, size=31)
+    for learn in (True, False):
+        t0 = time.perf_counter()
+        rms = ilc.ILCLoop(small, law).run(31, delay=seq, learn_per_delay=learn, keep="rms", uncertainty="fresh",
+                                          realisations=realisations, seed=1).rms
+        dt = time.perf_counter() - t0
+        ratio = 100 * rms[:, 30] / rms[:, 0]
+        print(f"        {realisations} realisations, Delta(t) of radius 0.02 drawn each trial,"
+              f" {'per delay' if learn else 'the law alone'}: RMS after 30 trials {np.median(ratio):.2f} % median,"
+              f" {np.max(ratio):.2f} % worst, at most 5 % in {int(np.sum(ratio <= 5))}; {dt:.2f} s")
 
 
 def _per_delay_certificate(process, law, t_one, draws=20):

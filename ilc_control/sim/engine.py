@@ -225,14 +225,19 @@ def delays_for(prep: Prepared, delay: Any, trials: int, samples: int) -> np.ndar
 
 
 def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = "all", threads: int = 1,
-               delays: np.ndarray | None = None) -> tuple:
+               delays: np.ndarray | None = None, plan: Any = None) -> tuple:
     """Run M realisations of ``prep``, ``blocks`` yielding ``(i0, draw)`` for consecutive blocks of them
     (``draw()`` returns the block's ``(kappa, dist, gen, genf)``, see :mod:`ilc_control.sim.draws`),
     on up to ``threads`` threads (the kernels release the GIL; the numbers do not depend on it).
 
+    ``plan``: the indirect law's set-point learnt per delay (:func:`~ilc_control.sim.perdelay.per_delay_plan`;
+    default none).
+
     Returns ``(rms (M, K), outputs, inputs, setpoints or None)``, the signals ``(M, K kept, ch, T)``
     (views of realisation-innermost arrays) or None when ``keep="rms"``.
     """
+    from .perdelay import no_plan
+
     code = KEEP[keep]
     form, T = prep.form, prep.T
     dl = prep.delays if delays is None else delays
@@ -245,15 +250,29 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     kernel = kernels_of(form)[0 if serial else 1]
     work = work_of(form)[0 if serial else 1]
 
+    indirect = prep.kind == "indirect"
+    if plan is None:
+        plan = no_plan(trials)
+    elif not indirect:
+        raise ValueError("learn_per_delay: expected an indirect law (its set-point is what is learnt per delay)")
+    Tp = plan.G.shape[1]
+
+    def learning(rows: int | None) -> tuple:
+        # the indirect kernels' per-delay arguments, with their work arrays (each delay's mean, a scratch)
+        if not indirect:
+            return ()
+        shape = (plan.slots, Tp) if rows is None else (plan.slots, Tp, rows)
+        return (*plan, np.zeros(shape), np.zeros(shape[1:]))
+
     def call(i0, kappa, dist, gen, genf):
         if serial:
-            kernel(*form, dl, _c(kappa), _c(dist), trials, code, i0, *signals, rms, work(*dims, T))
+            kernel(*form, dl, *learning(None), _c(kappa), _c(dist), trials, code, i0, *signals, rms, work(*dims, T))
             return
         # a block's realisations: those of its arrays, or when the kernel draws, a whole block
         # (the last one: what is left)
         rows = min(block, M - i0) if gen[0] or gen[1] else max(kappa.shape[0], dist.shape[0])
-        kernel(*form, dl, _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals, rms,
-               work(*dims, prep.nd, T, rows))
+        kernel(*form, dl, *learning(rows), _c(kappa), _c(dist), gen, genf, kappa_out, trials, code, i0, *signals,
+               rms, work(*dims, prep.nd, T, rows))
 
     _each(call, blocks, threads)
     if code == 0:

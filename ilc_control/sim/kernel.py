@@ -22,11 +22,12 @@ registers of an augmented plant, the uncertainty outside ``D``) skips its loop. 
 ``x_p(t+1) = A x_p(t) + B u(t) + A^tau L (y(t) - C xh(t))`` (exact: it follows from the
 definition and the observer), and recomputed from its definition every tau samples so that
 rounding cannot grow through an unstable ``A``: its cost per sample does not grow with tau.
-RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal.
-The block kernels release the GIL (blocks of one run are independent and run on threads). Every kernel runs without numba's runtime (``_nrt=False``): no reference counting of the arrays
-its expressions and calls touch (atomic instructions; measured at half of a single run's time),
-so it cannot allocate, and its work arrays are made in Python (:func:`ilc_control.sim.forms.work_of`), which also
-spares the compile of numba's ``np.zeros``/``np.full``.
+RMS (57) is summed inside the kernel, so a run that keeps only the RMS stores no signal. The block
+kernels release the GIL (blocks of one run are independent and run on threads). Every kernel runs without
+numba's runtime (``_nrt=False``): no reference counting of the arrays its expressions and calls touch
+(atomic instructions; measured at half of a single run's time), so it cannot allocate: its work arrays
+are made in Python (:func:`ilc_control.sim.forms.work_of`), sparing the compile of ``np.zeros``.
+The set-point learnt per delay (``pd*``) is :mod:`ilc_control.sim.perdelay_kernel`'s.
 No fast-math: the lines are loops over independent realisations, which vectorise without reordering any
 sum (measured: no slower), and the serial kernels of :mod:`ilc_control.sim.serial` give the same numbers.
 
@@ -45,8 +46,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel_jit
-from .learnfilter import _direct_feedforward_block, _zero_phase_block
+from .learnfilter import _direct_feedforward_block, _pd_update_block, _zero_phase_block
 from .pcg import KAPPA_DRAWN_ONCE, KAPPA_DRAWN_PER_TRIAL, _draw_disturbance, _draw_kappa, _start_states
+from .perdelay_kernel import _fit_block, _target_block
 
 __all__ = ["KEEP", "BLOCK", "OVERFLOW"]
 
@@ -228,7 +230,8 @@ def _kill(dead, keep, K, i0, out):
 
 @kernel_jit(nogil=True)
 def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, Atau, Phi, AtL, measured, lead, start,
-                    r, delays, kappa, dist, gen, genf, kappa_out, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+                    r, delays, pdG, pdF, pdslot, pdw, pdfit, pdtg, pdtmp, kappa, dist, gen, genf, kappa_out, K, keep,
+                    i0, y_out, u_out, s_out, rms_out, work):
     # work: forms.indirect_block_work(...). The command issued at t reads y_r(t + lead) and is stored
     # at hist[t + lead]; the plant (and observer) run from t = start: 0 for the predictor structure
     # (the kernel's plant has the delay), -lead for an augmented plant whose state holds the input
@@ -244,19 +247,14 @@ def _indirect_block(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, A
     y, innov = Yw[0], Yw[1]
     for k in range(K):
         if k > 0:
-            # PD set-point update (23) on e_k(t + elead); no derivative at the last sample, where
-            # e_k(alpha + 1) does not exist (y_r(alpha) cannot reach the outputs anyway).
-            for t in range(T):
-                ta = min(t + elead, T - 1)
-                tn = min(t + elead + 1, T - 1)
-                for a in range(p):
-                    for b in range(p):
-                        c3 = K3[a, b]
-                        c4 = K4[a, b]
-                        for i in range(Mb):
-                            yr[t, a, i] += c3 * e_prev[ta, b, i] + c4 * (e_prev[tn, b, i] - e_prev[ta, b, i])
+            ps = pdslot[k - 1]          # learnt per delay (perdelay_kernel): the target before the update
+            if ps >= 0:
+                _target_block(pdG[ps], e_prev, yr, pdtg[ps], pdw[k - 1], pdtmp)
+            _pd_update_block(yr, e_prev, K3, K4, elead)
             if qpole > 0.0:
                 _zero_phase_block(yr, qpole)
+            if ps >= 0:
+                _fit_block(pdF[pdfit[k - 1]], pdtg, yr, pdtmp)
         _gather(kappa, dist, k, kap, dd, gen, genf, state, kappa_out, i0)
         x[:, :] = 0.0
         xh[:, :] = 0.0

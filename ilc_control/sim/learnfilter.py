@@ -1,5 +1,6 @@
-"""The learning filter inside the kernels: ``Q = F^T F`` over the trial, in place; and the direct law's
-feed-forward it filters (the last trial's command less ``Kd1 x_p``, plus the PD update on the error).
+"""The learning inside the kernels: the indirect law's PD update of its set-point, the filter ``Q = F^T F``
+over the trial, in place; and the direct law's feed-forward it filters (the last trial's command less
+``Kd1 x_p``, plus the PD update on the error).
 
 ``F`` is the first-order low-pass ``z(t) = q z(t - 1) + (1 - q) v(t)`` from rest; run forwards and
 then backwards it has zero phase (``Q`` symmetric, ``||Q||_2 < 1``), as
@@ -9,6 +10,23 @@ then backwards it has zero phase (``Q`` symmetric, ``||Q||_2 < 1``), as
 from ._jit import kernel_jit
 
 __all__: list[str] = []     # the kernels import these by name
+
+
+@kernel_jit(nogil=True)
+def _pd_update_block(yr, e_prev, K3, K4, elead):
+    # the indirect law's PD set-point update (23) on e_k(t + elead), for a block (T, p, realisations); no
+    # derivative at the last sample, where e_k(alpha + 1) does not exist (y_r(alpha) cannot reach the
+    # outputs anyway)
+    T, p, Mb = yr.shape
+    for t in range(T):
+        ta = min(t + elead, T - 1)
+        tn = min(t + elead + 1, T - 1)
+        for a in range(p):
+            for b in range(p):
+                c3 = K3[a, b]
+                c4 = K4[a, b]
+                for i in range(Mb):
+                    yr[t, a, i] += c3 * e_prev[ta, b, i] + c4 * (e_prev[tn, b, i] - e_prev[ta, b, i])
 
 
 @kernel_jit(nogil=True)

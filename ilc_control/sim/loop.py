@@ -22,6 +22,7 @@ from ..model import DISTURBANCE_KINDS, UNCERTAINTY_MODES, BatchProcess, Disturba
 from .draws import Draws
 from .engine import Prepared, block_size, controller_process, default_threads, delays_for, run_blocks, serial_kernels
 from .kernel import KEEP
+from .perdelay import per_delay_plan
 from .results import TrialResult, kept_count
 
 __all__ = ["ILCLoop", "DirectILCLoop"]
@@ -75,6 +76,8 @@ class _Loop(ABC):
         # the law in the kernel's form, by model (see _prepared); it holds the process and law it
         # was made from, so their ids cannot be reused while it is kept
         self._kernel_form: dict[tuple, tuple] = {}
+        # the set-point maps and fits of learn_per_delay's runs, for this process and law (see _learnt)
+        self._per_delay: dict[str, Any] = {}
 
     @property
     def gains(self) -> Any:
@@ -92,6 +95,13 @@ class _Loop(ABC):
     def _prepare(self, delay_free: bool) -> Prepared:
         """The loop's law and process in the kernel's form."""
 
+    def _learnt(self) -> dict[str, dict]:
+        # as _prepared: made again if the loop's process or law were replaced (both kept, so no id is reused)
+        key = (id(self.process), id(self.law))
+        if self._per_delay.get("key") != key:
+            self._per_delay = {"key": key, "owners": (self.process, self.law), "maps": {}, "fits": {}}
+        return self._per_delay
+
     def _prepared(self, delay_free: bool) -> Prepared:
         # made once per model; made again if the loop's process, law or options were replaced
         key = (delay_free, id(self.process), id(self.law), getattr(self, "feedback_trial0", None))
@@ -104,7 +114,8 @@ class _Loop(ABC):
     def run(self, trials: int, *, uncertainty: str = "none", kappa: float | None = None,
             disturbance: Any = None, realisations: int | None = None,
             seed: int | np.random.Generator | None = None, model: str = "causal",
-            keep: str = "all", threads: int | None = None, delay: Any = None) -> TrialResult:
+            keep: str = "all", threads: int | None = None, delay: Any = None,
+            learn_per_delay: bool = False) -> TrialResult:
         """Run ``trials`` trials (trial 0 is the zero set-point / zero input trial).
 
         Parameters
@@ -142,6 +153,10 @@ class _Loop(ABC):
             ``law.tau``): an int (constant), one per trial ``(trials,)``, or one per trial and sample
             ``(trials, alpha + 1)`` (the plant at ``t`` receives the command issued at ``t - d(t)``).
             Default: the process's nominal ``tau``.
+        learn_per_delay : bool
+            The indirect law's set-point learnt per delay, as ``Experiment(..., learn_per_delay=True)``
+            learns it, with each trial's delay the one this run gives it (the experiment names it from
+            the trial's records; see :mod:`ilc_control.sim.perdelay`): one delay per trial, or a constant.
 
         Returns
         -------
@@ -151,6 +166,7 @@ class _Loop(ABC):
         choice("uncertainty", uncertainty, UNCERTAINTY_MODES)
         choice("model", model, MODELS)
         choice("keep", keep, tuple(KEEP))
+        _check_per_delay(learn_per_delay, self.law, model)
         multiple = realisations is not None
         M = 1 if realisations is None else as_int("realisations", realisations, minimum=1)
         seed = as_seed("seed", seed)
@@ -178,8 +194,11 @@ class _Loop(ABC):
         if delay is None and model == "causal" and self.law.design_tau(proc) != proc.tau:
             delay = proc.tau            # a law of another delay than the plant's nominal one
         delays = delays_for(prep, delay, trials, proc.samples)
+        plan = None
+        if learn_per_delay:
+            plan = per_delay_plan(proc, self.law, delays, trials, self._learnt())
         draws.allocate()
-        rms, y, u, s = run_blocks(prep, draws, M, trials, keep=keep, threads=threads, delays=delays)
+        rms, y, u, s = run_blocks(prep, draws, M, trials, keep=keep, threads=threads, delays=delays, plan=plan)
         label = uncertainty if uncertainty != "fixed" else f"fixed (kappa={float(kappa):g})"  # type: ignore[arg-type]
         kap = draws.kappa_kept
         if kap is not None:
@@ -188,6 +207,21 @@ class _Loop(ABC):
             process=proc, rms=rms, y=y, u=u, s=s, multiple=multiple, keep=keep, law=self.law_name,
             model=model, uncertainty=label, disturbance=dist.label, kappa=kap,
             seed=seed if isinstance(seed, numbers.Integral) else None)
+
+
+def _check_per_delay(learn: Any, law: Any, model: str) -> None:
+    """``run``'s ``learn_per_delay`` refused where it has no meaning, before anything is built."""
+    if not isinstance(learn, bool):
+        raise TypeError(f"learn_per_delay: expected True or False, got {learn!r}")
+    if not learn:
+        return
+    if not isinstance(law, IndirectLaw):
+        raise TypeError("learn_per_delay: expected an indirect law (its set-point is what is learnt per delay;"
+                        f" a direct law's feed-forward is rebuilt from each trial), got a {type(law).__name__}")
+    if model != "causal" or law.augmented:
+        raise ValueError("learn_per_delay: the set-point is learnt per delay of the plant on the loop that runs"
+                         " (model='causal', a law of the predictor structure); got"
+                         f" model={model!r}{', an augmented law' if law.augmented else ''}")
 
 
 def _drawn(draws: Draws, M: int, in_flight: int) -> int:

@@ -28,6 +28,7 @@ import numpy as np
 from ._jit import kernel_jit
 from .kernel import OVERFLOW, _copy
 from .learnfilter import _direct_feedforward, _zero_phase_serial
+from .perdelay_kernel import _fit_serial, _target_serial
 
 __all__ = ["SERIAL_BELOW"]
 
@@ -205,7 +206,8 @@ def _after_overflow(keep, K, k_dead, col, out):
 
 @kernel_jit(nogil=True)
 def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, Atau, Phi, AtL, measured, lead, start,
-                     r, delays, kappa, dist, K, keep, i0, y_out, u_out, s_out, rms_out, work):
+                     r, delays, pdG, pdF, pdslot, pdw, pdfit, pdtg, pdtmp, kappa, dist, K, keep, i0, y_out, u_out,
+                     s_out, rms_out, work):
     # The same loop as kernel._indirect_block (see its comments), one realisation after another.
     # work: forms.indirect_serial_work(...) (zeros)
     Mb = max(kappa.shape[0], dist.shape[0])
@@ -220,12 +222,16 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, 
         col = i0 + i
         _zero(yr)
         _zero(e)
+        _zero(pdtg)
         dead = -1 + 0 * K     # an int variable, not the literal -1 (one compiled signature less)
         for k in range(K):
             if dead >= 0:
                 rms_out[col, k] = np.nan
                 continue
             if k > 0:
+                ps = pdslot[k - 1]
+                if ps >= 0:
+                    _target_serial(pdG[ps], e, yr, pdtg[ps], pdw[k - 1], pdtmp)
                 for t in range(T):
                     ta = min(t + elead, T - 1)
                     tn = min(t + elead + 1, T - 1)
@@ -236,6 +242,8 @@ def _indirect_serial(A, B, C, Bd, dA1, dB1, L, K1, K2, G, K3, K4, elead, qpole, 
                         yr[t, a] = s
                 if qpole > 0.0:
                     _zero_phase_serial(yr, qpole)
+                if ps >= 0:
+                    _fit_serial(pdF[pdfit[k - 1]], pdtg, yr, pdtmp)
             kk, dk = min(k, kappa.shape[1] - 1), min(k, dist.shape[1] - 1)
             _zero(S)
             _zero(Yw)
