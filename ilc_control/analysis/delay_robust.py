@@ -76,7 +76,7 @@ def _block_diagonal(deltas: np.ndarray) -> np.ndarray:
 
 def lifted_uncertainty(process: Any, law: Any, delay: int) -> LiftedUncertainty:
     """The lifted uncertainty channels of ``law``'s loop on a plant of delay ``delay`` over one trial,
-    with the same phases as :func:`~ilc_control.analysis.delay.setpoint_map` (blind before ``t = 0``,
+    with the same phases as :func:`~ilc_control.laws.phases.setpoint_map` (blind before ``t = 0``,
     silent where its commands would reach a plant of its own delay after the trial)."""
     loop, early, late, tau_c = phase_loops(process, law, delay)
     T, p, nv, nq = process.samples, process.n_outputs, loop.Bw.shape[1], loop.D0.shape[1]

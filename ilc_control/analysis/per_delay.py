@@ -2,7 +2,7 @@
 
 The rule (:mod:`ilc_control.deploy.per_delay`) keeps, for each delay ``d`` that ran, the mean of the
 trials' targets ``e + G_d v`` (``G_d`` the law's set-point-to-output map at delay ``d`` on the model,
-:func:`~ilc_control.analysis.delay.setpoint_map`), and runs the least-squares fit ``v = P rho``,
+:func:`~ilc_control.laws.phases.setpoint_map`), and runs the least-squares fit ``v = P rho``,
 ``P = pinv([G_d], d in S)``, of the targets ``rho`` of the delays ``S`` seen. On the model the target is
 ``c_d``, the same in every trial: one pass per delay. On a plant whose loop at delay ``d`` has the map
 ``G_d + dG_d`` (the uncertainty ``Delta(t)``, ``||Delta(t)|| <= r``, the same on every trial, as the

@@ -13,7 +13,7 @@ is far from the ones before misses: the range law of :func:`~ilc_control.design_
   likely delay was right in 39. The error each delay's loop predicts from its learnt target: right on
   the model, but on plants with a constant ``||Delta|| = 0.015`` it named 106 of 600 trials wrong;
 * that trial's error with what its set-point did removed on the model, ``e + G_d v`` (``G_d`` the law's
-  map from the set-point to the output at delay ``d``, :func:`~ilc_control.analysis.delay.setpoint_map`),
+  map from the set-point to the output at delay ``d``, :func:`~ilc_control.laws.phases.setpoint_map`),
   is a measurement of what delay ``d`` asks for (the reference less a repetitive disturbance); its mean
   over the trials that delay ran is kept;
 * the next set-point is the least-squares fit of every delay's target seen, each delay counted once,

@@ -42,7 +42,7 @@ def per_delay_plan(process: Any, law: Any, delays: np.ndarray, trials: int,
     """The plan for a run of ``trials`` trials on the kernel's ``delays`` ``(K or 1, T or 1)``; ``cache``
     (``{"maps": {}, "fits": {}}``, kept by the loop for its process and law) keeps each delay's map and each
     seen set's least squares for the next run: they were most of a run's time (80 ms of 81)."""
-    from ..analysis.delay import setpoint_map
+    from ..laws.phases import setpoint_map
 
     cache = {"maps": {}, "fits": {}} if cache is None else cache
 

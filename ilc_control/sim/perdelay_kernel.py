@@ -5,7 +5,7 @@ which weight): its target ``e + G_d v`` (the error with what the set-point did o
 averaged into that delay's mean; then the set-point is the least-squares fit of every mean seen, one
 precomputed matrix ``F`` (zero on the delays not seen yet and on ``t = 0``, which no set-point reaches).
 A realisation whose fit is not finite keeps the law's own update (fail safe). Row ``t p + a`` of a
-stacked profile is sample ``t``, channel ``a``, as :func:`~ilc_control.analysis.delay.setpoint_map`
+stacked profile is sample ``t``, channel ``a``, as :func:`~ilc_control.laws.phases.setpoint_map`
 stacks it.
 """
 
