@@ -350,25 +350,23 @@ def solve_loop_lmi(loop: UncertainLoop, radius: float, **kwargs: Any) -> Any:
 
 
 def robust_lyapunov_moved(loop: UncertainLoop, radius: float, **kwargs: Any) -> tuple[np.ndarray, np.ndarray | None]:
-    """``P`` of :func:`robust_stability_lmi` at ``radius`` (``kwargs`` to its ``solve``) and the coordinates
-    ``z' = M z`` it was solved in (None: as posed; there the LMI's ``P`` is ``M^-T P' M^-1``). A breakdown is
-    retried as :func:`solve_balanced` does for one loop."""
-    moves: list[Any] = [lambda: (None, loop)]
-    scale = matrix_balance(loop.A, permute=False, separate=True)[1][0]
-    moves.append(lambda: (np.diag(1.0 / scale), balanced(loop, scale)))
-    R = _lyapunov_factor(loop.A)
-    if R is not None:
-        moves.append(lambda: (R, lyapunov_coordinates(loop, R)))
-    used: list[Any] = []
+    """``P`` of :func:`robust_stability_lmi` at ``radius`` (``kwargs`` to its ``solve``), a breakdown retried by
+    :func:`solve_balanced`, and the coordinates ``z' = M z`` it was solved in (None: as posed; there the
+    LMI's ``P`` is ``M^-T P' M^-1``)."""
+    tried: list[UncertainLoop] = []
 
-    def build(move: Any) -> Any:
-        def program() -> LMIProgram:
-            M, moved = move()
-            used.append(M)
-            return robust_stability_lmi(moved, radius)
-        return program
+    def build(loops: list[UncertainLoop]) -> LMIProgram:
+        tried.append(loops[0])
+        return robust_stability_lmi(loops[0], radius)
 
-    return _first_solution([build(m) for m in moves], **kwargs).values["P"], used[-1]
+    P = solve_balanced(build, [loop], **kwargs).values["P"]
+    # the rung that solved, by how many were built: as posed, balanced (z = diag(s) z'), Lyapunov (z' = R z)
+    rung = len(tried) - 1
+    if rung == 0:
+        return P, None
+    if rung == 1:
+        return P, np.diag(1.0 / matrix_balance(loop.A, permute=False, separate=True)[1][0])
+    return P, _lyapunov_factor(loop.A)
 
 
 def solve_balanced(build: Any, loops: list[UncertainLoop], *, shared: bool = False, **kwargs: Any) -> Any:

@@ -106,7 +106,7 @@ def switch_law(process: Any, runtime: Runtime, issued: np.ndarray, measured: np.
     # here, for the same certified rate (0.0127) and gains equal to 4 digits
     direct = isinstance(runtime.law, DirectLaw)
     nominal = dataclasses.replace(process, tau_range=None, delay_varies="constant")     # of its delay-free model
-    key = json.dumps([nominal.to_dict(), direct])
+    key = _key(nominal) + ("direct" if direct else "indirect")
     if key not in _designed:
         try:
             if direct:          # the direct scheme's own: (60), nominal plant, fastest rate

@@ -13,6 +13,7 @@ from .forms import DirectForm, IndirectForm, kernels_of, work_of
 from .kernel import BLOCK, KEEP
 from .results import kept_count
 from .pcg import no_draws
+from .perdelay import no_plan
 from .serial import SERIAL_BELOW
 
 __all__ = ["simulate_indirect", "simulate_direct", "predictor_matrices", "Prepared", "run_blocks", "serial_kernels",
@@ -236,8 +237,6 @@ def run_blocks(prep: Prepared, blocks: Any, M: int, trials: int, *, keep: str = 
     Returns ``(rms (M, K), outputs, inputs, setpoints or None)``, the signals ``(M, K kept, ch, T)``
     (views of realisation-innermost arrays) or None when ``keep="rms"``.
     """
-    from .perdelay import no_plan
-
     code = KEEP[keep]
     form, T = prep.form, prep.T
     dl = prep.delays if delays is None else delays
