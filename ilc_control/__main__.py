@@ -238,7 +238,7 @@ def _sweep(args):
 
 def _compile(args):
     # The four kernels a process can need: serial (a few realisations) and block (more), for
-    # each law. Every other run (delays, the augmented structure, keep, draws) reuses their
+    # each law, and the range design's compiled search step. Every other run (delays, the augmented structure, keep, draws) reuses their
     # compiled signatures, so after this a fresh process starts at once; numba keeps them in the
     # package's __pycache__, or in the user's cache where that is read-only.
     import time
@@ -254,6 +254,14 @@ def _compile(args):
             t0 = time.perf_counter()
             loop.run(2, realisations=M, uncertainty="fresh", disturbance="nonrepetitive", seed=0)
             print(f"{law} law, {kernel} kernel: {time.perf_counter() - t0:.1f} s")
+    # the range design's judgement of its grid (design_over_delays), the one compiled step outside a run
+    import numpy as np
+
+    from .design.range_rank import _worst_rms
+
+    t0 = time.perf_counter()
+    _worst_rms((0.5,), np.eye(1), np.eye(4)[None], np.ones(4), 1, [(0.5, 1)])
+    print(f"range design's search: {time.perf_counter() - t0:.1f} s")
     print(f"compiled (or loaded from numba's cache) in {time.perf_counter() - total:.1f} s")
     return 0
 

@@ -195,7 +195,7 @@ def test_the_searchs_judgement_of_its_grid_is_the_recursion_written_out(designs)
     # the search judges every pole and candidate (gain, lead) of an inner loop in one pass: each its worst
     # RMS over the delays after 30 trials, which the recursion written out (tests/learning_by_hand) gives
     from ilc_control.analysis.delay import setpoint_map
-    from ilc_control.design.delay_range import _worst_rms
+    from ilc_control.design.range_rank import _worst_rms
 
     proc, rd = designs["constant"]
     Gs = np.stack([setpoint_map(proc, rd.law, d) for d in proc.delays])
@@ -208,6 +208,39 @@ def test_the_searchs_judgement_of_its_grid_is_the_recursion_written_out(designs)
             law = dataclasses.replace(rd.law, K3=[[k]], K4=[[0.0]], filter_pole=q, error_lead=lead)
             expect = max(rms57(proc, by_hand(law, proc, d, 31))[30] for d in proc.delays)
             assert worst[i, j] == pytest.approx(expect, rel=1e-9), (q, k, lead)
+
+
+def test_the_searchs_compiled_update_is_the_recursion_in_lifted_matrices_for_two_outputs():
+    # two outputs, a full gain K0 that mixes them, three delays' maps: every column's worst RMS against the
+    # recursion written with the lifted matrices (the filter as Q = F^T F with F from lfilter's impulse
+    # response, the lead as a shift matrix held at the last sample)
+    from ilc_control.design.range_rank import _worst_rms
+
+    rng = np.random.default_rng(7)
+    T, p = 40, 2
+    n = T * p
+    Gs = np.stack([np.tril(rng.normal(scale=0.2, size=(n, n)), -2) + 0.8 * np.eye(n) for _ in range(3)])
+    r = rng.normal(size=n)
+    K0 = np.array([[0.9, 0.2], [-0.1, 0.7]])
+    poles, cands = (0.0, 0.4), [(0.5, 0), (0.8, 3)]
+    worst = _worst_rms(poles, K0, Gs, r, 12, cands)
+    for i, q in enumerate(poles):
+        imp = np.eye(T)[:, 0]
+        h = lfilter([1.0 - q], [1.0, -q], imp) if q else imp
+        F = np.array([[h[t - j] if t >= j else 0.0 for j in range(T)] for t in range(T)])
+        Q = np.kron(F.T @ F, np.eye(p))
+        for j, (k, lead) in enumerate(cands):
+            S = np.zeros((T, T))
+            S[np.arange(T), np.minimum(np.arange(T) + lead, T - 1)] = 1.0
+            Lam = k * np.kron(S, K0)
+            rms = []
+            for G in Gs:
+                v = np.zeros(n)
+                for _ in range(12):
+                    v = Q @ (v + Lam @ (r - G @ v))
+                e = (r - G @ v)[p:]
+                rms.append(np.sqrt(np.sum(e ** 2) / (T - 1)))
+            assert worst[i, j] == pytest.approx(max(rms), rel=1e-10), (q, k, lead)
 
 
 def test_the_trial_search_keeps_a_law_certify_certifies_past_one_norm(proc4, monkeypatch):

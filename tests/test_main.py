@@ -66,7 +66,7 @@ def test_cli_checks_its_arguments_before_any_work(tmp_path, capsys):
 
 
 # a fresh process after `compile`: every kind of run, then numba's own count of the kernels'
-# signatures it had to compile rather than load from the cache
+# signatures it had to compile rather than load from the cache (and the range design's search step)
 _AFTER_COMPILE = """
 import numpy as np, ilc_control as ilc
 from ilc_control.sim import kernel, pcg, serial
@@ -84,7 +84,10 @@ for loop in (ilc.ILCLoop(p4, ilc.cases.paper_gains(3, "indirect")), ilc.DirectIL
                      kappa=0.3 if unc == "fixed" else None)
     if not getattr(loop.law, "augmented", False) and loop.law_name == "indirect":
         loop.run(3, model="delay_free", realisations=5, uncertainty="fresh")
-kernels = [f for mod in (kernel, serial, pcg) for f in vars(mod).values() if isinstance(f, CPUDispatcher)]
+from ilc_control.design import range_rank
+G = np.stack([np.tril(np.full((201, 201), 0.01))] * 4)
+range_rank._worst_rms((0.3, 0.5, 0.7), np.eye(1), G, np.ones(201), 2, [(0.3, 0), (0.6, 2)])
+kernels = [f for mod in (kernel, serial, pcg, range_rank) for f in vars(mod).values() if isinstance(f, CPUDispatcher)]
 print(sum(sum(f.stats.cache_misses.values()) for f in kernels),
       sum(sum(f.stats.cache_hits.values()) for f in kernels))
 """
@@ -98,7 +101,7 @@ def test_compile_fills_numbas_cache_for_every_later_run(tmp_path):
     later = subprocess.run([sys.executable, "-c", _AFTER_COMPILE], capture_output=True, text=True, env=env)
     assert later.returncode == 0, later.stderr
     misses, hits = map(int, later.stdout.split())
-    assert misses == 0 and hits >= 4
+    assert misses == 0 and hits >= 5
 
 
 def test_version_and_the_name_the_user_typed():

@@ -32,10 +32,10 @@ import dataclasses
 import itertools
 import time
 from dataclasses import dataclass, field
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .._progress import long_running
 from .._blas import blas_threads_limited
@@ -46,6 +46,7 @@ from ..analysis.robust import RobustCertificate
 from ..exceptions import InfeasibleDesignError, Status
 from ..laws import DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import natural_loop
+from .range_rank import _worst_rms
 
 __all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS"]
 
@@ -160,7 +161,8 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     delays, T, p = process.delays, process.samples, process.n_outputs
     r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
     level = 0.01 * float(np.max(np.abs(r)))
-    ranked: list[tuple[float, Any]] = []
+    # (worst RMS, the law's parts): a law is built only for the candidates the certification reaches
+    ranked: list[tuple[float, tuple[Any, np.ndarray, float, int]]] = []
     for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
         trial_law = _detuned(base, a, b, tau_c)
         if not all(_inner_stable(process, trial_law, d) for d in delays):
@@ -170,12 +172,12 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
         cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
         worst = _worst_rms(FILTER_POLES, K0, Gs, r, trials, cands)
         for q, w_q in zip(FILTER_POLES, worst):
-            ranked += [(float(w), _learning(trial_law, k * K0, q, lead)) for w, (k, lead) in zip(w_q, cands)]
-    ranked.sort(key=lambda x: x[0])
-    return _first_certified(process, [law for _, law in ranked], r, trials, level, t0)
+            ranked += [(float(w), (trial_law, k * K0, q, lead)) for w, (k, lead) in zip(w_q, cands)]
+    ranked.sort(key=lambda x: x[0])          # stable: equal RMS keep the grid's order
+    return _first_certified(process, (_learning(*parts) for _, parts in ranked), len(ranked), r, trials, level, t0)
 
 
-def _first_certified(process: Any, ranked: list[Any], r: np.ndarray, trials: int, level: float,
+def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.ndarray, trials: int, level: float,
                      t0: float) -> RangeDesign:
     """The first of the ranked candidates whose maps contract at every delay and that ``certify`` certifies
     over the range, or :class:`InfeasibleDesignError` with the best failure's numbers."""
@@ -214,7 +216,7 @@ def _first_certified(process: Any, ranked: list[Any], r: np.ndarray, trials: int
     failing = "" if best_fail is None else (f"; the best candidate's {best_fail[2]} " + ", ".join(
         f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
     raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
-                                f" {delays[0]}..{delays[-1]} ({len(ranked)} judged){failing}", status=Status.INFEASIBLE)
+                                f" {delays[0]}..{delays[-1]} ({judged} judged){failing}", status=Status.INFEASIBLE)
 
 
 def _detuned(base: Any, a: float, b: float, tau_c: int) -> Any:
@@ -243,47 +245,6 @@ def _static_gain(process: Any, law: Any) -> np.ndarray:
     loop = natural_loop(process, law.controller(process), delay=law.tau)
     n = loop.A.shape[0]
     return loop.C @ np.linalg.solve(np.eye(n) - loop.A, loop.Bw)
-
-
-def _worst_rms(poles: tuple[float, ...], K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, trials: int,
-               cands: list[tuple[float, int]]) -> np.ndarray:
-    """The largest RMS over the delays (``Gs`` stacked) after ``trials`` trials from rest of every filter
-    pole and candidate ``(k, lead)`` at once, ``(poles, candidates)``: ``v_k+1 = Q (v_k + k K0 e_k(t + lead))``
-    (:func:`_rms_after` with ``Lambda`` the shifted ``k K0``, written as index operations to judge a grid in
-    one pass)."""
-    nd, n, _ = Gs.shape
-    p = K0.shape[0]
-    T, C, nq = n // p, len(cands), len(poles)
-    ks = np.tile(np.array([k for k, _ in cands]), nq)
-    # e(t + lead) of every candidate at once: one gather along the samples (indices (1, T, 1, nq C))
-    shifts = np.tile(np.stack([np.minimum(np.arange(T) + lead, T - 1) for _, lead in cands], axis=1),
-                     (1, nq))[None, :, None, :]
-    V = np.zeros((nd, n, nq * C))
-    with np.errstate(over="ignore", invalid="ignore"):
-        for _ in range(trials):
-            # every pole's columns through one product with G_d (read once a trial, not once a pole)
-            E = (r[None, :, None] - Gs @ V).reshape(nd, T, p, nq * C)
-            S = np.take_along_axis(E, shifts, axis=1)
-            X = V.reshape(nd, T, p, nq * C) + np.einsum("ab,dtbc->dtac", K0, S) * ks
-            V = _zero_phase(X, poles, C).reshape(nd, n, nq * C)
-        E = (r[None, :, None] - Gs @ V)[:, p:]                        # (57): t = 1..alpha
-        worst = np.max(np.sqrt(np.sum(E ** 2, axis=1) / (T - 1)), axis=0)
-    return np.where(np.isfinite(worst), worst, np.inf).reshape(nq, C)
-
-
-def _zero_phase(X: np.ndarray, poles: tuple[float, ...], C: int) -> np.ndarray:
-    """``Q = F^T F`` of :func:`~ilc_control.analysis.delay.filter_matrix` on axis 1 of ``X``, pole ``poles[i]`` on
-    the columns ``i C .. (i + 1) C``: ``F`` the low-pass from rest forwards, ``F^T`` the same filter run
-    backwards (``F`` is Toeplitz, so ``F^T = J F J``), O(T) a column instead of a ``T x T`` product."""
-    out = np.empty_like(X)
-    for i, q in enumerate(poles):
-        cols = slice(i * C, (i + 1) * C)
-        if q == 0.0:
-            out[..., cols] = X[..., cols]
-            continue
-        fwd = lfilter([1.0 - q], [1.0, -q], X[..., cols], axis=1)
-        out[..., cols] = lfilter([1.0 - q], [1.0, -q], fwd[:, ::-1], axis=1)[:, ::-1]
-    return out
 
 
 def _profile_floor(Gd: dict[int, np.ndarray], r: np.ndarray, p: int) -> dict[str, Any]:

@@ -40,13 +40,14 @@ def setpoint_map(process: Any, law: Any, delay: Any, Delta: Any = 0.0) -> np.nda
     G = np.zeros((T * p, T * nv))
     for s in range(-tau_c, T):
         A, A0, A1, Bw = mats[int(delay) if seq is None else int(seq[max(s, 0)])]
-        if s >= 0:
-            G[s * p:(s + 1) * p] = C @ Z
         j = s + tau_c                           # the command issued at s reads v(s + tau_c)
-        Wj = np.zeros((nv, T * nv))
-        if j < T:
-            Wj[:, j * nv:(j + 1) * nv] = np.eye(nv)
-        Z = (A0 if s < 0 else A1 if s >= T - tau_c else A) @ Z + Bw @ Wj
+        # the impulses v(j') of j' >= j have not entered yet: their columns are zero, and stay out of the products
+        live = min(j, T) * nv
+        if s >= 0:
+            G[s * p:(s + 1) * p, :live] = C @ Z[:, :live]
+        Z[:, :live] = (A0 if s < 0 else A1 if s >= T - tau_c else A) @ Z[:, :live]
+        if j < T:                               # the unit impulse of v(j): Bw into its own columns
+            Z[:, j * nv:(j + 1) * nv] = Bw
     return G
 
 
