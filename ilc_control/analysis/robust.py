@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_positive_float, as_seed, choice
+from .._validation import as_positive_float, choice
 from ..exceptions import CertificateError, InaccurateSolutionWarning, Status
 from ..laws import MODELS, DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import learning_loop

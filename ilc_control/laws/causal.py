@@ -195,7 +195,7 @@ def natural_loop(process: Any, ctrl: Controller, *, w_name: str = "w", ctrl_name
     # the form below has the process's own register: agreeing on another delay takes the general one
     if d != controller_delay(process, ctrl) or d != process.tau or register is not None:
         return _mismatched_loop(process, ctrl, d, w_name=w_name, ctrl_name=ctrl_name, register=register)
-    A, B, C, Bd = process.A, process.B, process.C, process.Bd
+    B, C, Bd = process.B, process.C, process.Bd
     D, Fa, Fb = uncertainty_of(process)
     n, m = B.shape
     p, tau = C.shape[0], process.tau

@@ -231,7 +231,7 @@ class BatchProcess:
         """
         if self.tau == 0:
             return self
-        n, m, tau = self.n_states, self.n_inputs, self.tau
+        m, tau = self.n_inputs, self.tau
         unc = None
         if self.uncertainty is not None:
             u = self.uncertainty
