@@ -16,10 +16,11 @@ import dataclasses
 import itertools
 
 import numpy as np
-from scipy.linalg import eigh, solve_discrete_lyapunov
+from scipy.linalg import solve_discrete_lyapunov
 
 import ilc_control as ilc
 from ilc_control.analysis.delay import filter_matrix, setpoint_map, update_matrix
+from ilc_control.analysis.delay_robust import _largest, _test_parts
 from ilc_control.laws.causal import uncertainty_of
 from ilc_control.laws.phases import phase_loops
 
@@ -76,17 +77,14 @@ def channel(proc, law, c):
 
 
 def small_gain(M0, U, V, H, P):
-    """The smallest largest eigenvalue of the test matrix over a grid of ``log lambda`` (below 0 certifies)."""
-    n = M0.shape[0]
-    MU, VH = np.hstack([M0, U]), np.hstack([V, H])
-    N0 = MU.T @ P @ MU
-    N0[:n, :n] -= P
-    N1 = VH.T @ VH
-    N1[n:, n:] -= np.eye(H.shape[1])
-    N0, N1 = (N0 + N0.T) / 2, (N1 + N1.T) / 2
-    top = [eigh(N0 + np.exp(t) * N1, eigvals_only=True, subset_by_index=[N0.shape[0] - 1] * 2)[0]
-           for t in np.linspace(-20, 20, 81)]
-    return float(min(top))
+    """The smallest largest eigenvalue of the test matrix over a grid of ``log lambda`` (below 0 certifies):
+    the lifted small-gain test's own matrix, with the channel's bound ``|p| <= |q|`` (radius 1)."""
+    N0, N1 = _test_parts(M0, U, V, H, P, 1.0)
+    return float(min(_largest(N0 + np.exp(t) * N1) for t in np.linspace(-20, 20, 81)))
+
+
+def _rho(M):
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
 def main():
@@ -102,10 +100,10 @@ def main():
           f" (entries up to {np.abs(G).max():.2f})")
     print(f"the channel's gain over a trial, ||H||_2 = {np.linalg.norm(H, 2):.3f}")
     P = solve_discrete_lyapunov(M0.T, np.eye(M0.shape[0]))
-    print(f"small-gain test, largest eigenvalue (certified below 0): P = I {small_gain(M0, U, V, H, np.eye(M0.shape[0])):.1f},"
-          f" P = the nominal map's Lyapunov matrix {small_gain(M0, U, V, H, P / np.linalg.eigvalsh(P).max()):.1f}")
-    rho = lambda M: float(np.max(np.abs(np.linalg.eigvals(M))))   # noqa: E731
-    worst = max(((rho(profile_map(np.array([w[t % n] for t in range(proc.samples)]))), w)
+    one, lyap = small_gain(M0, U, V, H, np.eye(M0.shape[0])), small_gain(M0, U, V, H, P / np.linalg.eigvalsh(P).max())
+    print(f"small-gain test, largest eigenvalue (certified below 0): P = I {one:.1f}, P = the nominal map's"
+          f" Lyapunov matrix {lyap:.1f}")
+    worst = max(((_rho(profile_map(np.array([w[t % n] for t in range(proc.samples)]))), w)
                  for n in (1, 2, 3, 4) for w in itertools.product(proc.delays, repeat=n)), key=lambda x: x[0])
     print(f"periodic sequences of period <= 4, repeated on every trial: the largest spectral radius {worst[0]:.3f}"
           f" at {list(worst[1])}")

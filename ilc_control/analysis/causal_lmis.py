@@ -14,7 +14,8 @@ from ..lmi import LMIProgram
 from .coordinates import _lyapunov_factor, balanced, lyapunov_coordinates
 from .stability import analyse_xi
 
-__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates", "solve_trial_lmi", "trial_lmi_solution", "trial_lmi_moved", "robust_lyapunov_moved",
+__all__ = ["robust_stability_lmi", "solve_loop_lmi", "solve_balanced", "balanced", "lyapunov_coordinates",
+           "solve_trial_lmi", "trial_lmi_solution", "trial_lmi_moved", "robust_lyapunov_moved",
            "switched_stability_lmi", "trial_lmi", "stability_radius_lmi", "trial_radius_lmi",
            "stabilisability_radius_lmi", "P_BOUND", "RADIUS_BOUND", "S_CAP"]
 

@@ -20,7 +20,8 @@ of ``S`` runs again and again; a delay that stops running keeps its mean, and th
 it), and so does the set-point. ``beta`` is bounded by ``sqrt(|S|)`` times the largest gain of
 ``dG_d P`` over the uncertainty, by the S-procedure on ``|p(s)| <= r |q(s)|`` summed over the samples
 (one multiplier ``lambda``, searched on a grid of ``lambda = lambda_min (1 + e^t)`` above the least
-``lambda`` with ``M > 0``, then refined: the squared bound is convex in ``lambda``, so unimodal in ``t``): with ``Z`` the output rows of ``Hyp``, ``B = Hqv P`` and ``H = Hqp`` (:class:`.LiftedUncertainty`),
+``lambda`` with ``M > 0``, then refined: the squared bound is convex in ``lambda``, so unimodal in ``t``):
+with ``Z`` the output rows of ``Hyp``, ``B = Hqv P`` and ``H = Hqp`` (:class:`.LiftedUncertainty`),
 
     gain^2 <= lambda_max(lambda r^2 B'B + lambda^2 r^4 B'H M^-1 H'B),   M = lambda (I - r^2 H'H) - Z'Z > 0.
 

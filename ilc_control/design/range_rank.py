@@ -6,8 +6,8 @@ A candidate is a filter pole ``q``, a gain ``k`` (of the inverse static gain ``K
 candidate at every delay is one stacked product ``G_d V`` (BLAS: the floor of this formulation), then
 the update, compiled: the gather at ``t + l``, the gain and the zero-phase filter (forwards, then
 backwards) in one loop over the samples. Written as numpy operations the update took 0.5-0.7 ms a
-trial, more than the product (``lfilter`` six times, a gather, an ``einsum``); compiled it takes a
-fraction of that. Its arithmetic is ``lfilter``'s (``y = (1 - q) x + q y_prev``, the same two
+trial, more than the product (``lfilter`` six times, a gather, an ``einsum``); compiled it takes about
+0.12 ms (the direct design over 3..6 at tau 4, 1200 trials: 0.14 s under cProfile, against 0.81 s). Its arithmetic is ``lfilter``'s (``y = (1 - q) x + q y_prev``, the same two
 products summed), so the ranking, and the law the search returns, are the numpy formulation's.
 """
 
