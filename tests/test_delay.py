@@ -88,6 +88,25 @@ def test_the_lifted_map_is_the_experiment_on_a_plant_of_each_delay(proc4, kind, 
             assert np.max(np.abs(M @ E[k] - E[k + 1])) <= 1e-10 * np.max(np.abs(E[k + 1])), (d, k)
 
 
+@pytest.mark.parametrize("tau", [0, 1, 4])
+def test_the_map_at_one_delay_from_the_loops_powers_is_the_impulse_recursion(tau):
+    # setpoint_map at one delay builds G_d from the powers of the loop's three phases; given the same delay
+    # for every sample it runs the loop one impulse at a time instead (the runtime's order of the phases):
+    # the two agree to rounding, on plants of a shorter, the same and a longer delay, at a Delta too
+    from ilc_control.analysis.delay import setpoint_map
+
+    proc = ilc.cases.injection_molding(tau=tau)
+    wide = dataclasses.replace(proc, tau_range=(max(tau - 1, 0), tau + 2))
+    for law in (ilc.cases.paper_gains(1, "indirect").with_tau(tau), ilc.cases.paper_gains(2, "direct").with_tau(tau)):
+        for d in sorted({max(tau - 1, 0), tau, tau + 2}):
+            for Delta in (0.0, 0.3):
+                a = setpoint_map(wide, law, d, Delta)
+                b = setpoint_map(wide, law, np.full(proc.samples, d), Delta)
+                assert a.shape == b.shape == (proc.samples, proc.samples)
+                assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), (type(law).__name__, d, Delta)
+                assert np.array_equal(a == 0, b == 0)                   # the same structure of zeros
+
+
 def test_a_law_whose_delay_is_neither_the_models_nor_the_plants(proc4):
     # a law built for 5 on the model of nominal delay 4, on plants of 3, 5 and 6: at d = 5 the plant and
     # the controller agree on a delay that is not the process's (this once built a wrongly sized loop)

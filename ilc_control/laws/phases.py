@@ -26,7 +26,9 @@ def setpoint_map(process: Any, law: Any, delay: Any, Delta: Any = 0.0) -> np.nda
     T = process.samples
     seq = _per_sample(delay, T)
     if seq is None:
-        phases = {int(delay): phase_loops(process, law, delay)}
+        loop, early, late, tau_c = phase_loops(process, law, delay)
+        return _constant_map(loop.A_at(Delta), early.A_at(Delta), late.A_at(Delta), loop.Bw_at(Delta), loop.C, T,
+                             tau_c)
     else:
         R = max(int(seq.max()), law.design_tau(process))
         phases = {int(d): phase_loops(process, law, int(d), register=R) for d in np.unique(seq)}
@@ -49,6 +51,48 @@ def setpoint_map(process: Any, law: Any, delay: Any, Delta: Any = 0.0) -> np.nda
         if j < T:                               # the unit impulse of v(j): Bw into its own columns
             Z[:, j * nv:(j + 1) * nv] = Bw
     return G
+
+
+def _constant_map(A: np.ndarray, A0: np.ndarray, A1: np.ndarray, Bw: np.ndarray, C: np.ndarray, T: int,
+                  tau_c: int) -> np.ndarray:
+    """:func:`setpoint_map` at one delay, from the loop's powers instead of one impulse at a time.
+
+    The impulse of ``v(j)`` enters after step ``s0 = j - tau_c``; the output at ``t > s0`` is
+    ``C A_{t-1} .. A_{s0+1} Bw``, with ``A0`` before ``t = 0``, ``A1`` from ``L = T - tau_c`` on and ``A``
+    between. A column entering within the trial (``j >= tau_c``) thus reads ``C A^(t - s0 - 1) Bw`` up
+    to ``t = L`` (the same block along each diagonal), then ``C A1^(t - L) A^(L - s0 - 1) Bw``; one entering
+    before it, ``C A1^max(t - L, 0) A^min(t, L) A0^(tau_c - j - 1) Bw``. One loop over the powers of
+    ``A`` builds every column (about 1/4 of the time of the impulse recursion on the case study)."""
+    p, nv, L = C.shape[0], Bw.shape[1], T - tau_c
+    # the early columns' states at t = 0: A0^(tau_c - j - 1) Bw, j = 0 .. tau_c - 1
+    Y = [Bw]
+    for _ in range(tau_c - 1):
+        Y.append(A0 @ Y[-1])
+    X = np.hstack([Bw] + Y[::-1]) if tau_c else Bw            # [Bw | early column 0 | .. | tau_c - 1]
+    W = np.empty((L + 1,) + X.shape)
+    W[0] = X
+    for k in range(1, L + 1):                                  # W[k] = A^k X, k = 0 .. L
+        np.dot(A, W[k - 1], out=W[k])
+    CW = np.einsum("pn,knc->kpc", C, W)                        # (L + 1, p, (1 + tau_c) nv)
+    CA1 = [C]
+    for _ in range(tau_c - 1):                                 # C A1^m, m = 0 .. tau_c - 1
+        CA1.append(CA1[-1] @ A1)
+    G = np.zeros((T, p, T, nv))
+    # within the trial, up to t = L: the block C A^k Bw, k = t - j + tau_c - 1 >= 0, along each diagonal
+    h = np.concatenate([np.zeros((1, p, nv)), CW[:, :, :nv]])  # h[k + 1] = C A^k Bw; h[0] the zero block
+    t, j = np.arange(min(L, T - 1) + 1)[:, None], np.arange(tau_c, T)[None, :]
+    G[:t.size, :, tau_c:, :] = h[np.maximum(t - j + tau_c, 0)].transpose(0, 2, 1, 3)
+    if tau_c:
+        # after L: C A1^m A^(T - j - 1) Bw, m = t - L
+        Wl = W[T - 1 - np.arange(tau_c, T), :, :nv].transpose(1, 0, 2)             # (n, columns, nv)
+        for m in range(1, tau_c):
+            G[L + m, :, tau_c:, :] = np.einsum("pn,njc->pjc", CA1[m], Wl)
+        # the columns entering before t = 0
+        early = CW[:, :, nv:].reshape(L + 1, p, tau_c, nv)
+        G[:L + 1, :, :tau_c, :] = early
+        for m in range(1, tau_c):
+            G[L + m, :, :tau_c, :] = (CA1[m] @ W[L][:, nv:]).reshape(p, tau_c, nv)
+    return G.reshape(T * p, T * nv)
 
 
 def _per_sample(delay: Any, T: int) -> np.ndarray | None:
