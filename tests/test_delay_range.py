@@ -210,6 +210,27 @@ def test_the_searchs_judgement_of_its_grid_is_the_recursion_written_out(designs)
             assert worst[i, j] == pytest.approx(expect, rel=1e-9), (q, k, lead)
 
 
+def test_the_searchs_blocks_of_rows_skip_only_the_maps_zeros(designs):
+    # the ranking multiplies each block of rows only by the columns its rows reach: every row once, nothing
+    # non-zero left out, the product the whole one's to rounding, and (the maps nearly lower triangular:
+    # the law reads v(j) tau_c samples ahead, a plant of delay d answers d + 1 later) about 7/12 of the work
+    from ilc_control.analysis.delay import setpoint_map
+    from ilc_control.design.range_rank import ROW_BLOCKS, _row_blocks
+
+    proc, rd = designs["constant"]
+    Gs = np.stack([setpoint_map(proc, rd.law, d) for d in proc.delays])
+    n = Gs.shape[1]
+    blocks = _row_blocks(Gs)
+    assert len(blocks) == ROW_BLOCKS and blocks[0][0] == 0 and blocks[-1][1] == n
+    assert all(a[1] == b[0] for a, b in zip(blocks, blocks[1:]))
+    assert all(not np.any(Gs[:, r0:r1, c1:]) and np.any(Gs[:, r0:r1, c1 - 1]) for r0, r1, c1 in blocks)
+    V = np.random.default_rng(3).normal(size=(len(proc.delays), n, 7))
+    E = np.concatenate([Gs[:, r0:r1, :c1] @ V[:, :c1] for r0, r1, c1 in blocks], axis=1)
+    assert np.max(np.abs(E - Gs @ V)) <= 1e-13 * np.max(np.abs(Gs @ V))
+    work = sum((r1 - r0) * c1 for r0, r1, c1 in blocks) / n ** 2
+    assert 0.5 < work < (ROW_BLOCKS + 1) / (2 * ROW_BLOCKS) + 0.05
+
+
 def test_the_searchs_compiled_update_is_the_recursion_in_lifted_matrices_for_two_outputs():
     # two outputs, a full gain K0 that mixes them, three delays' maps: every column's worst RMS against the
     # recursion written with the lifted matrices (the filter as Q = F^T F with F from lfilter's impulse

@@ -189,8 +189,8 @@ def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.nda
         Gd = {d: setpoint_map(process, law, d) for d in delays}
         Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
         maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
-        measure = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
-        label, judged = "radii", max(measure.values()) >= 1
+        radii = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
+        measure, label, judged = radii, "radii", max(radii.values()) >= 1
         if switching and not judged:
             norms = {d: float(np.linalg.norm(M, 2)) for d, M in maps.items()}
             if max(norms.values()) >= 1:
@@ -210,7 +210,7 @@ def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.nda
             if label == "norms" and (best_fail is None or max(measure.values()) < max(best_fail[1].values())):
                 best_fail = (law, measure, label)
             continue
-        rows = {d: _costs(maps[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
+        rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
         return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
                            elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
     failing = "" if best_fail is None else (f"; the best candidate's {best_fail[2]} " + ", ".join(
@@ -274,12 +274,12 @@ def _rms_after(Q: np.ndarray, Lam: np.ndarray, G: np.ndarray, r: np.ndarray, tri
     return out
 
 
-def _costs(M: np.ndarray, Q: np.ndarray, Lam: np.ndarray, G: np.ndarray, r: np.ndarray, trials: int,
+def _costs(M: np.ndarray, rho: float, Q: np.ndarray, Lam: np.ndarray, G: np.ndarray, r: np.ndarray, trials: int,
            level: float, p: int) -> dict[str, Any]:
     n = M.shape[0]
     v_inf = np.linalg.solve(np.eye(n) - M, Q @ Lam @ r)
     rms = _rms_after(Q, Lam, G, r, max(trials, 200), p)
     hit = next((k for k, x in enumerate(rms) if x <= level), None)
-    return {"rho": float(np.max(np.abs(np.linalg.eigvals(M)))), "norm": float(np.linalg.norm(M, 2)),
+    return {"rho": rho, "norm": float(np.linalg.norm(M, 2)),
             "rms": rms[:trials + 1], "converged_rms": _rms57(r - G @ v_inf, p),
             "trials_to_1pct": hit}

@@ -3,12 +3,15 @@ over the delays after a number of trials, in one pass.
 
 A candidate is a filter pole ``q``, a gain ``k`` (of the inverse static gain ``K0``) and a lead ``l``:
 ``v_k+1 = Q (v_k + k K0 e_k(t + l))``, ``e_k = r - G_d v_k`` (:mod:`.delay_range`). A trial of every
-candidate at every delay is one stacked product ``G_d V`` (BLAS: the floor of this formulation), then
-the update, compiled: the gather at ``t + l``, the gain and the zero-phase filter (forwards, then
-backwards) in one loop over the samples. Written as numpy operations the update took 0.5-0.7 ms a
-trial, more than the product (``lfilter`` six times, a gather, an ``einsum``); compiled it takes about
-0.12 ms (the direct design over 3..6 at tau 4, 1200 trials: 0.14 s under cProfile, against 0.81 s). Its arithmetic is ``lfilter``'s (``y = (1 - q) x + q y_prev``, the same two
-products summed), so the ranking, and the law the search returns, are the numpy formulation's.
+candidate at every delay is one stacked product ``G_d V`` (BLAS, by blocks of rows that skip the maps'
+exact zeros: :func:`_row_blocks`; the floor of this formulation), then the update, compiled: the gather at
+``t + l``, the gain and the zero-phase filter (forwards, then backwards) in one loop over the samples.
+Written as numpy operations the update took 0.5-0.7 ms a trial, more than the product (``lfilter`` six
+times, a gather, an ``einsum``); compiled it takes about 0.12 ms (the direct design over 3..6 at tau 4,
+1200 trials: 0.14 s under cProfile, against 0.81 s). Its arithmetic is ``lfilter``'s
+(``y = (1 - q) x + q y_prev``, the same two products summed), so the ranking is the numpy formulation's up
+to the products' rounding (the blocks sum in another order), and on the case study's eight range designs
+the laws returned are the same.
 """
 
 from __future__ import annotations
@@ -38,14 +41,33 @@ def _worst_rms(poles: tuple[float, ...], K0: np.ndarray, Gs: np.ndarray, r: np.n
     E = np.empty_like(V)
     x, z = np.empty((T, p, NC)), np.empty((p, NC))
     rr = r[None, :, None]
+    blocks = _row_blocks(Gs)
     with np.errstate(over="ignore", invalid="ignore"):
         for _ in range(trials):
-            np.matmul(Gs, V, out=E)
+            for r0, r1, c1 in blocks:
+                np.matmul(Gs[:, r0:r1, :c1], V[:, :c1], out=E[:, r0:r1])
             np.subtract(rr, E, out=E)
             _learn_step(V.reshape(nd, T, p, NC), E.reshape(nd, T, p, NC), K, ks, leads, qs, x, z)
         E = (rr - Gs @ V)[:, p:]                                    # (57): t = 1..alpha
         worst = np.max(np.sqrt(np.sum(E ** 2, axis=1) / (T - 1)), axis=0)
     return np.where(np.isfinite(worst), worst, np.inf).reshape(nq, C)
+
+
+#: the stacked product ``G_d V`` in this many blocks of rows, each over the columns its rows reach
+ROW_BLOCKS = 6
+
+
+def _row_blocks(Gs: np.ndarray) -> list[tuple[int, int, int]]:
+    """``(r0, r1, c1)``: rows ``r0 .. r1 - 1`` of every map in ``Gs`` are zero beyond column ``c1 - 1``.
+
+    A map is causal up to the law's read-ahead (the command issued at ``j - tau_c`` reads ``v(j)``, a plant
+    of delay ``d`` answers from ``j - tau_c + d + 1``): nearly lower triangular. The product of each block
+    of rows skips the columns that are zero in all of them, which are exact zeros: about 3/5 of the
+    products' work on the case study, 0.37 ms a trial against 0.50 ms for the whole at tau 10."""
+    nz = np.any(Gs != 0, axis=0)
+    reach = np.where(nz.any(axis=1), nz.shape[1] - np.argmax(nz[:, ::-1], axis=1), 0)   # last column + 1
+    edges = np.linspace(0, Gs.shape[1], ROW_BLOCKS + 1).astype(int)
+    return [(int(a), int(b), int(max(reach[a:b].max(), 1))) for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
 @kernel_jit(nogil=True)
