@@ -300,6 +300,47 @@ def test_a_delay_changing_between_trials_is_judged_on_the_pd_laws_profile(proc4)
         np.linalg.norm(ilc.analysis.learning_map(rng, filtered, 4), 2), rel=1e-12)
 
 
+def test_a_radius_below_one_is_a_certificate_only_when_a_quadratic_function_confirms_it():
+    from ilc_control.analysis.delay import CONTRACTION_TOL, confirmed_radius
+
+    # a contraction in the 2-norm: P = I
+    assert confirmed_radius(np.diag([0.5, -0.4])) == (pytest.approx(0.5, abs=1e-15), "P = I")
+    # rho 0.5 (triangular), norm above 10: not P = I, but its own Lyapunov function
+    M = np.array([[0.5, 10.0], [0.0, 0.5]])
+    rho, how = confirmed_radius(M)
+    assert rho == pytest.approx(0.5, abs=1e-12) and how == "its Lyapunov function"
+    assert np.linalg.norm(M, 2) > 10
+    # a Jordan block of 0.3 with a large coupling, rotated so that its eigenvalues are no longer read off a
+    # triangle: its true radius is 0.3 < 1 and the computed one below 1 too (0.3 plus about
+    # (1e-15 * 10^9)^(1/10) = 0.25), but its Lyapunov function (sum_k M'^k M^k, of norm about 1.5e20 by
+    # scipy, ||M^k|| up to 6e9) cannot be checked in double precision: no certificate
+    n = 10
+    J = 0.3 * np.eye(n) + 10.0 * np.eye(n, k=1)
+    U, _ = np.linalg.qr(np.random.default_rng(0).standard_normal((n, n)))
+    rho, how = confirmed_radius(U @ J @ U.T)
+    assert 0.3 - 1e-3 < rho < 1 and how is None
+    # the same block with a weak coupling is confirmed
+    assert confirmed_radius(U @ (0.3 * np.eye(n) + 0.1 * np.eye(n, k=1)) @ U.T)[1] is not None
+    assert CONTRACTION_TOL == 1e-9
+
+
+def test_certify_does_not_take_an_unconfirmed_radius_for_a_certificate(proc4, monkeypatch):
+    # a law learning on a plant of its own delay through the lifted map: the range law's structure
+    law = dataclasses.replace(ilc.cases.paper_gains(1, "indirect").with_tau(4), filter_pole=0.5)
+    wide = dataclasses.replace(proc4, tau_range=(4, 5))
+    ok = ilc.certify(wide, law, radius=0)
+    assert ok.delays[4].certified and "confirmed by P = I" in ok.delays[4].how
+    from ilc_control.analysis import certificates
+    from ilc_control.analysis.delay import lifted_contraction
+
+    # the radius as computed, its confirmation withheld: the verdict is no certificate, no witness either
+    monkeypatch.setattr(certificates, "lifted_contraction",
+                        lambda *a, **k: (lifted_contraction(*a, **k)[0], None))
+    cert = ilc.certify(wide, law, radius=0)
+    assert not cert.delays[4].certified and cert.delays[4].trial is False and cert.delays[4].witness is None
+    assert "confirmed" not in cert.delays[4].how and "confirms it in double precision" in cert.delays[4].reason
+
+
 def test_certify_judges_the_deployed_predictor_not_a_rebuilt_one(proc4):
     # before: certify(injection_molding(tau=5), law_designed_at_4) rebuilt a 5-step predictor
     law = ilc.cases.paper_gains(1, "indirect")

@@ -25,7 +25,8 @@ from ..exceptions import CertificateError, DesignError, NumericalFailureError, S
 from ..lmi.program import Certificate
 from ..laws.causal import natural_loop
 from .causal_lmis import _radius, solve_balanced, solve_loop_lmi, switched_stability_lmi
-from .delay import DelayVerdict, _profile_map, between_trials, lifted_radius, profile_maps, profile_samples
+from .delay import (DelayVerdict, _profile_map, between_trials, lifted_contraction, lifted_radius, profile_maps,
+                    profile_samples)
 from .delay_robust import lifted_small_gain
 from .robust import RobustCertificate, _certify_one, _learning, _measure, _prepare, destabilising_search
 
@@ -208,17 +209,20 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool, seed:
         raise CertificateError(f"certify: the LMI certifies the loop within a trial at plant delay {d}, radius {r:g},"
                                f" but Delta = {bad_in.tolist()} gives a spectral radius of {rho_in:.6f} >= 1: the"
                                " certificate is wrong", status=Status.CONTRADICTION)
-    rho_lift = lifted_radius(process, law, d) if learning else 0.0
+    rho_lift, confirmed = lifted_contraction(process, law, d) if learning else (0.0, None)
     worst = max(rho_in, rho_lift)
     q = loop.D0.shape[1]
     bad = bad_in if bad_in is not None else (np.zeros((q, q)) if rho_lift >= 1 else None)
     trial_ok: bool | None = None
-    reason = ""
-    how = "robust stability LMI"
+    reason, how = "", "robust stability LMI"
     if learning:
         how += "; lifted map along the trial (Delta = 0)"
         if rho_lift >= 1:
             trial_ok = False
+        elif confirmed is None:         # a radius below 1 no quadratic function confirms: rounding, no certificate
+            trial_ok, reason = False, (f"along the trial the lifted map's spectral radius is computed as {rho_lift:.4f}"
+                                       " < 1, but neither P = I nor its own Lyapunov function confirms it in double"
+                                       " precision (its eigenvalues are ill-conditioned)")
         elif r > 0 and not inner_ok:
             trial_ok = False            # along the trial a loop not certified within it certifies nothing
         elif r > 0:
@@ -240,7 +244,7 @@ def _mismatched(process: Any, law: Any, r: float, part: str, search: bool, seed:
                           + ("no constant Delta the learning diverges on was found" if search else
                              "no search for a constant Delta the learning diverges on was asked for"))
         else:
-            trial_ok = True
+            trial_ok, how = True, how + f", confirmed by {confirmed}"
     if not inner_ok and bad is None:
         reason = reason or "the robust-stability LMI has no solution and no destabilising Delta was found"
     certified = bool(inner_ok and trial_ok is not False)

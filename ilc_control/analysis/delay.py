@@ -13,9 +13,10 @@ the ``alpha + 1`` samples, ``G_d`` the set-point-to-output map of the loop that 
 here from the loop's matrices, with the controller blind before ``t = 0`` and silent once its
 commands would reach a plant of its own delay after the trial, as the runtime is),
 ``Lambda`` the PD update. For a delay constant over the trials the error converges iff
-``rho(I - G_d Lambda) < 1``; for a delay that changes from trial to trial a common norm,
-``||I - G_d Lambda||_2 < 1`` for every ``d`` (``V(e) = |e|^2`` decreases whatever the sequence),
-is sufficient. Both are for the nominal plant (``Delta = 0``); with a norm-bounded ``Delta`` the
+``rho(I - G_d Lambda) < 1``, which certifies once a quadratic function confirms it
+(:func:`confirmed_radius`: the computed radius of these non-normal maps is ill-conditioned); for a
+delay that changes from trial to trial a common norm, ``||I - G_d Lambda||_2 < 1`` for every ``d``
+(``V(e) = |e|^2`` decreases whatever the sequence), is sufficient. Both are for the nominal plant (``Delta = 0``); with a norm-bounded ``Delta`` the
 certificate along the trial is the lifted small-gain test of :mod:`.delay_robust`.
 """
 
@@ -29,7 +30,12 @@ import numpy as np
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.phases import phase_loops, setpoint_map
 
-__all__ = ["lifted_error_map", "learning_map", "filter_matrix", "update_matrix", "lifted_radius", "reachable_norm",
+#: a quadratic function confirms a lifted map's contraction when its test matrix, scaled, has its largest
+#: eigenvalue below minus this (room for the rounding of a 201 x 201 symmetric eigenproblem, about 1e-13)
+CONTRACTION_TOL = 1e-9
+
+__all__ = ["lifted_error_map", "learning_map", "filter_matrix", "update_matrix", "lifted_radius",
+           "lifted_contraction", "confirmed_radius", "reachable_norm",
            "profile_samples", "profile_maps", "between_trials",
            "setpoint_map", "phase_loops", "DelayVerdict"]
 
@@ -163,7 +169,7 @@ def profile_maps(process: Any, law: Any) -> dict[int, np.ndarray]:
     return {d: _profile_map(process, law, d, R) for d in process.delays}
 
 
-def between_trials(process: Any, law: Any, tol: float = 1e-9) -> tuple[bool, str]:
+def between_trials(process: Any, law: Any, tol: float = CONTRACTION_TOL) -> tuple[bool, str]:
     """A delay that changes from trial to trial over ``process.delays``: ``(certified, how)``, by a quadratic
     function of the learnt profile that decreases at every delay's map (:func:`profile_maps`), whatever the
     sequence: tried in turn, one norm (``P = I``: every ``||M_d||_2 < 1``), the Lyapunov function of one
@@ -182,15 +188,7 @@ def between_trials(process: Any, law: Any, tol: float = 1e-9) -> tuple[bool, str
     own = {d: solve_discrete_lyapunov(M.T, np.eye(M.shape[0])) for d, M in maps.items()} if stable else {}
 
     def decreases(M: np.ndarray, P_from: np.ndarray, P_to: np.ndarray) -> bool:
-        N = M.T @ P_to @ M - P_from
-        N = (N + N.T) / (2 * np.max(np.linalg.eigvalsh((P_from + P_from.T) / 2)))
-        if np.max(np.linalg.eigvalsh(N)) >= -tol:
-            return False
-        try:
-            np.linalg.cholesky(-N)
-        except np.linalg.LinAlgError:
-            return False
-        return True
+        return _decreases(M, P_from, P_to, tol)
 
     for e, P in own.items():
         if all(decreases(M, P, P) for M in maps.values()):
@@ -201,6 +199,54 @@ def between_trials(process: Any, law: Any, tol: float = 1e-9) -> tuple[bool, str
     return False, (f"no quadratic function of the learnt profile tried decreases at every delay: the norm is"
                    f" {norms[d]:.4f} >= 1 at delay {d}, and neither a delay's own Lyapunov function nor the"
                    " switched one holds" + ("" if stable else " (a delay's map is not stable)"))
+
+
+def _decreases(M: np.ndarray, P_from: np.ndarray, P_to: np.ndarray, tol: float) -> bool:
+    """``M' P_to M - P_from``, scaled by ``P_from``'s largest eigenvalue, has its largest eigenvalue below
+    ``-tol``, confirmed by a Cholesky factorisation of its negative."""
+    N = M.T @ P_to @ M - P_from
+    N = (N + N.T) / (2 * np.max(np.linalg.eigvalsh((P_from + P_from.T) / 2)))
+    if np.max(np.linalg.eigvalsh(N)) >= -tol:
+        return False
+    try:
+        np.linalg.cholesky(-N)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def lifted_contraction(process: Any, law: Any, delay: int | None = None,
+                       tol: float = CONTRACTION_TOL) -> tuple[float, str | None]:
+    """:func:`lifted_radius` at ``Delta = 0``, and when it is below 1 the quadratic function that confirms
+    it: ``"P = I"`` (``||M||_2 < 1``), ``"its Lyapunov function"`` (``M' P M - P = -I`` solved, then
+    ``M' P M < P`` checked as :func:`between_trials` checks), or None.
+
+    The computed spectral radius alone is not a certificate: these maps are far from normal, and their
+    eigenvalues move by much more than the rounding (on the case study's range laws a perturbation of
+    1e-15 relative moved the radius by up to 1e-3; the PD law's maps at a shorter delay than its own
+    move from 2.4 to 5e9). A quadratic Lyapunov function, checked by a symmetric eigenproblem and a
+    Cholesky factorisation, is: its test moves by no more than the rounding. None means the radius
+    computed below 1 could not be confirmed in double precision."""
+    M = _reachable_map(process, law, delay)
+    return confirmed_radius(M, tol) if M.size else (1.0, None)
+
+
+def confirmed_radius(M: np.ndarray, tol: float = CONTRACTION_TOL) -> tuple[float, str | None]:
+    """``(rho, how)`` of one square map: its computed spectral radius, and below 1 the quadratic function
+    that confirms it (see :func:`lifted_contraction`)."""
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if rho >= 1:
+        return rho, None
+    if float(np.linalg.norm(M, 2)) < 1 - tol:
+        return rho, "P = I"
+    from scipy.linalg import solve_discrete_lyapunov
+    try:
+        P = solve_discrete_lyapunov(M.T, np.eye(M.shape[0]))
+    except (np.linalg.LinAlgError, ValueError):
+        return rho, None
+    if not np.all(np.isfinite(P)):
+        return rho, None
+    return rho, ("its Lyapunov function" if _decreases(M, P, P, tol) else None)
 
 
 def profile_samples(process: Any, law: Any) -> np.ndarray:
