@@ -16,8 +16,9 @@ commands would reach a plant of its own delay after the trial, as the runtime is
 ``rho(I - G_d Lambda) < 1``, which certifies once a quadratic function confirms it
 (:func:`confirmed_radius`: the computed radius of these non-normal maps is ill-conditioned); for a
 delay that changes from trial to trial a common norm, ``||I - G_d Lambda||_2 < 1`` for every ``d``
-(``V(e) = |e|^2`` decreases whatever the sequence), is sufficient. Both are for the nominal plant (``Delta = 0``); with a norm-bounded ``Delta`` the
-certificate along the trial is the lifted small-gain test of :mod:`.delay_robust`.
+(``V(e) = |e|^2`` decreases whatever the sequence), is sufficient. Both are for the nominal plant
+(``Delta = 0``); with a norm-bounded ``Delta`` the certificate along the trial is the lifted small-gain
+test of :mod:`.delay_robust`.
 """
 
 from __future__ import annotations

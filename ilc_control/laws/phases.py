@@ -62,7 +62,7 @@ def _constant_map(A: np.ndarray, A0: np.ndarray, A1: np.ndarray, Bw: np.ndarray,
     between. A column entering within the trial (``j >= tau_c``) thus reads ``C A^(t - s0 - 1) Bw`` up
     to ``t = L`` (the same block along each diagonal), then ``C A1^(t - L) A^(L - s0 - 1) Bw``; one entering
     before it, ``C A1^max(t - L, 0) A^min(t, L) A0^(tau_c - j - 1) Bw``. One loop over the powers of
-    ``A`` builds every column (about 1/4 of the time of the impulse recursion on the case study)."""
+    ``A`` builds every column (on the case study in about half the time of the impulse recursion)."""
     p, nv, L = C.shape[0], Bw.shape[1], T - tau_c
     # the early columns' states at t = 0: A0^(tau_c - j - 1) Bw, j = 0 .. tau_c - 1
     Y = [Bw]
