@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -91,6 +93,19 @@ def test_batch_reactor_designs_certify_and_learn(reactor_designs):
         for kappa in (-0.3, 0.3):
             rms = loop.run(30, uncertainty="fixed", kappa=kappa, disturbance="repetitive").rms
             assert rms[-1] < 0.5 * rms[0], (loop, kappa, rms[[0, -1]])
+
+
+def test_batch_reactor_map_at_one_delay_from_the_powers_is_the_impulse_recursion(reactor_designs):
+    # setpoint_map at one delay from the loop's powers, with blocks of two outputs by two set-points along
+    # each diagonal, against the impulse recursion it runs for a (constant) per-sample sequence
+    from ilc_control.analysis.delay import setpoint_map
+
+    proc, inner = reactor_designs[:2]
+    wide = dataclasses.replace(proc, tau_range=(1, 4))
+    for d in (1, 2, 4):
+        a, b = setpoint_map(wide, inner.law, d), setpoint_map(wide, inner.law, np.full(proc.samples, d))
+        assert a.shape == (2 * proc.samples, 2 * proc.samples)
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)) and np.array_equal(a == 0, b == 0), d
 
 
 def test_batch_reactor_lifted_map_is_the_simulated_trial_to_trial_map(reactor_designs):

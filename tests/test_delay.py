@@ -107,19 +107,6 @@ def test_the_map_at_one_delay_from_the_loops_powers_is_the_impulse_recursion(tau
                 assert np.array_equal(a == 0, b == 0)                   # the same structure of zeros
 
 
-def test_the_map_at_one_delay_from_the_powers_with_two_outputs():
-    # the 2 x 2 batch reactor: blocks of two outputs by two set-points along each diagonal
-    from ilc_control.analysis.delay import setpoint_map
-
-    proc = ilc.cases.batch_reactor(tau=2)
-    wide = dataclasses.replace(proc, tau_range=(1, 4))
-    law = ilc.design_inner_loop(proc, radius=0.0)
-    for d in (1, 2, 4):
-        a, b = setpoint_map(wide, law, d), setpoint_map(wide, law, np.full(proc.samples, d))
-        assert a.shape == (2 * proc.samples, 2 * proc.samples)
-        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)) and np.array_equal(a == 0, b == 0), d
-
-
 def test_a_law_whose_delay_is_neither_the_models_nor_the_plants(proc4):
     # a law built for 5 on the model of nominal delay 4, on plants of 3, 5 and 6: at d = 5 the plant and
     # the controller agree on a delay that is not the process's (this once built a wrongly sized loop)
