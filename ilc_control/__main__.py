@@ -239,8 +239,8 @@ def _sweep(args):
 def _compile(args):
     # The four kernels a process can need: serial (a few realisations) and block (more), for
     # each law, and the range design's compiled search step. Every other run (delays, the augmented
-    # structure, keep, draws) reuses their compiled signatures, so after this a fresh process starts at once; numba keeps them in the
-    # package's __pycache__, or in the user's cache where that is read-only.
+    # structure, keep, draws) reuses their compiled signatures, so after this a fresh process starts at
+    # once; numba keeps them in the package's __pycache__, or in the user's cache where that is read-only.
     import time
 
     from . import DirectILCLoop, ILCLoop, cases

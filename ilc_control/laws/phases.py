@@ -29,9 +29,9 @@ def setpoint_map(process: Any, law: Any, delay: Any, Delta: Any = 0.0) -> np.nda
         loop, early, late, tau_c = phase_loops(process, law, delay)
         return _constant_map(loop.A_at(Delta), early.A_at(Delta), late.A_at(Delta), loop.Bw_at(Delta), loop.C, T,
                              tau_c)
-    else:
-        R = max(int(seq.max()), law.design_tau(process))
-        phases = {int(d): phase_loops(process, law, int(d), register=R) for d in np.unique(seq)}
+    # a delay per sample: the loops of every delay on one register, run one impulse at a time
+    R = max(int(seq.max()), law.design_tau(process))
+    phases = {int(d): phase_loops(process, law, int(d), register=R) for d in np.unique(seq)}
     tau_c = next(iter(phases.values()))[3]
     p = process.n_outputs
     mats = {d: (loop.A_at(Delta), early.A_at(Delta), late.A_at(Delta), loop.Bw_at(Delta))
@@ -41,7 +41,7 @@ def setpoint_map(process: Any, law: Any, delay: Any, Delta: Any = 0.0) -> np.nda
     Z = np.zeros((C.shape[1], T * nv))          # one column per unit impulse of v(j), channel c
     G = np.zeros((T * p, T * nv))
     for s in range(-tau_c, T):
-        A, A0, A1, Bw = mats[int(delay) if seq is None else int(seq[max(s, 0)])]
+        A, A0, A1, Bw = mats[int(seq[max(s, 0)])]
         j = s + tau_c                           # the command issued at s reads v(s + tau_c)
         # the impulses v(j') of j' >= j have not entered yet: their columns are zero, and stay out of the products
         live = min(j, T) * nv

@@ -3,9 +3,9 @@ seen, and for each trial the delay it ran, its weight in that delay's mean and t
 
 The rule is the experiment's (:mod:`ilc_control.deploy.per_delay`) with each trial's delay known, as the
 simulation knows it: the experiment's own naming named every trial right on the noise-free case study
-(``benchmarks/RESULTS.md``), and the certificate (:func:`~ilc_control.certify_per_delay`) takes it so. Trial 0 is not learnt
-from (its set-point is zero, so its records tell no delay apart in the experiment either): after it,
-the law's own update. A delay that changes within a trial has no delay per trial: refused.
+(``benchmarks/RESULTS.md``), and the certificate (:func:`~ilc_control.certify_per_delay`) takes it so.
+Trial 0 is not learnt from (its set-point is zero, so its records tell no delay apart in the experiment
+either): after it, the law's own update. A delay that changes within a trial has no delay per trial: refused.
 """
 
 from __future__ import annotations
