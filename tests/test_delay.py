@@ -358,6 +358,22 @@ def test_delay_margin_of_the_paper_law(proc4):
     assert m.below.witness is not None and m.above.witness is not None
 
 
+def test_delay_margin_refuses_bad_arguments_before_any_certificate(proc4, monkeypatch):
+    import ilc_control.analysis.margin as margin
+
+    def no_certificate(*args, **kwargs):
+        raise AssertionError("a certificate was computed before the arguments were checked")
+
+    monkeypatch.setattr(margin, "certify", no_certificate)
+    law = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    with pytest.raises(ValueError, match="varies: expected one of 'constant', 'trial', 'sample', got 'often'"):
+        ilc.delay_margin(proc4, law, varies="often")
+    with pytest.raises(TypeError, match="law: expected InnerLaw or DirectLaw .* got str"):
+        ilc.delay_margin(proc4, "the paper's law")
+    with pytest.raises(ValueError, match="limit: expected an integer >= 0, got -1"):
+        ilc.delay_margin(proc4, law, limit=-1)
+
+
 def test_a_delay_changing_within_a_trial(proc4):
     # one Lyapunov function common to the loops of every delay (one register of max(tau_max, tau) commands)
     rng = dataclasses.replace(proc4, tau_range=(3, 5), delay_varies="sample")
@@ -443,6 +459,9 @@ def test_estimate_delay_refuses_what_it_cannot_tell(proc4):
         ilc.estimate_delay(np.full(201, np.nan), np.ones(201), proc4)
     with pytest.raises(ValueError, match="level"):
         ilc.estimate_delay(np.ones(201), np.ones(201), proc4, level=0.2)
+    # a baseline that is not a pair is named by its kind and length, not printed in full
+    with pytest.raises(TypeError, match=r"expected a pair \(u0, y0\) of another trial's records, got a tuple of 1$"):
+        ilc.estimate_delay(np.ones(201), np.ones(201), proc4, baseline=(np.ones(201),))
 
 
 def test_heavy_noise_widens_the_interval_rather_than_lying(proc4):

@@ -350,6 +350,11 @@ def test_a_delay_moving_within_the_trial_is_refused(proc4):
                                ilc.cases.paper_gains(1, "indirect"))
 
 
+def test_a_loop_to_detune_that_is_not_a_law_is_refused_by_its_name(proc4):
+    with pytest.raises(TypeError, match="inner: expected InnerLaw or DirectLaw .* got str"):
+        ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6)), "Case 1")
+
+
 def test_the_designs_of_one_delay_refuse_a_range_they_do_not_cover(proc4):
     # Theorem 1 and the PD laws are posed at the nominal delay: on a process whose delay is known only to
     # 3..6 their laws are certified at 4 alone (the loop within the trial is unstable one sample off)

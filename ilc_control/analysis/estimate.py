@@ -93,7 +93,9 @@ def _records(u: Any, y: Any, process: Any, baseline: Any) -> tuple[np.ndarray, n
     y = _record("y", y, T, p_out)
     if baseline is not None:
         if not isinstance(baseline, (tuple, list)) or len(baseline) != 2:
-            raise TypeError(f"baseline: expected a pair (u0, y0) of another trial's records, got {baseline!r}")
+            got = (f"a {type(baseline).__name__} of {len(baseline)}" if isinstance(baseline, (tuple, list))
+                   else type(baseline).__name__)      # not the records themselves: hundreds of numbers
+            raise TypeError(f"baseline: expected a pair (u0, y0) of another trial's records, got {got}")
         u = u - _record("baseline[0]", baseline[0], T, u.shape[1])
         y = y - _record("baseline[1]", baseline[1], T, y.shape[1])
     return u, y

@@ -7,7 +7,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .._progress import long_running
-from .._validation import as_int
+from .._validation import as_int, choice
+from ..laws import DirectLaw, InnerLaw, as_law
+from ..model.process import DELAY_VARIES
 from .certificates import certify
 from .delay import DelayVerdict
 
@@ -57,7 +59,9 @@ def delay_margin(process: Any, law: Any, *, radius: float | None = None, varies:
     >>> ilc.delay_margin(proc, ilc.cases.paper_gains(1, "indirect").with_tau(4), radius=0).interval
     (4, 4)
     """
-    base = getattr(law, "law", law)
+    # checked before the first certificate: a bad ``varies`` would otherwise surface only after the scan
+    choice("varies", varies, DELAY_VARIES)
+    base = as_law(law, (InnerLaw, DirectLaw), name="law")
     tau_c = base.design_tau(process)
     limit = process.alpha if limit is None else as_int("limit", limit, minimum=0)
 

@@ -154,7 +154,7 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
         from .inner import design_inner_loop
         # at radius 0: the certificate over the range is for the nominal plant
         inner = design_inner_loop(dataclasses.replace(process, tau_range=None, delay_varies="constant"), radius=0.0)
-    base = as_law(inner, (InnerLaw, DirectLaw)).check(process)
+    base = as_law(inner, (InnerLaw, DirectLaw), "inner").check(process)
     if getattr(base, "augmented", False):
         raise ValueError("inner: expected a law of the predictor structure (the augmented observer is sized for"
                          " one delay)")
