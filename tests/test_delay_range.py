@@ -344,12 +344,6 @@ def test_a_delay_moving_within_the_trial_is_judged_by_sequences_drawn(designs):
     assert not inner.inner and "switched robust-stability LMI has no solution" in inner.delays[4].reason
 
 
-def test_a_delay_moving_within_the_trial_is_refused(proc4):
-    with pytest.raises(ValueError, match="delay_varies='sample'"):
-        ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6), delay_varies="sample"),
-                               ilc.cases.paper_gains(1, "indirect"))
-
-
 def test_a_loop_to_detune_that_is_not_a_law_is_refused_by_its_name(proc4):
     with pytest.raises(TypeError, match="inner: expected InnerLaw or DirectLaw .* got str"):
         ilc.design_over_delays(dataclasses.replace(proc4, tau_range=(3, 6)), "Case 1")

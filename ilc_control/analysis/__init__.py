@@ -4,6 +4,7 @@ the trial of the paper's delay-free model (spectral, frequency, Lyapunov (30)), 
 
 from .delay import DelayVerdict, learning_map, lifted_error_map, lifted_radius
 from .delay_robust import SmallGainVerdict, lifted_small_gain
+from .moving_delay import MovingDelayTest, moving_delay_test
 from .margin import DelayMargin, delay_margin
 from .per_delay import PerDelayCertificate, certify_per_delay
 from .estimate import DelayEstimate, estimate_delay
@@ -16,7 +17,7 @@ from .rate import Rate, certified_rate
 from .stability import (PointAnalysis, StabilityReport, TrialConvergence, analyse_xi, finite_trial_convergence,
                         stability_along_trial, trial_convergence)
 
-__all__ = ["DelayMargin", "PerDelayCertificate", "certify_per_delay", "DelayVerdict", "SmallGainVerdict", "lifted_small_gain", "delay_margin", "learning_map", "lifted_error_map", "lifted_radius", "DelayEstimate", "estimate_delay",
+__all__ = ["DelayMargin", "PerDelayCertificate", "certify_per_delay", "DelayVerdict", "SmallGainVerdict", "lifted_small_gain", "MovingDelayTest", "moving_delay_test", "delay_margin", "learning_map", "lifted_error_map", "lifted_radius", "DelayEstimate", "estimate_delay",
            "RobustCertificate", "Rate", "certify", "certified_radius", "certified_rate", "destabilising_radius", "stabilisability_radius",
            "hinf_norm", "lyapunov_test", "PointAnalysis", "StabilityReport", "analyse_xi",
            "finite_trial_convergence", "stability_along_trial", "TrialConvergence", "trial_convergence"]

@@ -28,6 +28,7 @@ from .causal_lmis import _radius, solve_balanced, solve_loop_lmi, switched_stabi
 from .delay import (DelayVerdict, _profile_map, between_trials, lifted_contraction, lifted_radius, profile_maps,
                     profile_samples)
 from .delay_robust import lifted_small_gain
+from .moving_delay import moving_delay_test
 from .robust import RobustCertificate, _certify_one, _learning, _measure, _prepare, destabilising_search
 
 __all__ = ["certify"]
@@ -290,9 +291,9 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
                                " certificate is wrong", status=Status.CONTRADICTION)
     learning = _learning(law, part)
     certs = {"switched robust stability": sol.certificate} if inner_ok else {}
-    sequence, reason = None, ""
+    sequence, reason, along, how = None, "", None, "switched robust-stability LMI (common Lyapunov function)"
     if learning and inner_ok:
-        sequence, reason = _sequences_along(process, law, seed)
+        along, sequence, reason, how = _along_moving(process, law, r, seed, how)
     elif not inner_ok:
         reason = (("the solver broke down on the switched robust-stability LMI (in balanced and Lyapunov"
                    " coordinates too): not certified, which is not a proof that no certificate exists" if broke else
@@ -300,30 +301,56 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
                   + ", and no periodic delay sequence up to three samples long destabilises the loop within the trial")
     if bad is not None:
         reason = f"the periodic delay sequence {list(bad)} destabilises the loop within the trial (rho {worst:.4f})"
-    certified = bool(inner_ok and not learning)
-    verdicts = {d: DelayVerdict(delay=d, certified=certified, inner=inner_ok, trial=False if learning else None,
-                                how="switched robust-stability LMI (common Lyapunov function)", rho=worst,
+    trial_ok = bool(along) if learning else None
+    certified = bool(inner_ok and trial_ok is not False)
+    verdicts = {d: DelayVerdict(delay=d, certified=certified, inner=inner_ok, trial=trial_ok, how=how, rho=worst,
                                 witness=np.zeros((loops[d].D0.shape[1],) * 2) if bad is not None and d in bad
                                 else None, reason=reason) for d in delays}
     return RobustCertificate(
         certified=certified, radius=r, model="causal", part=part,
         margin=sol.certificate.margin if certified and sol is not None else None, gamma=None, inner=inner_ok,
-        trial=False if learning else None, worst_rho=worst,
+        trial=trial_ok, worst_rho=worst,
         destabilising=None if bad is None else np.zeros((loops[delays[0]].D0.shape[1],) * 2), certificates=certs,
         elapsed=time.perf_counter() - t0, law_tau=law.tau, delays=verdicts,
         witness_delay=None if bad is None else int(bad[0]), searched=search, witness_sequence=sequence)
+
+
+def _along_moving(process: Any, law: Any, r: float, seed: int,
+                  how: str) -> tuple[bool, tuple[int, ...] | None, str, str]:
+    """Along the trial under a delay moving within it: ``(certified, witness sequence, reason, how)``. The
+    sequences drawn first (a witness ends it); then at radius 0 the sector test of :mod:`.moving_delay`
+    (one norm for every sequence), which the sequences' maps check: one above its bound is a
+    contradiction."""
+    sequence, reason, norm = _sequences_along(process, law, seed)
+    if sequence is not None:
+        return False, sequence, reason, how
+    if r != 0:
+        return False, None, reason + ("; the sector test along the trial is for the nominal plant (radius 0);"
+                                      " certify with part='inner' for the loop within the trial"), how
+    test = moving_delay_test(process, law)
+    if not test.certified:
+        return False, None, reason + (f"; the sector test on the register's consecutive differences does not hold"
+                                      f" (largest eigenvalue {test.largest:.4g} >= 0); certify with part='inner'"
+                                      " for the loop within the trial"), how
+    assert test.bound is not None
+    if norm > test.bound * (1 + 1e-6):
+        raise CertificateError(f"certify: the sector test bounds the learnt profile's map by {test.bound:.6f} for"
+                               f" every delay sequence of the range, but a sequence drawn has norm {norm:.6f}:"
+                               " the certificate is wrong", status=Status.CONTRADICTION)
+    return True, None, "", (how + f"; along the trial the sector test on the register's consecutive differences:"
+                            f" ||M||_2 <= {test.bound:.4f} for every delay sequence")
 
 
 #: the per-sample delay sequences drawn to judge the learning under a delay moving within the trial
 SEQUENCE_DRAWS = 8
 
 
-def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...] | None, str]:
-    """Along the trial under a delay moving within it no certificate is built; what random sequences of the
-    range show instead: one repeated on every trial whose map has a spectral radius ``>= 1`` is a witness
-    (the learning diverges on it); else the verdict says how far they converge and whether one trial's
-    map of the learnt profile has a norm ``>= 1`` (then no norm common to every sequence contracts: a
-    delay moving differently in each trial is not covered by one)."""
+def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...] | None, str, float]:
+    """What random sequences of the range show along the trial, ``(witness, reason, largest norm)``: one
+    repeated on every trial whose map has a spectral radius ``>= 1`` is a witness (the learning diverges on
+    it); else the reason says how far they converge and whether one trial's map of the learnt profile has a
+    norm ``>= 1`` (then no norm common to every sequence contracts: a delay moving differently in each
+    trial is not covered by one)."""
     rng = np.random.default_rng(seed)
     rho = norm = 0.0
     R = None if getattr(law, "filtered", False) else profile_samples(process, law)
@@ -333,11 +360,11 @@ def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...]
         if r_s >= 1:
             return tuple(int(d) for d in seq), (f"a per-sample delay sequence of the range, drawn (witness_sequence),"
                                                 f" repeated on every trial makes the learning diverge: its map's"
-                                                f" spectral radius is {r_s:.4f} >= 1")
+                                                f" spectral radius is {r_s:.4f} >= 1"), np.inf
         rho, norm = max(rho, r_s), max(norm, float(np.linalg.norm(_profile_map(process, law, seq, R), 2)))
     tail = (f", but one trial's map of the learnt profile has norm {norm:.3f} >= 1: no norm common to every"
             " sequence contracts, so a delay moving differently in each trial is not covered by one" if norm >= 1
             else f", and every map contracts (norm at most {norm:.3f}): a hint, not a certificate")
-    return None, (f"no certificate along the trial is built for a delay that moves within a trial: of"
+    return None, (f"the learning along the trial is not certified for a delay that moves within a trial: of"
                   f" {SEQUENCE_DRAWS} sequences drawn, each repeated on every trial converges (spectral radius"
-                  f" at most {rho:.3f}){tail}; certify with part='inner' for the loop within the trial")
+                  f" at most {rho:.3f}){tail}"), norm

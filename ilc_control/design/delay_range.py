@@ -42,13 +42,15 @@ from .._blas import blas_threads_limited
 from .._validation import as_int
 from ..analysis.certificates import certify
 from ..analysis.delay import update_matrix, filter_matrix, setpoint_map
+from ..analysis.moving_delay import _holds, moving_delay_channel
 from ..analysis.robust import RobustCertificate
 from ..exceptions import InfeasibleDesignError, Status
 from ..laws import DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import natural_loop
 from .range_rank import _worst_rms
 
-__all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS"]
+__all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS", "SAMPLE_POLE",
+           "SAMPLE_GAINS", "SAMPLE_LOOPS"]
 
 #: the inner loop's feedback (K1, K2) scaled by these, the largest first
 SCALES = (1.0, 0.5, 0.3, 0.2, 0.1)
@@ -63,6 +65,12 @@ FILTER_POLES = (0.3, 0.5, 0.7)
 PAST_ONE_NORM = 4
 #: K3 as these fractions of the inverse of the inner loop's static gain
 GAINS = (0.3, 0.6, 0.9)
+#: the learning filter's pole tried for a moving delay (slower than the grid's: the test needs it)
+SAMPLE_POLE = 0.9
+#: the learning gains tried, as fractions of the inverse of the loop's static gain, the largest first
+SAMPLE_GAINS = (0.3, 0.2, 0.1, 0.05)
+#: the loops tried, the smallest channel gains first
+SAMPLE_LOOPS = 2
 
 
 @dataclass(frozen=True)
@@ -111,7 +119,11 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
         lifted map, ``rho < 1``) or "trial" (one quadratic function of the learnt profile decreasing at
         every delay's map: the 2-norm, else, for the first few candidates, a common or switched Lyapunov
         function, as :func:`~ilc_control.certify` judges; such a law converges whatever the delay of
-        each trial, but its error may first grow for a few trials, which the 2-norm does not allow).
+        each trial, but its error may first grow for a few trials, which the 2-norm does not allow), or
+        "sample" (a delay that may change at every sample: one norm for every delay sequence, the sector
+        test of :mod:`ilc_control.analysis.moving_delay`; a shorter search on slower laws: the filter
+        pole ``SAMPLE_POLE``, the largest of ``SAMPLE_GAINS`` the test allows, on the ``SAMPLE_LOOPS``
+        detuned loops least sensitive to the delay's moves).
     inner : InnerLaw, IndirectLaw, DirectLaw or a design result carrying one, optional
         The loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
         radius 0). A direct law (the paper's (66), or :func:`~ilc_control.design_direct_ilc`'s) gives a
@@ -122,9 +134,8 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
     Raises
     ------
     InfeasibleDesignError
-        No candidate is certified over the whole range (the message names the delays not covered).
-    ValueError
-        ``delay_varies="sample"``: no certificate along the trial exists for a delay moving within it.
+        No candidate is certified over the whole range (the message names the delays not covered; for
+        ``"sample"``, the best sector test's value).
 
     Examples
     --------
@@ -147,9 +158,6 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
 def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     t0 = time.perf_counter()
     trials = as_int("trials", trials, minimum=1)
-    if process.delay_varies == "sample" and len(process.delays) > 1:
-        raise ValueError("design_over_delays: delay_varies='sample' has no certificate along the trial (a delay"
-                         " moving within the trial); design for 'trial', which covers every delay of each trial")
     if inner is None:
         from .inner import design_inner_loop
         # at radius 0: the certificate over the range is for the nominal plant
@@ -161,6 +169,8 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     delays, T, p = process.delays, process.samples, process.n_outputs
     r = np.asarray(process.reference, dtype=float).reshape(T, p).reshape(-1)
     level = 0.01 * float(np.max(np.abs(r)))
+    if process.delay_varies == "sample" and len(delays) > 1:
+        return _design_moving(process, base, trials, r, level, t0)
     # (worst RMS, the law's parts): a law is built only for the candidates the certification reaches
     ranked: list[tuple[float, tuple[Any, np.ndarray, float, int]]] = []
     for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
@@ -283,3 +293,74 @@ def _costs(M: np.ndarray, rho: float, Q: np.ndarray, Lam: np.ndarray, G: np.ndar
     return {"rho": rho, "norm": float(np.linalg.norm(M, 2)),
             "rms": rms[:trials + 1], "converged_rms": _rms57(r - G @ v_inf, p),
             "trials_to_1pct": hit}
+
+
+def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: float, t0: float) -> RangeDesign:
+    """The range design for ``delay_varies="sample"``, from the loop ``base``.
+
+    The certificate along the trial is the sector test of :mod:`ilc_control.analysis.moving_delay`: one norm
+    below 1 for the learnt profile's map under every delay sequence. On the case study it holds only for a
+    slow loop and a slow learning (``benchmarks/RESULTS.md``), and each test costs about a hundred
+    factorisations, so the search is ordered by what the test is most sensitive to rather than by the RMS
+    alone:
+
+    * the detuned loops of the grid above that are stable at every delay, the
+      least sensitive to the delay's moves first: by the gain ``||H||_2`` of their channel of the register's
+      consecutive differences (learning-free), at most :data:`SAMPLE_LOOPS` of them;
+    * on each, the learning filter's pole :data:`SAMPLE_POLE` and the largest of the gains :data:`SAMPLE_GAINS`
+      whose test holds (a bisection of the ladder: a slower learning is closer to the filter alone), each gain
+      with the lead of the lowest worst-case RMS after ``trials`` trials at the range's constant delays (the
+      lifted recursion of :mod:`.range_rank`);
+    * of the loops' laws the one of the lowest worst-case RMS, certified by :func:`~ilc_control.certify`
+      (the switched robust-stability LMI within the trial, the sector test along it, the sequences drawn
+      checked against its bound).
+
+    It is a short search, not an optimisation: a faster law may pass the test on a loop not tried.
+    """
+    delays, T, p = process.delays, process.samples, process.n_outputs
+    loops = []
+    for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
+        law = _detuned(base, a, b, tau_c)
+        if all(_inner_stable(process, law, d) for d in delays):
+            loops.append((float(np.linalg.norm(moving_delay_channel(process, law)[3], 2)), law))
+    loops.sort(key=lambda x: x[0])           # stable: equal gains keep the grid's order
+    found, tried, best_fail = [], 0, None
+    leads = range(delays[-1] - delays[0] + 2)
+    for _, law in loops[:SAMPLE_LOOPS]:
+        Gs = np.stack([setpoint_map(process, law, d) for d in delays])
+        K0 = np.linalg.pinv(_static_gain(process, law))
+        # the test is monotone in the gain on the case study (a slower learning is closer to the filter
+        # alone): a bisection of the ladder, from its middle
+        lo, hi, best = 0, len(SAMPLE_GAINS) - 1, None        # SAMPLE_GAINS from the largest down
+        while lo <= hi:
+            i = (lo + hi) // 2
+            k = SAMPLE_GAINS[i]
+            worst = _worst_rms((SAMPLE_POLE,), K0, Gs, r, trials, [(k, lead) for lead in leads])[0]
+            lead = int(np.argmin(worst))
+            cand = _learning(law, k * K0, SAMPLE_POLE, lead)
+            tried += 1
+            test = _holds(process, cand)
+            if test.certified:
+                best, hi = (float(worst[lead]), cand), i - 1         # try a larger gain
+            else:
+                lo = i + 1
+                if best_fail is None or test.largest < best_fail[0]:
+                    best_fail = (test.largest, cand)
+        if best is not None:
+            found.append(best)
+    for _, cand in sorted(found, key=lambda x: x[0]):
+        cand = dataclasses.replace(cand, source=f"design_over_delays: delays {delays[0]}..{delays[-1]}, sample")
+        cert = certify(process, cand, radius=0.0)
+        if not cert.certified:
+            continue
+        Lam, Q = update_matrix(cand, T, p), filter_matrix(cand, T, p)
+        Gd = {d: setpoint_map(process, cand, d) for d in delays}
+        maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
+        radii = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
+        rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
+        return RangeDesign(law=cand, certificate=cert, delays=rows, trials=trials, searched=tried,
+                           elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
+    failing = "" if best_fail is None else f"; the best test's largest eigenvalue {best_fail[0]:.4g} >= 0"
+    raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops[:SAMPLE_LOOPS])} loops tried is"
+                                f" certified for a delay moving within the trial over {delays[0]}..{delays[-1]}"
+                                f" ({tried} sector tests){failing}", status=Status.INFEASIBLE)

@@ -1,0 +1,184 @@
+"""Along the trial under a delay that moves within it (``delay_varies="sample"``): a sector test.
+
+A plant whose delay ``d(t)`` may take any value of the range at every sample reads ``u(t - d(t))``.
+With the range's delays ``d_0 < d_1 < .. < d_n`` (consecutive integers) this is
+
+    u(t - d(t)) = u(t - d_0) + sum_i s_i(t) w_i(t),   w_i(t) = u(t - d_i - 1) - u(t - d_i),   s_i(t) = [d(t) > d_i],
+
+the loop at the shortest delay with one channel per consecutive difference of the register, each closed
+through a gain ``s_i(t)`` that is 0 or 1. Lifted over one trial (the controller blind before ``t = 0`` and
+silent at the end, as :func:`~ilc_control.laws.phases.setpoint_map` builds it), the map of the learnt
+profile from one trial to the next is a linear fractional transformation of the stacked gains,
+``M(s) = M0 + U S (I - H S)^-1 V``, exact for every delay sequence.
+
+Every ``s_i(t)`` in ``{0, 1}`` lies in the sector ``[0, 1]``: ``p_i(t) = s_i(t) w_i(t)`` has
+``<p_i(t), w_i(t) - p_i(t)> >= 0``, and on a real sequence it is 0. So if, for multipliers
+``lambda_i >= 0``,
+
+    X(lambda) = [M0 U]' [M0 U] - diag(I, 0) + sum_i lambda_i (the form <p_i, w_i - p_i>) < 0,
+
+then for every sequence ``|M v|^2 - |v|^2`` is at most ``mu |v|^2``, ``mu`` the largest eigenvalue of
+``X``'s Schur complement on ``v`` (the largest the form reaches over ``p``, below 0), and ``||M(s)||_2 <=
+sqrt(1 + mu) < 1`` (the S-procedure, one multiplier a difference, constant over the trial).
+One norm for every sequence: the learnt profile contracts whatever the delay does within each trial and
+from one trial to the next. The multipliers are searched (one common value on a grid of ``log lambda``,
+then Nelder-Mead over each; ``mu`` is convex in ``lambda``); the verdict is ``mu`` at the multipliers
+found, with ``-X`` positive definite, confirmed by Cholesky factorisations of both of its Schur parts. No
+SDP is solved.
+
+The sector holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) + u(t - d_0 - 2)``)
+and the learning filter's own norm is close to 1, so the test holds only for a learning slow against the
+range (measured in ``benchmarks/RESULTS.md``). It is for the nominal plant, ``Delta = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dpotrf
+from scipy.optimize import minimize
+
+from .._blas import blas_threads_limited
+from ..laws import DirectLaw, IndirectLaw
+from ..laws.phases import phase_loops
+from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
+
+__all__ = ["MovingDelayTest", "moving_delay_test"]
+
+
+@dataclass(frozen=True)
+class MovingDelayTest:
+    """The verdict of :func:`moving_delay_test`: ``certified`` when ``largest`` (``mu`` of the module's text at
+    ``multipliers``; infinite where ``-X`` on ``p`` has no Cholesky factor) is below ``-CONTRACTION_TOL``,
+    confirmed; then ``bound = sqrt(1 + largest)`` bounds ``||M||_2`` for every delay sequence."""
+
+    certified: bool
+    largest: float
+    multipliers: np.ndarray = field(repr=False)
+
+    @property
+    def bound(self) -> float | None:
+        return float(np.sqrt(1.0 + self.largest)) if self.certified else None
+
+
+def moving_delay_channel(process: Any, law: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """``(M0, U, V, H, n)``: the learnt profile's map at the shortest delay of ``process.delays`` and the
+    channels of the register's consecutive differences lifted over the trial (``p`` in, ``w`` out; ``n``
+    differences, each ``m`` inputs wide, sample-major), so that a sequence's map is
+    ``M0 + U S (I - H S)^-1 V`` with ``S`` its gains (see the module's text)."""
+    delays = process.delays
+    T, p = process.samples, process.n_outputs
+    n_state, m = process.B.shape
+    R = max(delays[-1], law.tau)
+    phases = {d: phase_loops(process, law, d, register=R) for d in delays}
+    tau_c = phases[delays[0]][3]
+    ph: dict[int, tuple[Any, Any, Any]] = {d: v[:3] for d, v in phases.items()}     # within, before, after
+    base = ph[delays[0]]
+    loop = base[0]
+    Bp = np.zeros((loop.A.shape[0], m))
+    Bp[:n_state] = process.B                     # the plant's input column: where the delays' loops differ
+    nd = len(delays) - 1
+    nv, S = loop.Bw.shape[1], T + tau_c          # samples -tau_c .. T - 1: the commands issued before t = 0
+    cols = T * nv + S * nd * m
+    Z, Y, Wout = np.zeros((loop.A.shape[0], cols)), np.zeros((T * p, cols)), np.zeros((S * nd * m, cols))
+    for i, s in enumerate(range(-tau_c, T)):
+        k = 1 if s < 0 else 2 if s >= T - tau_c else 0
+        W = np.zeros((nv, cols))
+        if s + tau_c < T:
+            W[:, (s + tau_c) * nv:(s + tau_c + 1) * nv] = np.eye(nv)
+        Ps = np.zeros((m, cols))                 # p(s) = sum_i p_i(s) enters the plant's input
+        first = T * nv + i * nd * m
+        for j in range(nd):
+            Ps[:, first + j * m:first + (j + 1) * m] = np.eye(m)
+        if s >= 0:
+            Y[s * p:(s + 1) * p] = loop.C @ Z
+        # w_i(s) = u(s - d_i - 1) - u(s - d_i): the register's outputs of consecutive delays
+        Wout[i * nd * m:(i + 1) * nd * m] = np.vstack([
+            (ph[a][k].Cv - ph[b][k].Cv) @ Z + (ph[a][k].Dv - ph[b][k].Dv) @ W for b, a in zip(delays[:-1], delays[1:])])
+        Lc = base[k]
+        Z = Lc.A @ Z + Lc.Bw @ W + Bp @ Ps
+    G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Wout[:, :T * nv], Wout[:, T * nv:]
+    Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
+    return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd
+
+
+def moving_delay_test(process: Any, law: Any, tol: float = CONTRACTION_TOL) -> MovingDelayTest:
+    """The sector test of the module's text: one norm, ``||M||_2 <= bound < 1``, that the learnt profile's
+    map contracts for every delay sequence of ``process.delays`` within and between the trials.
+
+    Examples
+    --------
+    The paper's Case 1 loop with its feedback at a tenth and its observer at half, built for delay 3, and a
+    slow learning (a tenth of the inverse static gain, filter pole 0.9) over the delays 3..6:
+
+    >>> import dataclasses, ilc_control as ilc
+    >>> proc = dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6), delay_varies="sample")
+    >>> law = ilc.IndirectLaw(L=[[0.6881], [-0.45425]], K1=[[0.10637]], K2=[[-0.00048, -0.05203]],
+    ...                       K3=[[0.0753]], K4=[[0.0]], tau=3, filter_pole=0.9, error_lead=1)
+    >>> test = ilc.analysis.moving_delay_test(proc, law)
+    >>> test.certified, test.bound < 1
+    (True, True)
+    """
+    if not isinstance(law, (IndirectLaw, DirectLaw)):
+        raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
+    if len(process.delays) < 2:
+        raise ValueError(f"process: it states one delay ({process.tau}); a moving delay needs tau_range=(lo, hi)")
+    # one BLAS thread: about a hundred factorisations of a few hundred rows, no faster on more
+    with blas_threads_limited(1):
+        return _test(process, law, tol)
+
+
+def _holds(process: Any, law: Any) -> MovingDelayTest:
+    """:func:`moving_delay_test` stopped at the first multipliers that certify: whether it holds (the range search)."""
+    with blas_threads_limited(1):
+        return _test(process, law, CONTRACTION_TOL, first=True)
+
+
+def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDelayTest:
+    """:func:`moving_delay_test`; ``first``: stop at the first multipliers that certify (the bound is then
+    looser; the range search asks only whether the test holds)."""
+    M0, U, V, H, nd = moving_delay_channel(process, law)
+    n, k, m = M0.shape[0], V.shape[0], process.B.shape[1]
+    Avv, Apv, App = M0.T @ M0 - np.eye(n), U.T @ M0, U.T @ U
+    which = np.tile(np.repeat(np.arange(nd), m), k // (nd * m))
+    diag_p, diag_v = np.diag_indices(k), np.diag_indices(n)
+
+    def largest(loglam: Any) -> tuple[float, bool]:
+        """The largest eigenvalue of X's Schur complement on ``v`` (the largest growth of ``|M v|^2 - |v|^2``
+        over ``p``, per ``|v|^2``: convex in ``lambda``), and whether both Cholesky factorisations held."""
+        lam = np.exp(np.asarray(loglam, dtype=float))[which]
+        LH = lam[:, None] * H
+        N = LH + LH.T                                   # -X on p, less tol: must be positive definite
+        N *= -0.5
+        N -= App
+        N[diag_p] += lam - tol
+        c, info = dpotrf(N.T, lower=1, clean=0)        # N is symmetric: its transpose is Fortran-ordered
+        if info != 0:
+            return np.inf, False
+        Y = solve_triangular(c, Apv + 0.5 * lam[:, None] * V, lower=True, check_finite=False)
+        Sv = Y.T @ Y
+        Sv += Avv
+        Sv = (Sv + Sv.T) / 2
+        top = float(np.linalg.eigvalsh(Sv)[-1])
+        if top >= -tol:
+            return top, False
+        Sv *= -1
+        Sv[diag_v] -= tol
+        return top, dpotrf(Sv.T, lower=1, clean=0)[1] == 0
+
+    # one common multiplier first, then each difference its own from there
+    start = float(min(np.linspace(-8.0, 8.0, 17), key=lambda t: largest([t] * nd)[0]))
+    x0 = np.full(nd, start)
+    if first:
+        top, ok = largest(x0)
+        if ok:                                  # a search asks only whether it holds
+            return MovingDelayTest(True, top, np.exp(x0))
+    found = minimize(lambda x: largest(x)[0], x0, method="Nelder-Mead",
+                     options={"maxiter": 30 * nd, "xatol": 1e-3, "fatol": 1e-7,
+                              "initial_simplex": np.vstack([x0, x0 + np.eye(nd)])})
+    loglam = found.x if found.fun < largest(x0)[0] else x0
+    top, ok = largest(loglam)
+    return MovingDelayTest(bool(ok), top, np.exp(loglam))

@@ -1,0 +1,125 @@
+"""A delay that moves within the trial (``delay_varies="sample"``): the sector test along the trial, the
+certificate that uses it and the range design that searches for it, judged by the maps of sequences
+drawn (built sample by sample, not through the test's channel) and by the kernel."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ilc_control as ilc
+import ilc_control.analysis.certificates as certificates
+import ilc_control.design.delay_range as delay_range
+from ilc_control.analysis.delay import learning_map
+from ilc_control.analysis.moving_delay import MovingDelayTest, moving_delay_channel, moving_delay_test
+
+
+@pytest.fixture(scope="module")
+def moving():
+    return dataclasses.replace(ilc.cases.injection_molding(tau=4), tau_range=(3, 6), delay_varies="sample")
+
+
+@pytest.fixture(scope="module")
+def slow():
+    # the paper's Case 1 loop, feedback at a tenth and observer at half, built for delay 3; a tenth of the
+    # inverse static gain learnt through a filter of pole 0.9
+    return ilc.IndirectLaw(L=[[0.6881], [-0.45425]], K1=[[0.10637]], K2=[[-0.00048, -0.05203]], K3=[[0.0753]],
+                           K4=[[0.0]], tau=3, filter_pole=0.9, error_lead=1)
+
+
+def _sequences(proc, n, seed):
+    return [np.random.default_rng(seed + i).integers(proc.delays[0], proc.delays[-1] + 1, size=proc.samples)
+            for i in range(n)]
+
+
+def _gains(proc, law, seq):
+    """``s_i(t) = [d(t) > d_i]`` at the samples ``-tau_c .. T - 1`` (the commands issued before ``t = 0``
+    meet the delay of ``t = 0``), sample-major, each difference ``m`` inputs wide."""
+    m = proc.B.shape[1]
+    s = [[1.0 if seq[max(t, 0)] > d else 0.0 for d in proc.delays[:-1] for _ in range(m)]
+         for t in range(-law.tau, proc.samples)]
+    return np.diag(np.ravel(s))
+
+
+def test_the_channel_closed_through_a_sequence_is_that_sequences_map(moving, slow):
+    direct = ilc.cases.paper_gains(2, "direct")
+    filtered_direct = dataclasses.replace(direct, Ld=0.5 * direct.Ld, Kd1=0.1 * direct.Kd1, Kd2=[[0.05]],
+                                          Kd3=[[0.0]], tau=5, filter_pole=0.7, error_lead=2)
+    for law in (slow, filtered_direct):
+        M0, U, V, H, nd = moving_delay_channel(moving, law)
+        assert nd == 3 and M0.shape == (moving.samples,) * 2
+        for seq in _sequences(moving, 3, 7):
+            S = _gains(moving, law, seq)
+            lft = M0 + U @ S @ np.linalg.solve(np.eye(S.shape[0]) - H @ S, V)
+            np.testing.assert_allclose(lft, learning_map(moving, law, seq), rtol=0, atol=1e-12)
+
+
+def test_a_slow_law_contracts_in_one_norm_for_every_sequence(moving, slow):
+    test = moving_delay_test(moving, slow)
+    assert test.certified and test.largest < 0 and test.bound < 1
+    # the bound is for every sequence: the maps of sequences drawn, built sample by sample, are below it
+    norms = [np.linalg.norm(learning_map(moving, slow, seq), 2) for seq in _sequences(moving, 12, 100)]
+    assert max(norms) <= test.bound
+    # the kernel with a sequence of its own drawn for every trial: no trial above trial 0
+    D = np.random.default_rng(3).integers(3, 7, size=(31, moving.samples))
+    rms = ilc.ILCLoop(moving, slow).run(31, delay=D, keep="rms").rms
+    assert np.max(rms[1:]) <= rms[0]
+
+
+def test_a_fast_law_is_not_certified_by_the_sector_test(moving, slow):
+    fast = dataclasses.replace(slow, K3=[[0.6]], filter_pole=0.5)
+    test = moving_delay_test(moving, fast)
+    assert not test.certified and test.largest > 0 and test.bound is None
+
+
+def test_certify_covers_the_moving_delay_along_the_trial_at_radius_0(moving, slow):
+    cert = ilc.certify(moving, slow, radius=0.0)
+    assert cert.certified and cert.inner and cert.trial
+    assert all(v.certified and v.trial for v in cert.delays.values())
+    assert "sector test" in cert.delays[4].how and "for every delay sequence" in cert.delays[4].how
+    # at a radius the test (for the nominal plant) does not judge: not certified along the trial, said so
+    at = ilc.certify(moving, slow, radius=0.05)
+    assert not at.certified and at.trial is False and "nominal plant (radius 0)" in at.delays[4].reason
+
+
+def test_a_sequence_beyond_the_certified_bound_is_a_contradiction(moving, slow, monkeypatch):
+    # the sequences drawn check the test: a bound of 0.3 that their maps (norms about 0.89) exceed
+    monkeypatch.setattr(certificates, "moving_delay_test",
+                        lambda proc, law: MovingDelayTest(True, 0.09 - 1.0, np.ones(3)))
+    with pytest.raises(ilc.CertificateError, match="the certificate is wrong") as info:
+        ilc.certify(moving, slow, radius=0.0)
+    assert info.value.status == ilc.Status.CONTRADICTION
+
+
+def test_the_test_refuses_what_it_cannot_judge(moving, slow):
+    with pytest.raises(TypeError, match="law: expected an IndirectLaw or DirectLaw, got str"):
+        moving_delay_test(moving, "Case 1")
+    with pytest.raises(ValueError, match="one delay"):
+        moving_delay_test(ilc.cases.injection_molding(tau=4), slow)
+
+
+@pytest.fixture(scope="module")
+def moving_design(moving):
+    return ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))
+
+
+def test_the_range_design_for_a_moving_delay_is_certified_and_learns(moving, moving_design):
+    rd = moving_design
+    assert rd.certificate.certified and all(v.trial for v in rd.certificate.delays.values())
+    assert rd.law.filter_pole == delay_range.SAMPLE_POLE and rd.law.tau in moving.delays
+    loop = ilc.ILCLoop(moving, rd)
+    # a delay drawn anew at every sample of every trial: no trial above trial 0, and the error falls
+    for seed in (0, 1):
+        D = np.random.default_rng(seed).integers(3, 7, size=(31, moving.samples))
+        rms = loop.run(31, delay=D, keep="rms").rms
+        assert np.max(rms[1:]) <= rms[0] and rms[30] < rms[0]
+    # at a constant delay the kernel reaches the converged error the lifted map gives
+    rms = loop.run(400, delay=5, keep="rms").rms
+    assert rms[-1] == pytest.approx(rd.delays[5]["converged_rms"], rel=1e-6)
+
+
+def test_a_moving_delay_no_law_tried_covers_is_infeasible_with_the_tests_value(moving, monkeypatch):
+    monkeypatch.setattr(delay_range, "SAMPLE_GAINS", (0.9,))
+    monkeypatch.setattr(delay_range, "SAMPLE_LOOPS", 1)
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(1 sector tests\); the best test's"):
+        ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))
