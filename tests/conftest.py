@@ -83,7 +83,7 @@ NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
 
 #: measured seconds of each lab on the 2-core machine (2026-12-17), for the order they start in
-LAB_SECONDS = {"01": 8, "02": 17, "03": 11, "04": 15, "05": 60, "06": 34, "07": 18, "08": 22}
+LAB_SECONDS = {"01": 8, "02": 17, "03": 11, "04": 15, "05": 60, "06": 34, "07": 18, "08": 30}
 
 
 class _Labs:

@@ -329,9 +329,10 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
                                       " certify with part='inner' for the loop within the trial"), how
     test = moving_delay_test(process, law)
     if not test.certified:
+        value = (f"largest eigenvalue {test.largest:.4g} >= 0" if np.isfinite(test.largest) else
+                 "no multiplier tried makes its part on the differences negative definite")
         return False, None, reason + (f"; the sector test on the register's consecutive differences does not hold"
-                                      f" (largest eigenvalue {test.largest:.4g} >= 0); certify with part='inner'"
-                                      " for the loop within the trial"), how
+                                      f" ({value}); certify with part='inner' for the loop within the trial"), how
     assert test.bound is not None
     if norm > test.bound * (1 + 1e-6):
         raise CertificateError(f"certify: the sector test bounds the learnt profile's map by {test.bound:.6f} for"

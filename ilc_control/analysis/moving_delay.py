@@ -172,11 +172,14 @@ def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDela
     # one common multiplier first, then each difference its own from there
     start = float(min(np.linspace(-8.0, 8.0, 17), key=lambda t: largest([t] * nd)[0]))
     x0 = np.full(nd, start)
+    if not np.isfinite(largest(x0)[0]):
+        # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
+        return MovingDelayTest(False, np.inf, np.exp(x0))
     if first:
         top, ok = largest(x0)
         if ok:                                  # a search asks only whether it holds
             return MovingDelayTest(True, top, np.exp(x0))
-    found = minimize(lambda x: largest(x)[0], x0, method="Nelder-Mead",
+    found = minimize(lambda x: min(largest(x)[0], 1e300), x0, method="Nelder-Mead",     # finite for the simplex
                      options={"maxiter": 30 * nd, "xatol": 1e-3, "fatol": 1e-7,
                               "initial_simplex": np.vstack([x0, x0 + np.eye(nd)])})
     loglam = found.x if found.fun < largest(x0)[0] else x0

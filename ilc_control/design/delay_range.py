@@ -360,7 +360,8 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
         rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
         return RangeDesign(law=cand, certificate=cert, delays=rows, trials=trials, searched=tried,
                            elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
-    failing = "" if best_fail is None else f"; the best test's largest eigenvalue {best_fail[0]:.4g} >= 0"
+    failing = ("" if best_fail is None else f"; the best test's largest eigenvalue {best_fail[0]:.4g} >= 0"
+               if np.isfinite(best_fail[0]) else "; the best test's part on the differences is not negative definite")
     raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops[:SAMPLE_LOOPS])} loops tried is"
                                 f" certified for a delay moving within the trial over {delays[0]}..{delays[-1]}"
                                 f" ({tried} sector tests){failing}", status=Status.INFEASIBLE)
