@@ -11,19 +11,19 @@ transformation equals ``setpoint_map`` of a per-sample sequence. It then runs th
 measures what the sequences themselves do: the worst periodic sequence of period up to 4, repeated on
 every trial, and the growth of products of random sequences' maps.
 
-A tighter description is tried last: the channel at the shortest delay, its inputs the register's
+A tighter description is tried last, the certificate ``certify`` now uses
+(``ilc.analysis.moving_delay_test``): the channel at the shortest delay, its inputs the register's
 consecutive differences ``w_i(t) = u(t - i - 1) - u(t - i)``, each with a gain ``s_i(t) = [d(t) > i]`` in the
 sector ``[0, 1]`` (one multiplier a difference, searched). This leaves out the negative selections the ball
 holds. It is run on the range law and on the same law with its learning gain scaled down and its filter
-slower, whose random sequences' maps all have norms below 1.
+slower.
 """
 
 import dataclasses
 import itertools
 
 import numpy as np
-from scipy.linalg import eigh, solve_discrete_lyapunov
-from scipy.optimize import minimize
+from scipy.linalg import solve_discrete_lyapunov
 
 import ilc_control as ilc
 from ilc_control.analysis.delay import filter_matrix, learning_map, setpoint_map, update_matrix
@@ -90,39 +90,6 @@ def small_gain(M0, U, V, H, P):
     return float(min(_largest(N0 + np.exp(t) * N1) for t in np.linspace(-20, 20, 81)))
 
 
-def sector_test(proc, law):
-    """The smallest largest eigenvalue (below 0 certifies ``||M_seq||_2 < 1`` for every sequence) of the test
-    on the consecutive differences at the shortest delay, each gain in ``[0, 1]``: for every ``(v, p)``,
-    ``||M0 v + U p||^2 - ||v||^2 + sum_i lambda_i <p_i, w_i - p_i> < 0``, over ``lambda`` (a grid, then
-    Nelder-Mead in ``log lambda``)."""
-    delays = proc.delays
-    M0, U, V, H, _, _ = channel(proc, law, delays[0])
-    nd, m = len(delays) - 1, proc.B.shape[1]
-    S = V.shape[0] // (nd * m)
-    # q_j = u(t - d_j) - u(t - d_0) for the longer delays; w = D q their consecutive differences; p = sum_i p_i
-    D = np.eye(nd) - np.eye(nd, k=-1)
-    Db, Eb = np.kron(np.eye(S), np.kron(D, np.eye(m))), np.kron(np.eye(S), np.kron(np.ones((1, nd)), np.eye(m)))
-    Vw, Hw, Uw = Db @ V, Db @ H @ Eb, U @ Eb
-    n, k = M0.shape[0], Vw.shape[0]
-    A = np.hstack([M0, Uw])
-    X0 = A.T @ A
-    X0[:n, :n] -= np.eye(n)
-    which = np.tile(np.repeat(np.arange(nd), m), S)
-
-    def largest(loglam):
-        lam = np.exp(np.asarray(loglam, dtype=float))[which]
-        X = X0.copy()
-        X[n:, :n] += 0.5 * lam[:, None] * Vw
-        X[:n, n:] += 0.5 * (lam[:, None] * Vw).T
-        LH = lam[:, None] * Hw
-        X[n:, n:] += 0.5 * (LH + LH.T) - np.diag(lam)
-        return float(eigh(X, eigvals_only=True, subset_by_index=[n + k - 1, n + k - 1])[0])
-
-    start = min(np.linspace(-8, 8, 33), key=lambda t: largest([t] * nd))
-    res = minimize(largest, [start] * nd, method="Nelder-Mead", options={"maxiter": 300, "xatol": 1e-3})
-    return float(res.fun)
-
-
 def _rho(M):
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
@@ -158,12 +125,15 @@ def main():
             X /= nrm
         print(f"  a product of 200 of them drawn at random ({run + 1}): mean growth a trial"
               f" {np.exp(np.mean(logs[50:])):.2f} (after the first 50)")
-    print("the sector test on the consecutive differences at the shortest delay (certified below 0):")
+    print("the sector test on the consecutive differences at the shortest delay (ilc.analysis.moving_delay_test;"
+          " certified below 0, inf: no multiplier makes its part on the differences negative definite):")
     seqs = [rng.choice(np.asarray(proc.delays), size=proc.samples) for _ in range(20)]
     for gain, pole in ((1.0, law.filter_pole), (0.2, 0.9), (0.05, 0.9)):
         weak = dataclasses.replace(law, K3=gain * np.asarray(law.K3), filter_pole=pole)
         norm = max(np.linalg.norm(learning_map(proc, weak, s), 2) for s in seqs)
-        print(f"  learning gain x {gain}, filter pole {pole}: largest eigenvalue {sector_test(proc, weak):.3f};"
+        test = ilc.analysis.moving_delay_test(proc, weak)
+        bound = "" if test.bound is None else f", ||M||_2 <= {test.bound:.4f} for every sequence"
+        print(f"  learning gain x {gain}, filter pole {pole}: largest eigenvalue {test.largest:.4f}{bound};"
               f" 20 random sequences' largest norm {norm:.3f}")
 
 

@@ -334,7 +334,7 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
         return False, None, reason + (f"; the sector test on the register's consecutive differences does not hold"
                                       f" ({value}); certify with part='inner' for the loop within the trial"), how
     assert test.bound is not None
-    if norm > test.bound * (1 + 1e-6):
+    if norm > test.bound * (1 + SEQUENCE_BOUND_TOL):
         raise CertificateError(f"certify: the sector test bounds the learnt profile's map by {test.bound:.6f} for"
                                f" every delay sequence of the range, but a sequence drawn has norm {norm:.6f}:"
                                " the certificate is wrong", status=Status.CONTRADICTION)
@@ -344,6 +344,9 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
 
 #: the per-sample delay sequences drawn to judge the learning under a delay moving within the trial
 SEQUENCE_DRAWS = 8
+#: a sequence drawn whose map's norm exceeds the sector test's bound by more than this (relative) contradicts
+#: it: the norm of a 201 x 201 map is computed to about 1e-15, the bound to the test's tolerance
+SEQUENCE_BOUND_TOL = 1e-6
 
 
 def _sequences_along(process: Any, law: Any, seed: int) -> tuple[tuple[int, ...] | None, str, float]:

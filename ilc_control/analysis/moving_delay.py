@@ -180,7 +180,9 @@ def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDela
         if ok:                                  # a search asks only whether it holds
             return MovingDelayTest(True, top, np.exp(x0))
     found = minimize(lambda x: min(largest(x)[0], 1e300), x0, method="Nelder-Mead",     # finite for the simplex
-                     options={"maxiter": 30 * nd, "xatol": 1e-3, "fatol": 1e-7,
+                     # a search asking whether it holds takes a third of the steps: a gain it rejects is
+                     # then tried smaller, not lost (the full search moved the value by a few percent)
+                     options={"maxiter": (10 if first else 30) * nd, "xatol": 1e-3, "fatol": 1e-7,
                               "initial_simplex": np.vstack([x0, x0 + np.eye(nd)])})
     loglam = found.x if found.fun < largest(x0)[0] else x0
     top, ok = largest(loglam)
