@@ -46,8 +46,8 @@ def test_the_channel_closed_through_a_sequence_is_that_sequences_map(moving, slo
     filtered_direct = dataclasses.replace(direct, Ld=0.5 * direct.Ld, Kd1=0.1 * direct.Kd1, Kd2=[[0.05]],
                                           Kd3=[[0.0]], tau=5, filter_pole=0.7, error_lead=2)
     for law in (slow, filtered_direct):
-        M0, U, V, H, nd = moving_delay_channel(moving, law)
-        assert nd == 3 and M0.shape == (moving.samples,) * 2
+        M0, U, V, H, nd, kq = moving_delay_channel(moving, law)
+        assert nd == 3 and kq == 0 and M0.shape == (moving.samples,) * 2
         for seq in _sequences(moving, 3, 7):
             S = _gains(moving, law, seq)
             lft = M0 + U @ S @ np.linalg.solve(np.eye(S.shape[0]) - H @ S, V)
@@ -72,20 +72,47 @@ def test_a_fast_law_is_not_certified_by_the_sector_test(moving, slow):
     assert not test.certified and test.largest > 0 and test.bound is None
 
 
-def test_certify_covers_the_moving_delay_along_the_trial_at_radius_0(moving, slow):
+def test_certify_covers_the_moving_delay_along_the_trial_and_says_where_a_radius_fails(moving, slow):
     cert = ilc.certify(moving, slow, radius=0.0)
     assert cert.certified and cert.inner and cert.trial
     assert all(v.certified and v.trial for v in cert.delays.values())
     assert "sector test" in cert.delays[4].how and "for every delay sequence" in cert.delays[4].how
-    # at a radius the test (for the nominal plant) does not judge: not certified along the trial, said so
+    # at radius 0.05 the switched LMI holds within the trial, the test along it (with Delta's channel) not
     at = ilc.certify(moving, slow, radius=0.05)
-    assert not at.certified and at.trial is False and "nominal plant (radius 0)" in at.delays[4].reason
+    assert not at.certified and at.inner and at.trial is False and "does not hold" in at.delays[4].reason
+
+
+def test_with_the_uncertainty_the_channel_is_every_sequence_and_deltas_map(moving, slow):
+    M0, U, V, H, nd, kq = moving_delay_channel(moving, slow, uncertain=True)
+    S = moving.samples + slow.tau
+    nq = kq // S
+    rng = np.random.default_rng(4)
+    for seq in _sequences(moving, 2, 20):
+        D = rng.uniform(-1, 1, size=(nq, nq))
+        D = 0.2 * D / np.linalg.norm(D, 2)
+        Sd = _gains(moving, slow, seq)
+        Sf = np.block([[Sd, np.zeros((Sd.shape[0], kq))], [np.zeros((kq, Sd.shape[1])), np.kron(np.eye(S), D)]])
+        lft = M0 + U @ Sf @ np.linalg.solve(np.eye(Sf.shape[0]) - H @ Sf, V)
+        np.testing.assert_allclose(lft, learning_map(moving, slow, seq, D), rtol=0, atol=1e-12)
+
+
+def test_at_a_radius_the_bound_covers_every_sequence_and_delta(moving, slow):
+    test = moving_delay_test(moving, slow, radius=0.01)
+    assert test.certified and test.bound < 1
+    # the maps of sequences drawn at constant Delta of norm 0.01 (built sample by sample) are below it
+    rng = np.random.default_rng(8)
+    for seq in _sequences(moving, 4, 40):
+        D = rng.uniform(-1, 1, size=(2, 2))
+        D = 0.01 * D / np.linalg.norm(D, 2)
+        assert np.linalg.norm(learning_map(moving, slow, seq, D), 2) <= test.bound
+    with pytest.raises(ValueError, match="radius"):
+        moving_delay_test(moving, slow, radius=-0.1)
 
 
 def test_a_sequence_beyond_the_certified_bound_is_a_contradiction(moving, slow, monkeypatch):
     # the sequences drawn check the test: a bound of 0.3 that their maps (norms about 0.89) exceed
     monkeypatch.setattr(certificates, "moving_delay_test",
-                        lambda proc, law: MovingDelayTest(True, 0.09 - 1.0, np.ones(3)))
+                        lambda proc, law, radius: MovingDelayTest(True, 0.09 - 1.0, np.ones(3)))
     with pytest.raises(ilc.CertificateError, match="the certificate is wrong") as info:
         ilc.certify(moving, slow, radius=0.0)
     assert info.value.status == ilc.Status.CONTRADICTION

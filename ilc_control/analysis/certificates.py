@@ -318,16 +318,13 @@ def _certify_switching(process: Any, law: Any, r: float, part: str, search: bool
 def _along_moving(process: Any, law: Any, r: float, seed: int,
                   how: str) -> tuple[bool, tuple[int, ...] | None, str, str]:
     """Along the trial under a delay moving within it: ``(certified, witness sequence, reason, how)``. The
-    sequences drawn first (a witness ends it); then at radius 0 the sector test of :mod:`.moving_delay`
-    (one norm for every sequence), which the sequences' maps check: one above its bound is a
-    contradiction."""
+    sequences drawn first (a witness ends it); then the sector test of :mod:`.moving_delay` (one norm for
+    every sequence, and at a radius every ``Delta(t)`` of it), which the sequences' maps (nominal) check:
+    one above its bound is a contradiction."""
     sequence, reason, norm = _sequences_along(process, law, seed)
     if sequence is not None:
         return False, sequence, reason, how
-    if r != 0:
-        return False, None, reason + ("; the sector test along the trial is for the nominal plant (radius 0);"
-                                      " certify with part='inner' for the loop within the trial"), how
-    test = moving_delay_test(process, law)
+    test = moving_delay_test(process, law, radius=r)
     if not test.certified:
         value = (f"largest eigenvalue {test.largest:.4g} >= 0" if np.isfinite(test.largest) else
                  "no multiplier tried makes its part on the differences negative definite")
@@ -338,8 +335,9 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
         raise CertificateError(f"certify: the sector test bounds the learnt profile's map by {test.bound:.6f} for"
                                f" every delay sequence of the range, but a sequence drawn has norm {norm:.6f}:"
                                " the certificate is wrong", status=Status.CONTRADICTION)
+    within = f" and every Delta(t) of radius {r:g}" if r > 0 else ""
     return True, None, "", (how + f"; along the trial the sector test on the register's consecutive differences:"
-                            f" ||M||_2 <= {test.bound:.4f} for every delay sequence")
+                            f" ||M||_2 <= {test.bound:.4f} for every delay sequence{within}")
 
 
 #: the per-sample delay sequences drawn to judge the learning under a delay moving within the trial

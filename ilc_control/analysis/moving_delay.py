@@ -28,7 +28,9 @@ SDP is solved.
 
 The sector holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) + u(t - d_0 - 2)``)
 and the learning filter's own norm is close to 1, so the test holds only for a learning slow against the
-range (measured in ``benchmarks/RESULTS.md``). It is for the nominal plant, ``Delta = 0``.
+range (measured in ``benchmarks/RESULTS.md``). At a radius the channel of the norm-bounded ``Delta(t)`` is
+lifted beside the delay's (the plant's ``dB`` acting on the input it receives), and its ball
+``|p_D| <= r |q_D|``, summed over the trial, takes one more multiplier, as the lifted small-gain test does.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from scipy.linalg.lapack import dpotrf
 from scipy.optimize import minimize
 
 from .._blas import blas_threads_limited
+from .._validation import as_positive_float
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.phases import phase_loops
 from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
@@ -64,11 +67,16 @@ class MovingDelayTest:
         return float(np.sqrt(1.0 + self.largest)) if self.certified else None
 
 
-def moving_delay_channel(process: Any, law: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """``(M0, U, V, H, n)``: the learnt profile's map at the shortest delay of ``process.delays`` and the
+def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """``(M0, U, V, H, n, kq)``: the learnt profile's map at the shortest delay of ``process.delays`` and the
     channels of the register's consecutive differences lifted over the trial (``p`` in, ``w`` out; ``n``
     differences, each ``m`` inputs wide, sample-major), so that a sequence's map is
-    ``M0 + U S (I - H S)^-1 V`` with ``S`` its gains (see the module's text)."""
+    ``M0 + U S (I - H S)^-1 V`` with ``S`` its gains (see the module's text). ``uncertain``: the channel
+    of the norm-bounded ``Delta`` appended after them (``kq`` rows and columns, ``p_D(s) = Delta(s) q_D(s)``,
+    the plant's ``dB`` acting on the input it receives, ``u(t - d_0) + p(t)``); ``kq`` is 0 without."""
+    from ..laws.causal import uncertainty_of
+
     delays = process.delays
     T, p = process.samples, process.n_outputs
     n_state, m = process.B.shape
@@ -82,8 +90,11 @@ def moving_delay_channel(process: Any, law: Any) -> tuple[np.ndarray, np.ndarray
     Bp[:n_state] = process.B                     # the plant's input column: where the delays' loops differ
     nd = len(delays) - 1
     nv, S = loop.Bw.shape[1], T + tau_c          # samples -tau_c .. T - 1: the commands issued before t = 0
-    cols = T * nv + S * nd * m
-    Z, Y, Wout = np.zeros((loop.A.shape[0], cols)), np.zeros((T * p, cols)), np.zeros((S * nd * m, cols))
+    nq = loop.D0.shape[1] if uncertain else 0
+    Fb = uncertainty_of(process)[2]
+    kd = S * nd * m
+    cols = T * nv + kd + S * nq
+    Z, Y, Out = np.zeros((loop.A.shape[0], cols)), np.zeros((T * p, cols)), np.zeros((kd + S * nq, cols))
     for i, s in enumerate(range(-tau_c, T)):
         k = 1 if s < 0 else 2 if s >= T - tau_c else 0
         W = np.zeros((nv, cols))
@@ -96,18 +107,28 @@ def moving_delay_channel(process: Any, law: Any) -> tuple[np.ndarray, np.ndarray
         if s >= 0:
             Y[s * p:(s + 1) * p] = loop.C @ Z
         # w_i(s) = u(s - d_i - 1) - u(s - d_i): the register's outputs of consecutive delays
-        Wout[i * nd * m:(i + 1) * nd * m] = np.vstack([
+        Out[i * nd * m:(i + 1) * nd * m] = np.vstack([
             (ph[a][k].Cv - ph[b][k].Cv) @ Z + (ph[a][k].Dv - ph[b][k].Dv) @ W for b, a in zip(delays[:-1], delays[1:])])
         Lc = base[k]
-        Z = Lc.A @ Z + Lc.Bw @ W + Bp @ Ps
-    G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Wout[:, :T * nv], Wout[:, T * nv:]
+        Znext = Lc.A @ Z + Lc.Bw @ W + Bp @ Ps
+        if nq:
+            Pd = np.zeros((nq, cols))
+            Pd[:, T * nv + kd + i * nq:T * nv + kd + (i + 1) * nq] = np.eye(nq)
+            # as lifted_uncertainty, and the input's move p(s) seen by dB too
+            Out[kd + i * nq:kd + (i + 1) * nq] = Lc.F @ Z + loop.G @ W + Fb @ Ps
+            Znext += Lc.D0 @ Pd
+        Z = Znext
+    G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Out[:, :T * nv], Out[:, T * nv:]
     Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
-    return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd
+    return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd, S * nq
 
 
-def moving_delay_test(process: Any, law: Any, tol: float = CONTRACTION_TOL) -> MovingDelayTest:
+def moving_delay_test(process: Any, law: Any, radius: float = 0.0, tol: float = CONTRACTION_TOL) -> MovingDelayTest:
     """The sector test of the module's text: one norm, ``||M||_2 <= bound < 1``, that the learnt profile's
-    map contracts for every delay sequence of ``process.delays`` within and between the trials.
+    map contracts for every delay sequence of ``process.delays`` within and between the trials; at a
+    ``radius``, for every ``Delta(t)`` with ``||Delta(t)|| <= radius`` too (its channel lifted over the trial
+    beside the delay's, the ball ``|p_D| <= radius |q_D|`` summed over the trial with one more multiplier,
+    as :func:`~ilc_control.analysis.lifted_small_gain` takes it).
 
     Examples
     --------
@@ -126,9 +147,12 @@ def moving_delay_test(process: Any, law: Any, tol: float = CONTRACTION_TOL) -> M
         raise TypeError(f"law: expected an IndirectLaw or DirectLaw, got {type(law).__name__}")
     if len(process.delays) < 2:
         raise ValueError(f"process: it states one delay ({process.tau}); a moving delay needs tau_range=(lo, hi)")
+    r = as_positive_float("radius", radius, allow_zero=True)
+    if r > 0 and process.uncertainty is None:
+        raise ValueError(f"radius: the process states no uncertainty, so only radius 0 is defined; got {r:g}")
     # one BLAS thread: about a hundred factorisations of a few hundred rows, no faster on more
     with blas_threads_limited(1):
-        return _test(process, law, tol)
+        return _test(process, law, tol, r=r)
 
 
 def _holds(process: Any, law: Any) -> MovingDelayTest:
@@ -137,30 +161,45 @@ def _holds(process: Any, law: Any) -> MovingDelayTest:
         return _test(process, law, CONTRACTION_TOL, first=True)
 
 
-def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDelayTest:
+def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.0) -> MovingDelayTest:
     """:func:`moving_delay_test`; ``first``: stop at the first multipliers that certify (the bound is then
-    looser; the range search asks only whether the test holds)."""
-    M0, U, V, H, nd = moving_delay_channel(process, law)
+    looser; the range search asks only whether the test holds); ``r``: the radius of ``Delta`` (its ball
+    ``|p_D| <= r |q_D|`` over the trial, one more multiplier)."""
+    M0, U, V, H, nd, kq = moving_delay_channel(process, law, uncertain=r > 0)
     n, k, m = M0.shape[0], V.shape[0], process.B.shape[1]
+    kd = k - kq
     Avv, Apv, App = M0.T @ M0 - np.eye(n), U.T @ M0, U.T @ U
-    which = np.tile(np.repeat(np.arange(nd), m), k // (nd * m))
+    r2 = r * r
+    Vq, Hq = V[kd:], H[kd:]
+    VqVq, HqVq, HqHq = r2 * Vq.T @ Vq, r2 * Hq.T @ Vq, r2 * Hq.T @ Hq
+    which = np.tile(np.repeat(np.arange(nd), m), kd // (nd * m))
     diag_p, diag_v = np.diag_indices(k), np.diag_indices(n)
+    nm = nd + (1 if kq else 0)                  # the multipliers: one a difference, one for Delta
 
     def largest(loglam: Any) -> tuple[float, bool]:
         """The largest eigenvalue of X's Schur complement on ``v`` (the largest growth of ``|M v|^2 - |v|^2``
-        over ``p``, per ``|v|^2``: convex in ``lambda``), and whether both Cholesky factorisations held."""
-        lam = np.exp(np.asarray(loglam, dtype=float))[which]
-        LH = lam[:, None] * H
+        over ``p``, per ``|v|^2``: convex in the multipliers), and whether both Cholesky factorisations held."""
+        x = np.exp(np.asarray(loglam, dtype=float))
+        lam, mu = x[which], (x[nd] if kq else 0.0)
+        LH = np.zeros((k, k))
+        LH[:kd] = lam[:, None] * H[:kd]
         N = LH + LH.T                                   # -X on p, less tol: must be positive definite
         N *= -0.5
         N -= App
-        N[diag_p] += lam - tol
+        N[diag_p] += np.concatenate([lam, np.full(kq, mu)]) - tol
+        if kq:
+            N -= mu * HqHq
         c, info = dpotrf(N.T, lower=1, clean=0)        # N is symmetric: its transpose is Fortran-ordered
         if info != 0:
             return np.inf, False
-        Y = solve_triangular(c, Apv + 0.5 * lam[:, None] * V, lower=True, check_finite=False)
-        Sv = Y.T @ Y
-        Sv += Avv
+        Xpv = Apv.copy()
+        Xpv[:kd] += 0.5 * lam[:, None] * V[:kd]
+        Sv = Avv.copy()
+        if kq:
+            Xpv += mu * HqVq
+            Sv += mu * VqVq
+        Y = solve_triangular(c, Xpv, lower=True, check_finite=False)
+        Sv += Y.T @ Y
         Sv = (Sv + Sv.T) / 2
         top = float(np.linalg.eigvalsh(Sv)[-1])
         if top >= -tol:
@@ -170,8 +209,8 @@ def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDela
         return top, dpotrf(Sv.T, lower=1, clean=0)[1] == 0
 
     # one common multiplier first, then each difference its own from there
-    start = float(min(np.linspace(-8.0, 8.0, 17), key=lambda t: largest([t] * nd)[0]))
-    x0 = np.full(nd, start)
+    start = float(min(np.linspace(-8.0, 8.0, 17), key=lambda t: largest([t] * nm)[0]))
+    x0 = np.full(nm, start)
     if not np.isfinite(largest(x0)[0]):
         # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
         return MovingDelayTest(False, np.inf, np.exp(x0))
@@ -182,8 +221,8 @@ def _test(process: Any, law: Any, tol: float, first: bool = False) -> MovingDela
     found = minimize(lambda x: min(largest(x)[0], 1e300), x0, method="Nelder-Mead",     # finite for the simplex
                      # a search asking whether it holds takes a third of the steps: a gain it rejects is
                      # then tried smaller, not lost (the full search moved the value by a few percent)
-                     options={"maxiter": (10 if first else 30) * nd, "xatol": 1e-3, "fatol": 1e-7,
-                              "initial_simplex": np.vstack([x0, x0 + np.eye(nd)])})
+                     options={"maxiter": (10 if first else 30) * nm, "xatol": 1e-3, "fatol": 1e-7,
+                              "initial_simplex": np.vstack([x0, x0 + np.eye(nm)])})
     loglam = found.x if found.fun < largest(x0)[0] else x0
     top, ok = largest(loglam)
     return MovingDelayTest(bool(ok), top, np.exp(loglam))
