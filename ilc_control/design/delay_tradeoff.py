@@ -97,7 +97,8 @@ def delay_tradeoff(process: Any, inner: Any = None, *, widths: Any = (0, 1, 2, 3
     Parameters
     ----------
     process : BatchProcess
-        Its nominal ``tau``, and ``delay_varies`` ("constant" or "trial") for every range.
+        Its nominal ``tau``, and ``delay_varies`` ("constant", "trial" or "sample", as
+        :func:`~ilc_control.design_over_delays` takes it) for every range.
     inner : optional
         The inner loop each range detunes (as :func:`~ilc_control.design_over_delays`).
     widths : sequence of int
