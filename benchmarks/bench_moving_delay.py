@@ -18,22 +18,13 @@ paper's plant at tau 4 with ``tau_range=(3, 6)`` and at tau 10 with ``(8, 12)``:
 
 import argparse
 import dataclasses
-import time
 import warnings
 
 import control as ct
 import numpy as np
 
 import ilc_control as ilc
-
-
-def best(fn, repeat):
-    times, value = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        value = fn()
-        times.append(time.perf_counter() - t0)
-    return value, min(times)
+from bench_delay import best          # the script's folder is on the path: python benchmarks/bench_moving_delay.py
 
 
 def main():
