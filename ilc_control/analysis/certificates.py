@@ -324,6 +324,9 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
     sequence, reason, norm = _sequences_along(process, law, seed)
     if sequence is not None:
         return False, sequence, reason, how
+    if norm >= 1:
+        # a sequence's map of norm 1 or more: no bound below 1 holds for every sequence, the test cannot
+        return False, None, reason + "; certify with part='inner' for the loop within the trial", how
     test = moving_delay_test(process, law, radius=r)
     if not test.certified:
         value = (f"largest eigenvalue {test.largest:.4g} >= 0" if np.isfinite(test.largest) else
