@@ -133,7 +133,7 @@ def moving_design(moving):
 def test_the_range_design_for_a_moving_delay_is_certified_and_learns(moving, moving_design):
     rd = moving_design
     assert rd.certificate.certified and all(v.trial for v in rd.certificate.delays.values())
-    assert rd.law.filter_pole == delay_range.SAMPLE_POLE and rd.law.tau in moving.delays
+    assert rd.law.filter_pole in delay_range.SAMPLE_POLES and rd.law.tau in moving.delays
     loop = ilc.ILCLoop(moving, rd)
     # a delay drawn anew at every sample of every trial: no trial above trial 0, and the error falls
     for seed in (0, 1):
@@ -147,6 +147,6 @@ def test_the_range_design_for_a_moving_delay_is_certified_and_learns(moving, mov
 
 def test_a_moving_delay_no_law_tried_covers_is_infeasible_with_the_tests_value(moving, monkeypatch):
     monkeypatch.setattr(delay_range, "SAMPLE_GAINS", (0.9,))
-    monkeypatch.setattr(delay_range, "SAMPLE_LOOPS", 1)
+    monkeypatch.setattr(delay_range, "SAMPLE_POLES", (0.9,))
     with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(1 sector tests\); the best test's"):
         ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))

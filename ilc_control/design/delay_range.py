@@ -49,7 +49,7 @@ from ..laws import DirectLaw, IndirectLaw, InnerLaw, as_law
 from ..laws.causal import natural_loop
 from .range_rank import _worst_rms
 
-__all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS", "SAMPLE_POLE",
+__all__ = ["design_over_delays", "RangeDesign", "SCALES", "OBSERVER_SCALES", "FILTER_POLES", "GAINS", "SAMPLE_POLES",
            "SAMPLE_GAINS", "SAMPLE_LOOPS"]
 
 #: the inner loop's feedback (K1, K2) scaled by these, the largest first
@@ -65,12 +65,12 @@ FILTER_POLES = (0.3, 0.5, 0.7)
 PAST_ONE_NORM = 4
 #: K3 as these fractions of the inverse of the inner loop's static gain
 GAINS = (0.3, 0.6, 0.9)
-#: the learning filter's pole tried for a moving delay (slower than the grid's: the test needs it)
-SAMPLE_POLE = 0.9
+#: the learning filter's poles tried for a moving delay (the test hardly depends on them, the RMS does)
+SAMPLE_POLES = (0.3, 0.5, 0.7, 0.9)
 #: the learning gains tried, as fractions of the inverse of the loop's static gain, the largest first
-SAMPLE_GAINS = (0.3, 0.2, 0.1, 0.05)
+SAMPLE_GAINS = (0.3, 0.2, 0.15, 0.1, 0.05)
 #: the loops tried, the smallest channel gains first
-SAMPLE_LOOPS = 2
+SAMPLE_LOOPS = 1
 
 
 @dataclass(frozen=True)
@@ -121,8 +121,8 @@ def design_over_delays(process: Any, inner: Any = None, *, trials: int = 30) -> 
         function, as :func:`~ilc_control.certify` judges; such a law converges whatever the delay of
         each trial, but its error may first grow for a few trials, which the 2-norm does not allow), or
         "sample" (a delay that may change at every sample: one norm for every delay sequence, the sector
-        test of :mod:`ilc_control.analysis.moving_delay`; a shorter search on slower laws: the filter
-        pole ``SAMPLE_POLE``, the largest of ``SAMPLE_GAINS`` the test allows, on the ``SAMPLE_LOOPS``
+        test of :mod:`ilc_control.analysis.moving_delay`; a shorter search on slower laws: for each filter
+        pole of ``SAMPLE_POLES`` the largest of ``SAMPLE_GAINS`` the test allows, on the ``SAMPLE_LOOPS``
         detuned loops least sensitive to the delay's moves).
     inner : InnerLaw, IndirectLaw, DirectLaw or a design result carrying one, optional
         The loop to detune (default: :func:`~ilc_control.design_inner_loop` at the nominal delay,
@@ -300,18 +300,18 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
 
     The certificate along the trial is the sector test of :mod:`ilc_control.analysis.moving_delay`: one norm
     below 1 for the learnt profile's map under every delay sequence. On the case study it holds only for a
-    slow loop and a slow learning (``benchmarks/RESULTS.md``), and each test costs about a hundred
+    slow loop and a small learning gain (``benchmarks/RESULTS.md``), and each test costs up to a hundred
     factorisations, so the search is ordered by what the test is most sensitive to rather than by the RMS
     alone:
 
     * the detuned loops of the grid above that are stable at every delay, the
       least sensitive to the delay's moves first: by the gain ``||H||_2`` of their channel of the register's
       consecutive differences (learning-free), at most :data:`SAMPLE_LOOPS` of them;
-    * on each, the learning filter's pole :data:`SAMPLE_POLE` and the largest of the gains :data:`SAMPLE_GAINS`
-      whose test holds (a bisection of the ladder: a slower learning is closer to the filter alone), each gain
-      with the lead of the lowest worst-case RMS after ``trials`` trials at the range's constant delays (the
-      lifted recursion of :mod:`.range_rank`);
-    * of the loops' laws the one of the lowest worst-case RMS, certified by :func:`~ilc_control.certify`
+    * on each, the filter poles of :data:`SAMPLE_POLES` from the fastest, and for each the largest of the
+      gains :data:`SAMPLE_GAINS` whose test holds (:func:`_largest_gain`), each gain with the lead of the
+      lowest worst-case RMS after ``trials`` trials at the range's constant delays (the lifted recursion of
+      :mod:`.range_rank`); the first pole with a gain that holds is the loop's law;
+    * of these laws the one of the lowest worst-case RMS, certified by :func:`~ilc_control.certify`
       (the switched robust-stability LMI within the trial, the sector test along it, the sequences drawn
       checked against its bound).
 
@@ -329,25 +329,16 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
     for _, law in loops[:SAMPLE_LOOPS]:
         Gs = np.stack([setpoint_map(process, law, d) for d in delays])
         K0 = np.linalg.pinv(_static_gain(process, law))
-        # the test is monotone in the gain on the case study (a slower learning is closer to the filter
-        # alone): a bisection of the ladder, from its middle
-        lo, hi, best = 0, len(SAMPLE_GAINS) - 1, None        # SAMPLE_GAINS from the largest down
-        while lo <= hi:
-            i = (lo + hi) // 2
-            k = SAMPLE_GAINS[i]
-            worst = _worst_rms((SAMPLE_POLE,), K0, Gs, r, trials, [(k, lead) for lead in leads])[0]
-            lead = int(np.argmin(worst))
-            cand = _learning(law, k * K0, SAMPLE_POLE, lead)
-            tried += 1
-            test = _holds(process, cand)
-            if test.certified:
-                best, hi = (float(worst[lead]), cand), i - 1         # try a larger gain
-            else:
-                lo = i + 1
-                if best_fail is None or test.largest < best_fail[0]:
-                    best_fail = (test.largest, cand)
-        if best is not None:
-            found.append(best)
+        for q in SAMPLE_POLES:
+            best, n, fail = _largest_gain(process, law, K0, Gs, r, trials, q, leads)
+            tried += n
+            if fail is not None and (best_fail is None or fail[0] < best_fail[0]):
+                best_fail = fail
+            if best is not None:
+                # a slower filter at the gain the test allows leaves more error (on the case study: 12, 14,
+                # 18 and 35 % of trial 0's at the poles 0.3 .. 0.9, the same gain passing): the loop stops
+                found.append(best)
+                break
     for _, cand in sorted(found, key=lambda x: x[0]):
         cand = dataclasses.replace(cand, source=f"design_over_delays: delays {delays[0]}..{delays[-1]}, sample")
         cert = certify(process, cand, radius=0.0)
@@ -365,3 +356,28 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
     raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops[:SAMPLE_LOOPS])} loops tried is"
                                 f" certified for a delay moving within the trial over {delays[0]}..{delays[-1]}"
                                 f" ({tried} sector tests){failing}", status=Status.INFEASIBLE)
+
+
+def _largest_gain(process: Any, law: Any, K0: np.ndarray, Gs: np.ndarray, r: np.ndarray, trials: int, q: float,
+                  leads: Any) -> tuple[tuple[float, Any] | None, int, tuple[float, Any] | None]:
+    """On one loop and filter pole, the largest of :data:`SAMPLE_GAINS` whose sector test holds, each gain with
+    the lead of the lowest worst-case RMS after ``trials`` trials: ``(its (worst RMS, law) or None, tests
+    run, the failing test nearest to holding)``. The test is monotone in the gain on the case study (a
+    slower learning is closer to the filter alone), so the ladder is bisected from its middle."""
+    lo, hi, best, fail, tried = 0, len(SAMPLE_GAINS) - 1, None, None, 0      # SAMPLE_GAINS from the largest down
+    while lo <= hi:
+        i = (lo + hi) // 2
+        k = SAMPLE_GAINS[i]
+        worst = _worst_rms((q,), K0, Gs, r, trials, [(k, lead) for lead in leads])[0]
+        lead = int(np.argmin(worst))
+        cand = _learning(law, k * K0, q, lead)
+        tried += 1
+        test = _holds(process, cand)
+        if test.certified:
+            best, hi = (float(worst[lead]), cand), i - 1         # try a larger gain
+        else:
+            lo = i + 1
+            if fail is None or test.largest < fail[0]:
+                fail = (test.largest, cand)
+    return best, tried, fail
+
