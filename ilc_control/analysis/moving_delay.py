@@ -165,6 +165,8 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
     """:func:`moving_delay_test`; ``first``: stop at the first multipliers that certify (the bound is then
     looser; the range search asks only whether the test holds); ``r``: the radius of ``Delta`` (its ball
     ``|p_D| <= r |q_D|`` over the trial, one more multiplier)."""
+    # one function: the test matrix's blocks are formed once here and read by the search's closure, which
+    # runs about a hundred times
     M0, U, V, H, nd, kq = moving_delay_channel(process, law, uncertain=r > 0)
     n, k, m = M0.shape[0], V.shape[0], process.B.shape[1]
     kd = k - kq
