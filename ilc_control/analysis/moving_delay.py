@@ -27,8 +27,9 @@ found, with ``-X`` positive definite, confirmed by Cholesky factorisations of bo
 SDP is solved.
 
 The sector holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) + u(t - d_0 - 2)``)
-and the learning filter's own norm is close to 1, so the test holds only for a learning slow against the
-range (measured in ``benchmarks/RESULTS.md``). At a radius the channel of the norm-bounded ``Delta(t)`` is
+and the learning filter's own norm is close to 1, so the test holds only for a small learning gain on a
+loop detuned well below the range's (on the case study it depends on the gain far more than on the
+filter's pole; measured in ``benchmarks/RESULTS.md``). At a radius the channel of the norm-bounded ``Delta(t)`` is
 lifted beside the delay's (the plant's ``dB`` acting on the input it receives), and its ball
 ``|p_D| <= r |q_D|``, summed over the trial, takes one more multiplier, as the lifted small-gain test does.
 """
