@@ -46,6 +46,14 @@ def best(fn, repeat):
     return value, min(times)
 
 
+def unit(proc, law, repeat):
+    """python-control's one trial of ``law``'s inner loop (``ct.forced_response``), best of ``repeat``: the
+    unit every benchmark of the project measures in its own run."""
+    cl = law.closed_loop(proc)
+    return best(lambda: ct.forced_response(cl, T=np.arange(proc.samples), U=np.ones((cl.ninputs, proc.samples))),
+                repeat)[1]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
@@ -64,9 +72,7 @@ def main():
             proc = ilc.cases.injection_molding(tau=tau)
             wide = dataclasses.replace(proc, tau_range=rng, delay_varies="trial")
             law = ilc.cases.paper_gains(1, "indirect").with_tau(tau)
-            cl = law.closed_loop(proc)
-            _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples),
-                                                      U=np.ones((cl.ninputs, proc.samples))), args.repeat)
+            t_ct = unit(proc, law, args.repeat)
             rd = ilc.design_over_delays(wide, ilc.design_inner_loop(proc, radius=0.0))
             print(f"tau {tau}, range {rng[0]}..{rng[1]}; python-control, one trial of the inner loop: {t_ct * 1e3:.2f} ms")
             _per_delay_kernel(wide, rd.law, t_ct)
@@ -81,10 +87,7 @@ def main():
         proc = ilc.cases.injection_molding(tau=tau)
         wide = dataclasses.replace(proc, tau_range=rng)
         law = ilc.cases.paper_gains(1, "indirect").with_tau(tau)
-        cl = law.closed_loop(proc)
-        _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples), U=np.ones((cl.ninputs,
-                                                                                              proc.samples))),
-                       args.repeat)
+        t_ct = unit(proc, law, args.repeat)
         one, t_one = best(lambda: ilc.certify(proc, law, radius=0.0), args.repeat)
         over, t_over = best(lambda: ilc.certify(wide, law, radius=0.0), args.repeat)
         margin, t_margin = best(lambda: ilc.delay_margin(proc, law, radius=0.0), args.repeat)
@@ -389,9 +392,7 @@ def _inner(repeat):
         proc = ilc.cases.injection_molding(tau=tau)
         wide = dataclasses.replace(proc, tau_range=rng, delay_varies=varies)
         nominal, t_nom = best(lambda: ilc.design_inner_loop(proc, radius=radius), repeat)
-        cl = nominal.law.closed_loop(proc)
-        _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples),
-                                                  U=np.ones((cl.ninputs, proc.samples))), repeat)
+        t_ct = unit(proc, nominal.law, repeat)
         try:
             d, t_range = best(lambda: ilc.design_inner_loop(wide, radius=radius), repeat)
         except ilc.InfeasibleDesignError as exc:

@@ -20,11 +20,10 @@ import argparse
 import dataclasses
 import warnings
 
-import control as ct
 import numpy as np
 
 import ilc_control as ilc
-from bench_delay import best          # the script's folder is on the path: python benchmarks/bench_moving_delay.py
+from bench_delay import best, unit    # the script's folder is on the path: python benchmarks/bench_moving_delay.py
 
 
 def main():
@@ -37,9 +36,7 @@ def main():
         proc = ilc.cases.injection_molding(tau=tau)
         moving = dataclasses.replace(proc, tau_range=rng, delay_varies="sample")
         case1 = ilc.cases.paper_gains(1, "indirect").with_tau(tau)
-        cl = case1.closed_loop(proc)
-        _, t_ct = best(lambda: ct.forced_response(cl, T=np.arange(proc.samples),
-                                                  U=np.ones((cl.ninputs, proc.samples))), 5)
+        t_ct = unit(proc, case1, 5)
         _, t_one = best(lambda: ilc.certify(proc, case1, radius=0.0), args.repeat)
         inner = ilc.design_inner_loop(proc, radius=0.0)
         _, t_rate = best(lambda: ilc.design_indirect_ilc(proc, inner, objective="rate"), args.repeat)

@@ -191,15 +191,13 @@ def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.nda
                      t0: float) -> RangeDesign:
     """The first of the ranked candidates whose maps contract at every delay and that ``certify`` certifies
     over the range, or :class:`InfeasibleDesignError` with the best failure's numbers."""
-    delays, T, p = process.delays, process.samples, process.n_outputs
+    delays, p = process.delays, process.n_outputs
     switching = process.delay_varies == "trial"
     searched, beyond, best_fail = 0, 0, None
     for law in ranked:
         searched += 1
-        Gd = {d: setpoint_map(process, law, d) for d in delays}
-        Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
-        maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
-        radii = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
+        lifted = _lifted(process, law)
+        maps, radii = lifted[3], lifted[4]
         measure, label, judged = radii, "radii", max(radii.values()) >= 1
         if switching and not judged:
             norms = {d: float(np.linalg.norm(M, 2)) for d, M in maps.items()}
@@ -220,13 +218,31 @@ def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.nda
             if label == "norms" and (best_fail is None or max(measure.values()) < max(best_fail[1].values())):
                 best_fail = (law, measure, label)
             continue
-        rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
-        return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
-                           elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
+        return _result(law, cert, lifted, r, trials, level, p, searched, t0)
     failing = "" if best_fail is None else (f"; the best candidate's {best_fail[2]} " + ", ".join(
         f"{v:.4f} at delay {d}" for d, v in best_fail[1].items() if v >= 1))
     raise InfeasibleDesignError(f"design_over_delays: no candidate of the grid is certified for every delay of"
                                 f" {delays[0]}..{delays[-1]} ({judged} judged){failing}", status=Status.INFEASIBLE)
+
+
+def _lifted(process: Any, law: Any) -> tuple[dict[int, np.ndarray], np.ndarray, np.ndarray, dict[int, np.ndarray],
+                                               dict[int, float]]:
+    """``(G_d, Lambda, Q, M_d, rho_d)``: the law's set-point maps, update, filter, and the learnt profile's map
+    ``Q (I - Lambda G_d)`` and its spectral radius at every delay of the range."""
+    T, p = process.samples, process.n_outputs
+    Gd = {d: setpoint_map(process, law, d) for d in process.delays}
+    Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
+    maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
+    return Gd, Lam, Q, maps, {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
+
+
+def _result(law: Any, cert: Any, lifted: Any, r: np.ndarray, trials: int, level: float, p: int, searched: int,
+            t0: float) -> RangeDesign:
+    """The :class:`RangeDesign` of a certified law from its :func:`_lifted` maps."""
+    Gd, Lam, Q, maps, radii = lifted
+    rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
+    return RangeDesign(law=law, certificate=cert, delays=rows, trials=trials, searched=searched,
+                       elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
 
 
 def _detuned(base: Any, a: float, b: float, tau_c: int) -> Any:
@@ -317,7 +333,7 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
 
     It is a short search, not an optimisation: a faster law may pass the test on a loop not tried.
     """
-    delays, T, p = process.delays, process.samples, process.n_outputs
+    delays, p = process.delays, process.n_outputs
     loops = []
     for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
         law = _detuned(base, a, b, tau_c)
@@ -344,13 +360,7 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
         cert = certify(process, cand, radius=0.0)
         if not cert.certified:
             continue
-        Lam, Q = update_matrix(cand, T, p), filter_matrix(cand, T, p)
-        Gd = {d: setpoint_map(process, cand, d) for d in delays}
-        maps = {d: Q @ (np.eye(T * p) - Lam @ G) for d, G in Gd.items()}
-        radii = {d: float(np.max(np.abs(np.linalg.eigvals(M)))) for d, M in maps.items()}
-        rows = {d: _costs(maps[d], radii[d], Q, Lam, G, r, trials, level, p) for d, G in Gd.items()}
-        return RangeDesign(law=cand, certificate=cert, delays=rows, trials=trials, searched=tried,
-                           elapsed=time.perf_counter() - t0, floor=_profile_floor(Gd, r, p))
+        return _result(cand, cert, _lifted(process, cand), r, trials, level, p, tried, t0)
     failing = ("" if best_fail is None else f"; the best test's largest eigenvalue {best_fail[0]:.4g} >= 0"
                if np.isfinite(best_fail[0]) else "; the best test's part on the differences is not negative definite")
     raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops[:SAMPLE_LOOPS])} loops tried is"
