@@ -12,6 +12,7 @@ import ilc_control.analysis.certificates as certificates
 import ilc_control.design.delay_range as delay_range
 from ilc_control.analysis.delay import learning_map
 from ilc_control.analysis.moving_delay import MovingDelayTest, moving_delay_channel, moving_delay_test
+from ilc_control.laws.causal import natural_loop
 
 
 @pytest.fixture(scope="module")
@@ -150,3 +151,22 @@ def test_a_moving_delay_no_law_tried_covers_is_infeasible_with_the_tests_value(m
     monkeypatch.setattr(delay_range, "SAMPLE_POLES", (0.9,))
     with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(1 sector tests\); the best test's"):
         ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))
+
+
+def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
+    # the pruned ranking against every loop's norm computed by numpy's SVD and sorted (ties by order)
+    from ilc_control.analysis.moving_delay import _power_bound, least_sensitive
+
+    base = ilc.cases.paper_gains(1, "indirect")
+    laws = [dataclasses.replace(base, K1=a * base.K1, K2=a * base.K2, L=b * base.L, tau=t)
+            for a in (1.0, 0.3, 0.1) for b in (1.0, 0.5) for t in (3, 4)]
+    laws = [law for law in laws if all(np.max(np.abs(np.linalg.eigvals(
+        natural_loop(moving, law.controller(moving), delay=d).A))) < 1 for d in moving.delays)]
+    norms = [np.linalg.norm(moving_delay_channel(moving, law)[3], 2) for law in laws]
+    full = [laws[i] for i in sorted(range(len(laws)), key=lambda i: (norms[i], i))]
+    assert len(laws) >= 4
+    for count in (1, 3, len(laws)):
+        assert [id(x) for x in least_sensitive(moving, laws, count)] == [id(x) for x in full[:count]]
+    for law, n in zip(laws, norms):
+        H = moving_delay_channel(moving, law)[3]
+        assert 0.5 * n < _power_bound(H) <= n * (1 + 1e-12)

@@ -21,8 +21,9 @@ then for every sequence ``|M v|^2 - |v|^2`` is at most ``mu |v|^2``, ``mu`` the 
 ``X``'s Schur complement on ``v`` (the largest the form reaches over ``p``, below 0), and ``||M(s)||_2 <=
 sqrt(1 + mu) < 1`` (the S-procedure, one multiplier a difference, constant over the trial).
 One norm for every sequence: the learnt profile contracts whatever the delay does within each trial and
-from one trial to the next. The multipliers are searched (one common value on a grid of ``log lambda``,
-then Nelder-Mead over each; ``mu`` is convex in ``lambda``); the verdict is ``mu`` at the multipliers
+from one trial to the next. The multipliers are searched (one common value on a grid of ``log lambda``
+refined by Brent's method, then Nelder-Mead over each only where that fails or at a radius; ``mu`` is
+convex in ``lambda``); the verdict is ``mu`` at the multipliers
 found, with ``-X`` positive definite, confirmed by Cholesky factorisations of both of its Schur parts. No
 SDP is solved.
 
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.linalg.lapack import dpotrf
-from scipy.optimize import minimize
+from scipy.optimize import minimize, minimize_scalar
 
 from .._blas import blas_threads_limited
 from .._validation import as_positive_float
@@ -50,7 +51,7 @@ from ..laws import DirectLaw, IndirectLaw
 from ..laws.phases import phase_loops
 from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
 
-__all__ = ["MovingDelayTest", "moving_delay_test"]
+__all__ = ["MovingDelayTest", "moving_delay_test", "least_sensitive"]
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,36 @@ def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
     G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Out[:, :T * nv], Out[:, T * nv:]
     Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
     return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd, S * nq
+
+
+def least_sensitive(process: Any, laws: list[Any], count: int) -> list[Any]:
+    """The ``count`` laws of ``laws`` whose channel of the register's differences has the smallest gain
+    ``||H||_2`` (:func:`moving_delay_channel`; learning-free), the smallest first, equal gains in the given
+    order. A law's norm (a singular value decomposition, most of the cost) is computed only while a lower
+    bound of it can still place it among them: ``|H x| / |x|`` after a few power steps, which no rounding
+    beyond the last digit puts above the norm; the result is the full ranking's."""
+    Hs = [moving_delay_channel(process, law)[3] for law in laws]
+    low = [_power_bound(H) for H in Hs]
+    exact: dict[int, float] = {}
+    for i in sorted(range(len(laws)), key=lambda j: low[j]):
+        if len(exact) >= count and low[i] > sorted(exact.values())[count - 1]:
+            break                                # this and every later law exceed the count-th norm
+        exact[i] = float(np.linalg.norm(Hs[i], 2))
+    return [laws[i] for i in sorted(exact, key=lambda j: (exact[j], j))[:count]]
+
+
+def _power_bound(H: np.ndarray, steps: int = 8) -> float:
+    """A lower bound of ``||H||_2``: ``|H x| / |x|`` after ``steps`` power steps on ``H' H`` from the largest
+    column (any ``x`` gives one; the steps make it close)."""
+    x = H[:, int(np.argmax(np.sum(H * H, axis=0)))].copy() if H.size else np.zeros(0)
+    x = H.T @ x
+    for _ in range(steps):
+        nx = np.linalg.norm(x)
+        if nx == 0:
+            return 0.0
+        x = H.T @ (H @ (x / nx))
+    nx = np.linalg.norm(x)
+    return float(np.linalg.norm(H @ x) / nx) if nx else 0.0
 
 
 def moving_delay_test(process: Any, law: Any, radius: float = 0.0, tol: float = CONTRACTION_TOL) -> MovingDelayTest:
@@ -211,21 +242,37 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
         Sv[diag_v] -= tol
         return top, dpotrf(Sv.T, lower=1, clean=0)[1] == 0
 
-    # one common multiplier first, then each difference its own from there
-    start = float(min(np.linspace(-8.0, 8.0, 17), key=lambda t: largest([t] * nm)[0]))
-    x0 = np.full(nm, start)
-    if not np.isfinite(largest(x0)[0]):
-        # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
-        return MovingDelayTest(False, np.inf, np.exp(x0))
-    if first:
-        top, ok = largest(x0)
-        if ok:                                  # a search asks only whether it holds
-            return MovingDelayTest(True, top, np.exp(x0))
-    found = minimize(lambda x: min(largest(x)[0], 1e300), x0, method="Nelder-Mead",     # finite for the simplex
-                     # a search asking whether it holds takes a third of the steps: a gain it rejects is
-                     # then tried smaller, not lost (the full search moved the value by a few percent)
-                     options={"maxiter": (10 if first else 30) * nm, "xatol": 1e-3, "fatol": 1e-7,
-                              "initial_simplex": np.vstack([x0, x0 + np.eye(nm)])})
-    loglam = found.x if found.fun < largest(x0)[0] else x0
+    loglam = _search(largest, nm, bool(kq), first)
     top, ok = largest(loglam)
     return MovingDelayTest(bool(ok), top, np.exp(loglam))
+
+
+def _search(largest: Any, nm: int, delta: bool, first: bool) -> np.ndarray:
+    """The log-multipliers ``largest`` is least at, as far as the search goes. On the case study the best
+    multipliers of the differences are equal to 0.01 in log and each its own moved the value by at most
+    5e-5 (``benchmarks/RESULTS.md``), so one common value is searched (a grid, then Brent's method on that
+    one variable), and Nelder-Mead over each only where it fails or where ``Delta``'s multiplier
+    (``delta``), far from the differences', is searched too. ``first``: the common value alone, returned as
+    soon as it certifies (a range search asks only whether the test holds; a gain it rejects is then tried
+    smaller)."""
+    def value(x: Any) -> float:
+        return min(largest(x)[0], 1e300)           # finite for the one-variable and simplex searches
+
+    t = float(min(np.linspace(-8.0, 8.0, 17), key=lambda s: value(np.full(nm, s))))
+    x = np.full(nm, t)
+    top, ok = largest(x)
+    if not np.isfinite(top) or (first and ok):
+        # not finite: no common multiplier makes -X positive definite on the differences, the sector
+        # loop alone fails
+        return x
+    line = minimize_scalar(lambda s: value(np.full(nm, s)), bounds=(t - 1.0, t + 1.0), method="bounded",
+                           options={"xatol": 1e-3})
+    if line.fun < top:
+        x = np.full(nm, float(line.x))
+        top, ok = largest(x)
+    if first or (ok and not delta):
+        return x
+    found = minimize(value, x, method="Nelder-Mead",
+                     options={"maxiter": 30 * nm, "xatol": 1e-3, "fatol": 1e-7,
+                              "initial_simplex": np.vstack([x, x + np.eye(nm)])})
+    return found.x if found.fun < top else x

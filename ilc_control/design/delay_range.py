@@ -42,7 +42,7 @@ from .._blas import blas_threads_limited
 from .._validation import as_int
 from ..analysis.certificates import certify
 from ..analysis.delay import update_matrix, filter_matrix, setpoint_map
-from ..analysis.moving_delay import _holds, moving_delay_channel
+from ..analysis.moving_delay import _holds, least_sensitive
 from ..analysis.robust import RobustCertificate
 from ..exceptions import InfeasibleDesignError, Status
 from ..laws import DirectLaw, IndirectLaw, InnerLaw, as_law
@@ -334,15 +334,13 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
     It is a short search, not an optimisation: a faster law may pass the test on a loop not tried.
     """
     delays, p = process.delays, process.n_outputs
-    loops = []
-    for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
-        law = _detuned(base, a, b, tau_c)
-        if all(_inner_stable(process, law, d) for d in delays):
-            loops.append((float(np.linalg.norm(moving_delay_channel(process, law)[3], 2)), law))
-    loops.sort(key=lambda x: x[0])           # stable: equal gains keep the grid's order
+    stable = [law for law in (_detuned(base, a, b, tau_c) for a, b, tau_c in
+                              itertools.product(SCALES, OBSERVER_SCALES, delays))
+              if all(_inner_stable(process, law, d) for d in delays)]
+    loops = least_sensitive(process, stable, SAMPLE_LOOPS)
     found, tried, best_fail = [], 0, None
     leads = range(delays[-1] - delays[0] + 2)
-    for _, law in loops[:SAMPLE_LOOPS]:
+    for law in loops:
         Gs = np.stack([setpoint_map(process, law, d) for d in delays])
         K0 = np.linalg.pinv(_static_gain(process, law))
         for q in SAMPLE_POLES:
@@ -363,7 +361,7 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
         return _result(cand, cert, _lifted(process, cand), r, trials, level, p, tried, t0)
     failing = ("" if best_fail is None else f"; the best test's largest eigenvalue {best_fail[0]:.4g} >= 0"
                if np.isfinite(best_fail[0]) else "; the best test's part on the differences is not negative definite")
-    raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops[:SAMPLE_LOOPS])} loops tried is"
+    raise InfeasibleDesignError(f"design_over_delays: no law of the {len(loops)} loops tried is"
                                 f" certified for a delay moving within the trial over {delays[0]}..{delays[-1]}"
                                 f" ({tried} sector tests){failing}", status=Status.INFEASIBLE)
 
