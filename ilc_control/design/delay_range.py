@@ -68,7 +68,7 @@ GAINS = (0.3, 0.6, 0.9)
 #: the learning filter's poles tried for a moving delay (the test hardly depends on them, the RMS does)
 SAMPLE_POLES = (0.3, 0.5, 0.7, 0.9)
 #: the learning gains tried, as fractions of the inverse of the loop's static gain, the largest first
-SAMPLE_GAINS = (0.3, 0.2, 0.15, 0.1, 0.05)
+SAMPLE_GAINS = (0.3, 0.2, 0.15, 0.1, 0.075, 0.05, 0.035, 0.025)
 #: the loops tried, the smallest channel gains first
 SAMPLE_LOOPS = 1
 
