@@ -170,3 +170,37 @@ def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
     for law, n in zip(laws, norms):
         H = moving_delay_channel(moving, law)[3]
         assert 0.5 * n < _power_bound(H) <= n * (1 + 1e-12)
+
+
+def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_gains_little(moving, slow):
+    # the test matrix written out whole (not the test's Schur parts): X = [M0 U]'[M0 U] - diag(I, 0) plus the
+    # sector form sum_i lambda_i <p_i, V v + H p - p>; the verdict's value is the largest eigenvalue of its
+    # Schur complement on v at the multipliers returned
+    from scipy.optimize import minimize
+
+    from ilc_control.analysis.delay import CONTRACTION_TOL
+
+    M0, U, V, H, nd, kq = moving_delay_channel(moving, slow)
+    n, k = M0.shape[0], V.shape[0]
+    group = np.tile(np.arange(nd), k // nd)          # one input: the differences interleave sample by sample
+
+    def schur_top(loglam):
+        lam = np.exp(loglam)[group]
+        Xvv = M0.T @ M0 - np.eye(n)
+        Xpv = U.T @ M0 + 0.5 * lam[:, None] * V
+        Xpp = U.T @ U + 0.5 * (lam[:, None] * H + (lam[:, None] * H).T) - np.diag(lam)
+        Xpp = Xpp + CONTRACTION_TOL * np.eye(k)
+        try:
+            np.linalg.cholesky(-Xpp)                 # the part on the differences negative definite
+        except np.linalg.LinAlgError:
+            return np.inf
+        return float(np.linalg.eigvalsh(Xvv - Xpv.T @ np.linalg.solve(Xpp, Xpv))[-1])
+
+    test = moving_delay_test(moving, slow)
+    x = np.log(test.multipliers)
+    assert schur_top(x) == pytest.approx(test.largest, rel=1e-8)
+    # each difference its own multiplier, searched longer from there: the bound hardly moves (on the case
+    # study the common value the test stops at is within 1e-5 of it)
+    longer = minimize(lambda y: min(schur_top(y), 1e300), x, method="Nelder-Mead",
+                      options={"maxiter": 40, "initial_simplex": np.vstack([x, x + 0.5 * np.eye(nd)])})
+    assert test.largest - longer.fun < 1e-4
