@@ -8,7 +8,6 @@ run forwards and backwards, the lead by hand; nothing shared with the kernels or
 """
 
 import dataclasses
-import warnings
 
 import numpy as np
 import pytest
@@ -413,3 +412,21 @@ def test_the_delay_tradeoff_plot_and_record(delay_costs):
 def test_the_delay_tradeoff_refuses_bad_widths(proc4, widths, err, words):
     with pytest.raises(err, match=words):
         ilc.delay_tradeoff(proc4, ilc.cases.paper_gains(1, "indirect"), widths=widths)
+
+
+@pytest.mark.parametrize("varies", ["constant", "sample"])
+def test_a_range_no_detuned_loop_is_stable_on_is_refused_naming_the_grid(proc4, varies, monkeypatch):
+    # the paper's Case 1 loop undetuned (the grid cut to the scale 1: four loops, one built for each delay of
+    # 3..6); one sample off its loop within the trial is unstable, and on the plant of delay 3 the loop built
+    # for 4 blows up in its first trial of learning (the guide's RMS 7e17), so no learning can cover the range
+    import ilc_control.design.delay_range as delay_range
+
+    monkeypatch.setattr(delay_range, "SCALES", (1.0,))
+    monkeypatch.setattr(delay_range, "OBSERVER_SCALES", (1.0,))
+    case1 = ilc.cases.paper_gains(1, "indirect")
+    wide = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies=varies)
+    with pytest.warns(ilc.DivergenceWarning):
+        assert ilc.ILCLoop(proc4, case1).run(trials=2, delay=3).rms[1] > 1e12
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"none of the 4 detuned loops of the grid \(feedback x 1\.\.1,"
+                       r" observer x 1\.\.1\) is stable within the trial at every delay of 3\.\.6.*tau_range.*inner="):
+        ilc.design_over_delays(wide, case1)

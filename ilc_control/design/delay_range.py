@@ -173,10 +173,7 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
         return _design_moving(process, base, trials, r, level, t0)
     # (worst RMS, the law's parts): a law is built only for the candidates the certification reaches
     ranked: list[tuple[float, tuple[Any, np.ndarray, float, int]]] = []
-    for a, b, tau_c in itertools.product(SCALES, OBSERVER_SCALES, delays):
-        trial_law = _detuned(base, a, b, tau_c)
-        if not all(_inner_stable(process, trial_law, d) for d in delays):
-            continue
+    for trial_law in _stable_loops(process, base):
         Gs = np.stack([setpoint_map(process, trial_law, d) for d in delays])
         K0 = np.linalg.pinv(_static_gain(process, trial_law))
         cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
@@ -253,6 +250,20 @@ def _detuned(base: Any, a: float, b: float, tau_c: int) -> Any:
         return DirectLaw(Ld=b * base.Ld, Kd1=a * base.Kd1, Kd2=np.eye(m, p), Kd3=np.zeros((m, p)), tau=tau_c)
     p = base.K1.shape[0]
     return IndirectLaw(L=b * base.L, K1=a * base.K1, K2=a * base.K2, K3=np.eye(p), K4=np.zeros((p, p)), tau=tau_c)
+
+
+def _stable_loops(process: Any, base: Any) -> list[Any]:
+    """The grid's detuned loops stable within the trial at every delay of the range, in the grid's order."""
+    delays, grid = process.delays, list(itertools.product(SCALES, OBSERVER_SCALES, process.delays))
+    laws = (_detuned(base, a, b, t) for a, b, t in grid)
+    loops = [law for law in laws if all(_inner_stable(process, law, d) for d in delays)]
+    if not loops:
+        scales = f"feedback x {SCALES[0]:g}..{SCALES[-1]:g}, observer x {OBSERVER_SCALES[0]:g}..{OBSERVER_SCALES[-1]:g}"
+        raise InfeasibleDesignError(f"design_over_delays: none of the {len(grid)} detuned loops of the grid ({scales})"
+                                    f" is stable within the trial at every delay of {delays[0]}..{delays[-1]}, so no"
+                                    " learning covers the range: a narrower tau_range, or another loop (inner=)",
+                                    status=Status.INFEASIBLE)
+    return loops
 
 
 def _learning(law: Any, K: np.ndarray, q: float, lead: int) -> Any:
@@ -334,10 +345,7 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
     It is a short search, not an optimisation: a faster law may pass the test on a loop not tried.
     """
     delays, p = process.delays, process.n_outputs
-    stable = [law for law in (_detuned(base, a, b, tau_c) for a, b, tau_c in
-                              itertools.product(SCALES, OBSERVER_SCALES, delays))
-              if all(_inner_stable(process, law, d) for d in delays)]
-    loops = least_sensitive(process, stable, SAMPLE_LOOPS)
+    loops = least_sensitive(process, _stable_loops(process, base), SAMPLE_LOOPS)
     found, tried, best_fail = [], 0, None
     leads = range(delays[-1] - delays[0] + 2)
     for law in loops:
