@@ -22,8 +22,8 @@ then for every sequence ``|M v|^2 - |v|^2`` is at most ``mu |v|^2``, ``mu`` the 
 sqrt(1 + mu) < 1`` (the S-procedure, one multiplier a difference, constant over the trial).
 One norm for every sequence: the learnt profile contracts whatever the delay does within each trial and
 from one trial to the next. The multipliers are searched (one common value on a grid of ``log lambda``
-refined by Brent's method, then Nelder-Mead over each only where that fails or at a radius; ``mu`` is
-convex in ``lambda``); the verdict is ``mu`` at the multipliers
+refined by Brent's method; at a radius that value and ``Delta``'s by Nelder-Mead; over each only where
+these fail; ``mu`` is convex in ``lambda``); the verdict is ``mu`` at the multipliers
 found, with ``-X`` positive definite, confirmed by Cholesky factorisations of both of its Schur parts. No
 SDP is solved.
 
@@ -251,12 +251,15 @@ def _search(largest: Any, nm: int, delta: bool, first: bool) -> np.ndarray:
     """The log-multipliers ``largest`` is least at, as far as the search goes. On the case study the best
     multipliers of the differences are equal to 0.01 in log and each its own moved the value by at most
     5e-5 (``benchmarks/RESULTS.md``), so one common value is searched (a grid, then Brent's method on that
-    one variable), and Nelder-Mead over each only where it fails or where ``Delta``'s multiplier
-    (``delta``), far from the differences', is searched too. ``first``: the common value alone, returned as
-    soon as it certifies (a range search asks only whether the test holds; a gain it rejects is then tried
-    smaller)."""
+    one variable); at a radius (``delta``) then that value and ``Delta``'s, which is far from it, by
+    Nelder-Mead on the two; and each multiplier its own only where these fail. ``first``: the common value
+    alone, returned as soon as it certifies (a range search asks only whether the test holds; a gain it
+    rejects is then tried smaller)."""
     def value(x: Any) -> float:
         return min(largest(x)[0], 1e300)           # finite for the one-variable and simplex searches
+
+    def pair(tu: Any) -> np.ndarray:               # the differences' common value, Delta's last
+        return np.r_[np.full(nm - 1, tu[0]), tu[1]]
 
     t = float(min(np.linspace(-8.0, 8.0, 17), key=lambda s: value(np.full(nm, s))))
     x = np.full(nm, t)
@@ -270,7 +273,14 @@ def _search(largest: Any, nm: int, delta: bool, first: bool) -> np.ndarray:
     if line.fun < top:
         x = np.full(nm, float(line.x))
         top, ok = largest(x)
-    if first or (ok and not delta):
+    if delta:
+        two = minimize(lambda tu: value(pair(tu)), x[-2:], method="Nelder-Mead",
+                       options={"maxiter": 60, "xatol": 1e-3, "fatol": 1e-7,
+                                "initial_simplex": np.vstack([x[-2:], x[-2:] + np.eye(2)])})
+        if two.fun < top:
+            x = pair(two.x)
+            top, ok = largest(x)
+    if first or ok:
         return x
     found = minimize(value, x, method="Nelder-Mead",
                      options={"maxiter": 30 * nm, "xatol": 1e-3, "fatol": 1e-7,
