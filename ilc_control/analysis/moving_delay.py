@@ -51,7 +51,7 @@ from ..laws import DirectLaw, IndirectLaw
 from ..laws.phases import phase_loops
 from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
 
-__all__ = ["MovingDelayTest", "moving_delay_test", "least_sensitive"]
+__all__ = ["MovingDelayTest", "moving_delay_test"]     # the range design imports least_sensitive, _holds by name
 
 
 @dataclass(frozen=True)
