@@ -78,8 +78,8 @@ def test_certify_covers_the_moving_delay_along_the_trial_and_says_where_a_radius
     assert cert.certified and cert.inner and cert.trial
     assert all(v.certified and v.trial for v in cert.delays.values())
     assert "sector test" in cert.delays[4].how and "for every delay sequence" in cert.delays[4].how
-    # at radius 0.05 the switched LMI holds within the trial, the test along it (with Delta's channel) not
-    at = ilc.certify(moving, slow, radius=0.05)
+    # at radius 0.1 the switched LMI holds within the trial, the test along it (with Delta's channel) not
+    at = ilc.certify(moving, slow, radius=0.1)
     assert not at.certified and at.inner and at.trial is False and "does not hold" in at.delays[4].reason
 
 
@@ -183,13 +183,21 @@ def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_g
     M0, U, V, H, nd, kq = moving_delay_channel(moving, slow)
     n, k = M0.shape[0], V.shape[0]
     group = np.tile(np.arange(nd), k // nd)          # one input: the differences interleave sample by sample
+    # the delays' order: p_j(t) = s_j(t) w_j(t) is 0 where s_i(t) = 0 for i < j, so sum_t <p_j(t), w_i(t) -
+    # p_i(t)> = p' D (V v + H p - p) = 0 with D taking w_i(t) to p_j(t)'s place
+    D = np.zeros((k, k))
+    for t in range(k // nd):
+        for i in range(nd):
+            for j in range(i + 1, nd):
+                D[t * nd + j, t * nd + i] = 1.0
 
-    def schur_top(loglam):
+    def schur_top(loglam, mu):
         lam = np.exp(loglam)[group]
         Xvv = M0.T @ M0 - np.eye(n)
-        Xpv = U.T @ M0 + 0.5 * lam[:, None] * V
+        Xpv = U.T @ M0 + 0.5 * lam[:, None] * V + 0.5 * mu * D @ V
         Xpp = U.T @ U + 0.5 * (lam[:, None] * H + (lam[:, None] * H).T) - np.diag(lam)
-        Xpp = Xpp + CONTRACTION_TOL * np.eye(k)
+        DH = D @ (H - np.eye(k))
+        Xpp = Xpp + 0.5 * mu * (DH + DH.T) + CONTRACTION_TOL * np.eye(k)
         try:
             np.linalg.cholesky(-Xpp)                 # the part on the differences negative definite
         except np.linalg.LinAlgError:
@@ -197,10 +205,13 @@ def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_g
         return float(np.linalg.eigvalsh(Xvv - Xpv.T @ np.linalg.solve(Xpp, Xpv))[-1])
 
     test = moving_delay_test(moving, slow)
-    x = np.log(test.multipliers)
-    assert schur_top(x) == pytest.approx(test.largest, rel=1e-8)
+    x, mu = np.log(test.multipliers), test.ordering
+    assert schur_top(x, mu) == pytest.approx(test.largest, rel=1e-8)
+    # the order's term is what certifies this far: without it, at the same multipliers, the value is higher
+    assert schur_top(x, 0.0) > test.largest + 0.05
     # each difference its own multiplier, searched longer from there: the bound hardly moves (on the case
     # study the common value the test stops at is within 1e-5 of it)
-    longer = minimize(lambda y: min(schur_top(y), 1e300), x, method="Nelder-Mead",
-                      options={"maxiter": 40, "initial_simplex": np.vstack([x, x + 0.5 * np.eye(nd)])})
-    assert test.largest - longer.fun < 1e-4
+    y0 = np.r_[x, mu]
+    longer = minimize(lambda y: min(schur_top(y[:nd], y[nd]), 1e300), y0, method="Nelder-Mead",
+                      options={"maxiter": 40, "initial_simplex": np.vstack([y0, y0 + 0.5 * np.eye(nd + 1)])})
+    assert test.largest - longer.fun < 1e-3

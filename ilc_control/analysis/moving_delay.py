@@ -12,25 +12,27 @@ profile from one trial to the next is a linear fractional transformation of the 
 ``M(s) = M0 + U S (I - H S)^-1 V``, exact for every delay sequence.
 
 Every ``s_i(t)`` in ``{0, 1}`` lies in the sector ``[0, 1]``: ``p_i(t) = s_i(t) w_i(t)`` has
-``<p_i(t), w_i(t) - p_i(t)> >= 0``, and on a real sequence it is 0. So if, for multipliers
-``lambda_i >= 0``,
+``<p_i(t), w_i(t) - p_i(t)> >= 0``, and on a real sequence it is 0. The gains are also ordered: a delay
+above ``d_j`` is above ``d_i`` for ``i < j``, so ``s_j(t) (1 - s_i(t)) = 0`` and ``<p_j(t), w_i(t) -
+p_i(t)> = 0`` on every sequence, a form that vanishes and takes a multiplier ``mu_o`` of either sign (one
+for every pair and sample). So if, for multipliers ``lambda_i >= 0`` and ``mu_o``,
 
-    X(lambda) = [M0 U]' [M0 U] - diag(I, 0) + sum_i lambda_i (the form <p_i, w_i - p_i>) < 0,
+    X = [M0 U]' [M0 U] - diag(I, 0) + sum_i lambda_i <p_i, w_i - p_i> + mu_o sum_{i<j} <p_j, w_i - p_i> < 0,
 
 then for every sequence ``|M v|^2 - |v|^2`` is at most ``mu |v|^2``, ``mu`` the largest eigenvalue of
 ``X``'s Schur complement on ``v`` (the largest the form reaches over ``p``, below 0), and ``||M(s)||_2 <=
-sqrt(1 + mu) < 1`` (the S-procedure, one multiplier a difference, constant over the trial).
+sqrt(1 + mu) < 1`` (the S-procedure, the multipliers constant over the trial).
 One norm for every sequence: the learnt profile contracts whatever the delay does within each trial and
-from one trial to the next. The multipliers are searched (one common value on a grid of ``log lambda``
-refined by Brent's method; at a radius that value and ``Delta``'s by Nelder-Mead; over each only where
-these fail; ``mu`` is convex in ``lambda``); the verdict is ``mu`` at the multipliers
-found, with ``-X`` positive definite, confirmed by Cholesky factorisations of both of its Schur parts. No
-SDP is solved.
+from one trial to the next. The multipliers are searched (one common ``lambda`` on a grid of its log
+refined by Brent's method, then by Nelder-Mead that value with ``mu_o`` and, at a radius, ``Delta``'s);
+the verdict is ``mu`` at the multipliers found, with ``-X`` positive definite, confirmed by Cholesky
+factorisations of both of its Schur parts. No SDP is solved.
 
-The sector holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) + u(t - d_0 - 2)``)
-and the learning filter's own norm is close to 1, so the test holds only for a small learning gain on a
-loop detuned well below the range's (on the case study it depends on the gain far more than on the
-filter's pole; measured in ``benchmarks/RESULTS.md``). At a radius the channel of the norm-bounded ``Delta(t)`` is
+The sector alone holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) +
+u(t - d_0 - 2)``); the order's term rules them out, and on the case study it took the test from learning
+gains of a tenth of the inverse static gain to a fifth at tau 4, with bounds 0.2-1.8 % above the largest
+norm of 150 sequences drawn (``benchmarks/RESULTS.md``). It still needs a loop detuned well below the range's (the
+learning filter's own norm is close to 1). At a radius the channel of the norm-bounded ``Delta(t)`` is
 lifted beside the delay's (the plant's ``dB`` acting on the input it receives), and its ball
 ``|p_D| <= r |q_D|``, summed over the trial, takes one more multiplier, as the lifted small-gain test does.
 """
@@ -57,12 +59,14 @@ __all__ = ["MovingDelayTest", "moving_delay_test"]     # the range design import
 @dataclass(frozen=True)
 class MovingDelayTest:
     """The verdict of :func:`moving_delay_test`: ``certified`` when ``largest`` (``mu`` of the module's text at
-    ``multipliers``; infinite where ``-X`` on ``p`` has no Cholesky factor) is below ``-CONTRACTION_TOL``,
-    confirmed; then ``bound = sqrt(1 + largest)`` bounds ``||M||_2`` for every delay sequence."""
+    ``multipliers``, the sector's and ``Delta``'s, and ``ordering``, the order's ``mu_o``; infinite where ``-X``
+    on ``p`` has no Cholesky factor) is below ``-CONTRACTION_TOL``, confirmed; then ``bound = sqrt(1 +
+    largest)`` bounds ``||M||_2`` for every delay sequence."""
 
     certified: bool
     largest: float
     multipliers: np.ndarray = field(repr=False)
+    ordering: float = 0.0
 
     @property
     def bound(self) -> float | None:
@@ -209,12 +213,16 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
     which = np.tile(np.repeat(np.arange(nd), m), kd // (nd * m))
     diag_p, diag_v = np.diag_indices(k), np.diag_indices(n)
     nm = nd + (1 if kq else 0)                  # the multipliers: one a difference, one for Delta
+    Opp, Opv = _ordering(H, V, which, nd)
 
-    def largest(loglam: Any) -> tuple[float, bool]:
+    def largest(z: Any) -> tuple[float, bool]:
         """The largest eigenvalue of X's Schur complement on ``v`` (the largest growth of ``|M v|^2 - |v|^2``
-        over ``p``, per ``|v|^2``: convex in the multipliers), and whether both Cholesky factorisations held."""
-        x = np.exp(np.asarray(loglam, dtype=float))
+        over ``p``, per ``|v|^2``: convex in the multipliers), and whether both Cholesky factorisations held;
+        ``z``: the log-multipliers, then the ordering's multiplier over the first difference's."""
+        z = np.asarray(z, dtype=float)
+        x = np.exp(z[:nm])
         lam, mu = x[which], (x[nd] if kq else 0.0)
+        order = z[nm] * x[0]
         LH = np.zeros((k, k))
         LH[:kd] = lam[:, None] * H[:kd]
         N = LH + LH.T                                   # -X on p, less tol: must be positive definite
@@ -223,11 +231,15 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
         N[diag_p] += np.concatenate([lam, np.full(kq, mu)]) - tol
         if kq:
             N -= mu * HqHq
+        if order:
+            N -= order * Opp
         c, info = dpotrf(N.T, lower=1, clean=0)        # N is symmetric: its transpose is Fortran-ordered
         if info != 0:
             return np.inf, False
         Xpv = Apv.copy()
         Xpv[:kd] += 0.5 * lam[:, None] * V[:kd]
+        if order:
+            Xpv += order * Opv
         Sv = Avv.copy()
         if kq:
             Xpv += mu * HqVq
@@ -242,47 +254,73 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
         Sv[diag_v] -= tol
         return top, dpotrf(Sv.T, lower=1, clean=0)[1] == 0
 
-    loglam = _search(largest, nm, bool(kq), first)
-    top, ok = largest(loglam)
-    return MovingDelayTest(bool(ok), top, np.exp(loglam))
+    z = _search(largest, nm, bool(kq), nd > 1, first)
+    top, ok = largest(z)
+    return MovingDelayTest(bool(ok), top, np.exp(z[:nm]), float(z[nm] * np.exp(z[0])))
 
 
-def _search(largest: Any, nm: int, delta: bool, first: bool) -> np.ndarray:
-    """The log-multipliers ``largest`` is least at, as far as the search goes. On the case study the best
-    multipliers of the differences are equal to 0.01 in log and each its own moved the value by at most
-    5e-5 (``benchmarks/RESULTS.md``), so one common value is searched (a grid, then Brent's method on that
-    one variable); at a radius (``delta``) then that value and ``Delta``'s, which is far from it, by
-    Nelder-Mead on the two; and each multiplier its own only where these fail. ``first``: the common value
-    alone, returned as soon as it certifies (a range search asks only whether the test holds; a gain it
-    rejects is then tried smaller)."""
-    def value(x: Any) -> float:
-        return min(largest(x)[0], 1e300)           # finite for the one-variable and simplex searches
+def _ordering(H: np.ndarray, V: np.ndarray, which: np.ndarray, nd: int) -> tuple[np.ndarray, np.ndarray]:
+    """The test matrix's term of the delays' order, on ``p`` and between ``p`` and ``v``: a delay above
+    ``d_j`` is above ``d_i`` for ``i < j``, so ``s_j(t) (1 - s_i(t)) = 0`` and ``<p_j(t), w_i(t) - p_i(t)> =
+    0`` on every sequence (``w = V v + H p``): summed over the samples and the pairs, a form that vanishes,
+    with a multiplier of either sign. It rules out the sector's patterns no delay gives (``s = (0, 1, 0)``)."""
+    k, n = H.shape[0], V.shape[1]
+    T, Pv = np.zeros((k, k)), np.zeros((k, n))
+    rows = [np.flatnonzero(which == i) for i in range(nd)]
+    for i in range(nd):
+        for j in range(i + 1, nd):
+            T[rows[j]] += H[rows[i]]                    # p_j(t) against w_i(t) - p_i(t), sample by sample
+            T[rows[j], rows[i]] -= 1.0
+            Pv[rows[j]] += V[rows[i]]
+    return 0.5 * (T + T.T), 0.5 * Pv
 
-    def pair(tu: Any) -> np.ndarray:               # the differences' common value, Delta's last
-        return np.r_[np.full(nm - 1, tu[0]), tu[1]]
 
-    t = float(min(np.linspace(-8.0, 8.0, 17), key=lambda s: value(np.full(nm, s))))
-    x = np.full(nm, t)
-    top, ok = largest(x)
-    if not np.isfinite(top) or (first and ok):
-        # not finite: no common multiplier makes -X positive definite on the differences, the sector
-        # loop alone fails
-        return x
-    line = minimize_scalar(lambda s: value(np.full(nm, s)), bounds=(t - 1.0, t + 1.0), method="bounded",
-                           options={"xatol": 1e-3})
-    if line.fun < top:
-        x = np.full(nm, float(line.x))
-        top, ok = largest(x)
-    if delta:
-        two = minimize(lambda tu: value(pair(tu)), x[-2:], method="Nelder-Mead",
-                       options={"maxiter": 60, "xatol": 1e-3, "fatol": 1e-7,
-                                "initial_simplex": np.vstack([x[-2:], x[-2:] + np.eye(2)])})
-        if two.fun < top:
-            x = pair(two.x)
-            top, ok = largest(x)
-    if first or ok:
-        return x
-    found = minimize(value, x, method="Nelder-Mead",
-                     options={"maxiter": 30 * nm, "xatol": 1e-3, "fatol": 1e-7,
-                              "initial_simplex": np.vstack([x, x + np.eye(nm)])})
-    return found.x if found.fun < top else x
+def _search(largest: Any, nm: int, delta: bool, pairs: bool, first: bool) -> np.ndarray:
+    """The log-multipliers and the ordering's multiplier (last) ``largest`` is least at, as far as the search
+    goes. On the case study the best multipliers of the differences are equal to 0.01 in log and each its
+    own moved the value by at most 5e-5 (``benchmarks/RESULTS.md``), so one common value is searched (a
+    grid, then Brent's method on that one variable), then by Nelder-Mead that value with the ordering's
+    (``pairs``: a range of three delays or more) and ``Delta``'s (``delta``: at a radius; far from the
+    differences'). ``first``: stop at the first multipliers that certify (a range search asks only whether
+    the test holds; a gain it rejects is then tried smaller), the simplex search shorter."""
+    class Found(Exception):
+        """Raised by the objective where ``first`` and the multipliers certify: the search stops there."""
+
+    def value(z: Any) -> float:
+        top, ok = largest(z)
+        if first and ok:
+            raise Found(z)
+        return min(top, 1e300)                      # finite for the one-variable and simplex searches
+
+    def at(t: float, c: float = 0.0) -> np.ndarray:
+        return np.r_[np.full(nm, t), c]
+
+    try:
+        t = float(min(np.linspace(-8.0, 8.0, 17), key=lambda s: value(at(s))))
+        z = at(t)
+        top, ok = largest(z)
+        if not np.isfinite(top):
+            # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
+            return z
+        line = minimize_scalar(lambda s: value(at(s)), bounds=(t - 1.0, t + 1.0), method="bounded",
+                               options={"xatol": 1e-3})
+        if line.fun < top:
+            z = at(float(line.x))
+            top, ok = largest(z)
+        free = [0] + ([nm - 1] if delta else []) + ([nm] if pairs else [])     # common, Delta's, ordering's
+        if len(free) > 1:
+            def few(y: Any) -> np.ndarray:
+                w = z.copy()
+                w[:nm - int(delta)] = y[0]             # the differences' common value
+                w[free[1:]] = y[1:]
+                return w
+            y0 = z[free]
+            few_steps = np.vstack([y0, y0 + np.diag([1.0] * (len(free) - bool(pairs)) + [0.5] * bool(pairs))])
+            found = minimize(lambda y: value(few(y)), y0, method="Nelder-Mead",
+                             options={"maxiter": (10 if first else 15) * len(free), "xatol": 1e-3, "fatol": 1e-7,
+                                      "initial_simplex": few_steps})
+            if found.fun < top:
+                z = few(found.x)
+        return z
+    except Found as stop:
+        return np.asarray(stop.args[0], dtype=float)
