@@ -59,7 +59,12 @@ def test_a_slow_law_contracts_in_one_norm_for_every_sequence(moving, slow):
     test = moving_delay_test(moving, slow)
     assert test.certified and test.largest < 0 and test.bound < 1
     # the bound is for every sequence: the maps of sequences drawn, built sample by sample, are below it
-    norms = [np.linalg.norm(learning_map(moving, slow, seq), 2) for seq in _sequences(moving, 12, 100)]
+    # (with the order's term the bound is within a few per mille of the largest norm found: square waves
+    # between the range's ends and staircases come closest, so they are drawn too)
+    t = np.arange(moving.samples)
+    shaped = [np.where(t % p < h, 3, 6) for p, h in ((2, 1), (4, 2), (7, 3), (9, 4))] + \
+             [3 + (t // w) % 4 for w in (1, 3)] + [6 - (t // w) % 4 for w in (2, 5)]
+    norms = [np.linalg.norm(learning_map(moving, slow, seq), 2) for seq in _sequences(moving, 12, 100) + shaped]
     assert max(norms) <= test.bound
     # the kernel with a sequence of its own drawn for every trial: no trial above trial 0
     D = np.random.default_rng(3).integers(3, 7, size=(31, moving.samples))
