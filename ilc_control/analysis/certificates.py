@@ -321,18 +321,19 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
     sequences drawn first (a witness ends it); then the sector test of :mod:`.moving_delay` (one norm for
     every sequence, and at a radius every ``Delta(t)`` of it), which the sequences' maps (nominal) check:
     one above its bound is a contradiction."""
+    hint = "; certify with part='inner' for the loop within the trial"
     sequence, reason, norm = _sequences_along(process, law, seed)
     if sequence is not None:
         return False, sequence, reason, how
     if norm >= 1:
         # a sequence's map of norm 1 or more: no bound below 1 holds for every sequence, the test cannot
-        return False, None, reason + "; certify with part='inner' for the loop within the trial", how
+        return False, None, reason + hint, how
     test = moving_delay_test(process, law, radius=r)
     if not test.certified:
         value = (f"largest eigenvalue {test.largest:.4g} >= 0" if np.isfinite(test.largest) else
                  "no multiplier tried makes its part on the differences negative definite")
         return False, None, reason + (f"; the sector test on the register's consecutive differences does not hold"
-                                      f" ({value}); certify with part='inner' for the loop within the trial"), how
+                                      f" ({value}){hint}"), how
     assert test.bound is not None
     if norm > test.bound * (1 + SEQUENCE_BOUND_TOL):
         raise CertificateError(f"certify: the sector test bounds the learnt profile's map by {test.bound:.6f} for"

@@ -296,29 +296,34 @@ def _search(largest: Any, nm: int, delta: bool, pairs: bool, first: bool) -> np.
         return np.r_[np.full(nm, t), c]
 
     try:
-        t = float(min(np.linspace(-8.0, 8.0, 17), key=lambda s: value(at(s))))
+        grid = np.linspace(-8.0, 8.0, 17)
+        values = [value(at(s)) for s in grid]
+        t, top = float(grid[int(np.argmin(values))]), min(values)
         z = at(t)
-        top, ok = largest(z)
-        if not np.isfinite(top):
+        if top >= 1e300:
             # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
             return z
         line = minimize_scalar(lambda s: value(at(s)), bounds=(t - 1.0, t + 1.0), method="bounded",
                                options={"xatol": 1e-3})
         if line.fun < top:
-            z = at(float(line.x))
-            top, ok = largest(z)
-        free = [0] + ([nm - 1] if delta else []) + ([nm] if pairs else [])     # common, Delta's, ordering's
+            z, top = at(float(line.x)), line.fun
+        # the simplex's variables: the differences' common value, Delta's, the ordering's (a step of half
+        # the first's: it is a ratio to the first multiplier)
+        free, steps = [0], [1.0]
+        if delta:
+            free, steps = free + [nm - 1], steps + [1.0]
+        if pairs:
+            free, steps = free + [nm], steps + [0.5]
         if len(free) > 1:
             def few(y: Any) -> np.ndarray:
                 w = z.copy()
-                w[:nm - int(delta)] = y[0]             # the differences' common value
+                w[:nm - int(delta)] = y[0]
                 w[free[1:]] = y[1:]
                 return w
             y0 = z[free]
-            few_steps = np.vstack([y0, y0 + np.diag([1.0] * (len(free) - bool(pairs)) + [0.5] * bool(pairs))])
             found = minimize(lambda y: value(few(y)), y0, method="Nelder-Mead",
                              options={"maxiter": (10 if first else 15) * len(free), "xatol": 1e-3, "fatol": 1e-7,
-                                      "initial_simplex": few_steps})
+                                      "initial_simplex": np.vstack([y0, y0 + np.diag(steps)])})
             if found.fun < top:
                 z = few(found.x)
         return z

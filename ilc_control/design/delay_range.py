@@ -327,9 +327,9 @@ def _design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: f
 
     The certificate along the trial is the sector test of :mod:`ilc_control.analysis.moving_delay`: one norm
     below 1 for the learnt profile's map under every delay sequence. On the case study it holds only for a
-    slow loop and a small learning gain (``benchmarks/RESULTS.md``), and each test costs up to a hundred
-    factorisations, so the search is ordered by what the test is most sensitive to rather than by the RMS
-    alone:
+    loop detuned well below the range's and a learning gain below the range law's (``benchmarks/RESULTS.md``),
+    and each test costs tens of factorisations, so the search is ordered by what the test is most sensitive
+    to rather than by the RMS alone:
 
     * the detuned loops of the grid above that are stable at every delay, the
       least sensitive to the delay's moves first: by the gain ``||H||_2`` of their channel of the register's
