@@ -81,6 +81,8 @@ def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
     ``M0 + U S (I - H S)^-1 V`` with ``S`` its gains (see the module's text). ``uncertain``: the channel
     of the norm-bounded ``Delta`` appended after them (``kq`` rows and columns, ``p_D(s) = Delta(s) q_D(s)``,
     the plant's ``dB`` acting on the input it receives, ``u(t - d_0) + p(t)``); ``kq`` is 0 without."""
+    # one function: the lifted maps are built sample by sample over a dozen shared arrays and slices; split,
+    # each piece would take them all
     from ..laws.causal import uncertainty_of
 
     delays = process.delays
@@ -92,7 +94,8 @@ def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
     ph: dict[int, tuple[Any, Any, Any]] = {d: v[:3] for d, v in phases.items()}     # within, before, after
     base = ph[delays[0]]
     loop = base[0]
-    Bp = np.zeros((loop.A.shape[0], m))
+    nx = loop.A.shape[0]
+    Bp = np.zeros((nx, m))
     Bp[:n_state] = process.B                     # the plant's input column: where the delays' loops differ
     nd = len(delays) - 1
     nv, S = loop.Bw.shape[1], T + tau_c          # samples -tau_c .. T - 1: the commands issued before t = 0
@@ -100,30 +103,47 @@ def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
     Fb = uncertainty_of(process)[2]
     kd = S * nd * m
     cols = T * nv + kd + S * nq
-    Z, Y, Out = np.zeros((loop.A.shape[0], cols)), np.zeros((T * p, cols)), np.zeros((kd + S * nq, cols))
+    # per phase, w(s) = Cw Z + Dw (the sample's v column): w_i(s) = u(s - d_i - 1) - u(s - d_i), the
+    # register's outputs of consecutive delays, stacked
+    Cw = [np.vstack([ph[a][k].Cv - ph[b][k].Cv for b, a in zip(delays[:-1], delays[1:])]) for k in range(3)]
+    Dw = [np.vstack([ph[a][k].Dv - ph[b][k].Dv for b, a in zip(delays[:-1], delays[1:])]) for k in range(3)]
+    BpP = np.tile(Bp, (1, nd))                   # p(s) = sum_i p_i(s) enters the plant's input
+    FbP = np.tile(Fb, (1, nd)) if nq else None
+    Z, Znext = np.zeros((nx, cols)), np.zeros((nx, cols))
+    Y, Out = np.zeros((T * p, cols)), np.zeros((kd + S * nq, cols))
+    # a sample's state depends on the set-point's columns before its own and the channels' before its own: the
+    # products run on those alone (the rest are zero), and the sample's new columns are written, not multiplied
     for i, s in enumerate(range(-tau_c, T)):
         k = 1 if s < 0 else 2 if s >= T - tau_c else 0
-        W = np.zeros((nv, cols))
-        if s + tau_c < T:
-            W[:, (s + tau_c) * nv:(s + tau_c + 1) * nv] = np.eye(nv)
-        Ps = np.zeros((m, cols))                 # p(s) = sum_i p_i(s) enters the plant's input
-        first = T * nv + i * nd * m
-        for j in range(nd):
-            Ps[:, first + j * m:first + (j + 1) * m] = np.eye(m)
-        if s >= 0:
-            Y[s * p:(s + 1) * p] = loop.C @ Z
-        # w_i(s) = u(s - d_i - 1) - u(s - d_i): the register's outputs of consecutive delays
-        Out[i * nd * m:(i + 1) * nd * m] = np.vstack([
-            (ph[a][k].Cv - ph[b][k].Cv) @ Z + (ph[a][k].Dv - ph[b][k].Dv) @ W for b, a in zip(delays[:-1], delays[1:])])
         Lc = base[k]
-        Znext = Lc.A @ Z + Lc.Bw @ W + Bp @ Ps
+        cv = slice((s + tau_c) * nv, (s + tau_c + 1) * nv) if s + tau_c < T else None
+        cp = slice(T * nv + i * nd * m, T * nv + (i + 1) * nd * m)
+        act = [slice(0, min(s + tau_c, T) * nv), slice(T * nv, cp.start)] + ([slice(T * nv + kd, T * nv + kd + i * nq)]
+                                                                             if nq else [])
+        rows = slice(i * nd * m, (i + 1) * nd * m)
+        if s >= 0:
+            for a in act:
+                Y[s * p:(s + 1) * p, a] = loop.C @ Z[:, a]
+        for a in act:
+            Out[rows, a] = Cw[k] @ Z[:, a]
+        if cv is not None:
+            Out[rows, cv] = Dw[k]
+        for a in act:
+            Znext[:, a] = Lc.A @ Z[:, a]
+        if cv is not None:
+            Znext[:, cv] = Lc.Bw
+        Znext[:, cp] = BpP
         if nq:
-            Pd = np.zeros((nq, cols))
-            Pd[:, T * nv + kd + i * nq:T * nv + kd + (i + 1) * nq] = np.eye(nq)
+            cq = slice(T * nv + kd + i * nq, T * nv + kd + (i + 1) * nq)
+            qrows = slice(kd + i * nq, kd + (i + 1) * nq)
             # as lifted_uncertainty, and the input's move p(s) seen by dB too
-            Out[kd + i * nq:kd + (i + 1) * nq] = Lc.F @ Z + loop.G @ W + Fb @ Ps
-            Znext += Lc.D0 @ Pd
-        Z = Znext
+            for a in act:
+                Out[qrows, a] = Lc.F @ Z[:, a]
+            if cv is not None:
+                Out[qrows, cv] = loop.G
+            Out[qrows, cp] = FbP
+            Znext[:, cq] = Lc.D0
+        Z, Znext = Znext, Z          # the older buffer's columns are all among the next sample's written ones
     G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Out[:, :T * nv], Out[:, T * nv:]
     Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
     return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd, S * nq
