@@ -158,6 +158,60 @@ def test_a_moving_delay_no_law_tried_covers_is_infeasible_with_the_tests_value(m
         ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))
 
 
+def test_the_searchs_planes_are_its_slopes_and_lie_below_the_written_out_value(moving, slow, monkeypatch):
+    # the search's subgradient (each multiplier's form at the maximiser): at a point off the optimum, where
+    # the value is smooth, equal to the central differences of the test matrix written out whole; and the
+    # plane it gives lies below that value at points drawn around (a supremum of forms affine in the
+    # multipliers is convex), which is what lets every evaluation cut
+    import ilc_control.analysis.moving_delay as md
+
+    seen, real = {}, md._search
+
+    def spy(largest, *args):
+        seen["largest"] = largest
+        return real(largest, *args)
+
+    monkeypatch.setattr(md, "_search", spy)
+    test = moving_delay_test(moving, slow)
+    schur_top, nd = _written_out(moving, slow)
+
+    def F(lam, mu):                                 # in the multipliers themselves, the differences' common
+        return schur_top(np.full(nd, np.log(lam)), mu)
+
+    lam, mu = 1.3 * test.multipliers[0], 0.5 * test.ordering
+    f, ok, g = seen["largest"](np.r_[np.full(nd, np.log(lam)), mu / lam], slope=True)
+    assert f == pytest.approx(F(lam, mu), rel=1e-8) and f > test.largest
+    h = 1e-4 * lam
+    np.testing.assert_allclose(g, [(F(lam + h, mu) - F(lam - h, mu)) / (2 * h),
+                                   (F(lam, mu + h) - F(lam, mu - h)) / (2 * h)], rtol=1e-4)
+    rng = np.random.default_rng(0)
+    finite = 0
+    for a, b in zip(lam * np.exp(rng.uniform(-0.7, 0.7, 12)), mu + lam * rng.uniform(-1.0, 1.0, 12)):
+        value = F(a, b)
+        if np.isfinite(value):
+            finite += 1
+            assert value >= f + g @ [a - lam, b - mu] - 1e-9 * (1 + abs(value))
+    assert finite >= 6
+
+
+@pytest.mark.parametrize("wall, least, at", [(None, 0.0, (2.0, 1.0)), (2.5, 0.5, (2.5, 1.25))])
+def test_the_cutting_planes_find_the_least_of_a_convex_function_with_kinks(wall, least, at):
+    # f(x) = |x0 - 2| + 2 |x1 - x0 / 2|: least 0 at (2, 1), two kinks through it; with a wall (f infinite
+    # for x0 <= 2.5, as the test's value where -X on p is not definite, the form x0 - 2.5 given there) the
+    # infimum 0.5 at the wall
+    from ilc_control.analysis.cutting_planes import cutting_planes
+
+    def value(x):
+        if wall is not None and x[0] <= wall:
+            return np.inf, (x[0] - wall, np.array([1.0, 0.0]))      # the domain's form x0 - wall > 0
+        return abs(x[0] - 2) + 2 * abs(x[1] - x[0] / 2), np.array([np.sign(x[0] - 2) - np.sign(x[1] - x[0] / 2),
+                                                                    2 * np.sign(x[1] - x[0] / 2)])
+
+    x = cutting_planes(value, np.array([6.0, 0.5]), lambda x: np.r_[x[0], x[0]], 60)
+    assert value(x)[0] == pytest.approx(least, abs=1e-3)
+    np.testing.assert_allclose(x, at, atol=1e-2)
+
+
 def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
     # the pruned ranking against every loop's norm computed by numpy's SVD and sorted (ties by order)
     from ilc_control.analysis.moving_delay import _power_bound, least_sensitive
@@ -177,15 +231,14 @@ def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
         assert 0.5 * n < _power_bound(H) <= n * (1 + 1e-12)
 
 
-def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_gains_little(moving, slow):
-    # the test matrix written out whole (not the test's Schur parts): X = [M0 U]'[M0 U] - diag(I, 0) plus the
-    # sector form sum_i lambda_i <p_i, V v + H p - p>; the verdict's value is the largest eigenvalue of its
-    # Schur complement on v at the multipliers returned
-    from scipy.optimize import minimize
-
+def _written_out(moving, law):
+    """The test matrix written out whole (not the test's Schur parts): X = [M0 U]'[M0 U] - diag(I, 0) plus the
+    sector form sum_i lambda_i <p_i, V v + H p - p> and the order's; the largest eigenvalue of its Schur
+    complement on v at log-multipliers ``loglam`` and the order's ``mu`` (infinite where X on p is not
+    negative definite)."""
     from ilc_control.analysis.delay import CONTRACTION_TOL
 
-    M0, U, V, H, nd, kq = moving_delay_channel(moving, slow)
+    M0, U, V, H, nd, kq = moving_delay_channel(moving, law)
     n, k = M0.shape[0], V.shape[0]
     group = np.tile(np.arange(nd), k // nd)          # one input: the differences interleave sample by sample
     # the delays' order: p_j(t) = s_j(t) w_j(t) is 0 where s_i(t) = 0 for i < j, so sum_t <p_j(t), w_i(t) -
@@ -209,6 +262,13 @@ def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_g
             return np.inf
         return float(np.linalg.eigvalsh(Xvv - Xpv.T @ np.linalg.solve(Xpp, Xpv))[-1])
 
+    return schur_top, nd
+
+
+def test_the_verdict_is_the_test_matrix_at_its_multipliers_and_a_longer_search_gains_little(moving, slow):
+    from scipy.optimize import minimize
+
+    schur_top, nd = _written_out(moving, slow)
     test = moving_delay_test(moving, slow)
     x, mu = np.log(test.multipliers), test.ordering
     assert schur_top(x, mu) == pytest.approx(test.largest, rel=1e-8)

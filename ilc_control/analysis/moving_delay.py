@@ -23,10 +23,13 @@ then for every sequence ``|M v|^2 - |v|^2`` is at most ``mu |v|^2``, ``mu`` the 
 ``X``'s Schur complement on ``v`` (the largest the form reaches over ``p``, below 0), and ``||M(s)||_2 <=
 sqrt(1 + mu) < 1`` (the S-procedure, the multipliers constant over the trial).
 One norm for every sequence: the learnt profile contracts whatever the delay does within each trial and
-from one trial to the next. The multipliers are searched (one common ``lambda`` on a grid of its log
-refined by Brent's method, then by Nelder-Mead that value with ``mu_o`` and, at a radius, ``Delta``'s);
-the verdict is ``mu`` at the multipliers found, with ``-X`` positive definite, confirmed by Cholesky
-factorisations of both of its Schur parts. No SDP is solved.
+from one trial to the next. The multipliers are searched: one common ``lambda`` on a grid of its log, then
+that value with ``mu_o`` and, at a radius, ``Delta``'s by Kelley's cutting planes in a trust box. ``mu`` is a
+supremum of forms affine in the multipliers, so it is convex in them and the form at its maximiser is a
+plane below it everywhere: each evaluation adds one, and a linear programme over the planes proposes the
+next point (Kelley, J. SIAM 8(4), 1960; the trust box as in bundle methods). The verdict is ``mu`` at the
+multipliers found, with ``-X`` positive definite, confirmed by Cholesky factorisations of both of its Schur
+parts. No SDP is solved.
 
 The sector alone holds patterns no delay gives (``s = (0, 1, 0)``: ``u(t - d_0) - u(t - d_0 - 1) +
 u(t - d_0 - 2)``); the order's term rules them out, and on the case study it took the test from learning
@@ -43,14 +46,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg import eigh, solve_triangular
 from scipy.linalg.lapack import dpotrf
-from scipy.optimize import minimize, minimize_scalar
 
 from .._blas import blas_threads_limited
 from .._validation import as_positive_float
 from ..laws import DirectLaw, IndirectLaw
 from ..laws.phases import phase_loops
+from .cutting_planes import cutting_planes
 from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
 
 __all__ = ["MovingDelayTest", "moving_delay_test"]     # the range design imports least_sensitive, _holds by name
@@ -235,10 +238,31 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
     nm = nd + (1 if kq else 0)                  # the multipliers: one a difference, one for Delta
     Opp, Opv = _ordering(H, V, which, nd)
 
-    def largest(z: Any) -> tuple[float, bool]:
+    def wall(N: np.ndarray, c: np.ndarray, j: int) -> tuple[float, np.ndarray]:
+        # the failed factorisation's leading block: u = [-N11^-1 N1j; 1] has u' N u = the pivot that failed
+        u = np.zeros(k)
+        u[j - 1] = 1.0
+        if j > 1:
+            y = solve_triangular(c[:j - 1, :j - 1], N[:j - 1, j - 1], lower=True, check_finite=False)
+            u[:j - 1] = -solve_triangular(c[:j - 1, :j - 1], y, lower=True, trans="T", check_finite=False)
+        ud = u[:kd]
+        a = [float(ud @ ud - ud @ (H[:kd] @ u))]
+        if kq:
+            a.append(float(u[kd:] @ u[kd:] - u @ (HqHq @ u)))
+        a.append(-float(u @ (Opp @ u)))
+        return float(u @ (N @ u)), np.array(a)
+
+    def largest(z: Any, slope: bool = False) -> Any:
         """The largest eigenvalue of X's Schur complement on ``v`` (the largest growth of ``|M v|^2 - |v|^2``
         over ``p``, per ``|v|^2``: convex in the multipliers), and whether both Cholesky factorisations held;
-        ``z``: the log-multipliers, then the ordering's multiplier over the first difference's."""
+        ``z``: the log-multipliers, then the ordering's multiplier over the first difference's. ``slope``:
+        also a subgradient in the multipliers themselves (the differences' common one, Delta's where there is
+        one, the ordering's): at the top eigenvector ``v`` and the ``p`` that maximises the form there, each
+        multiplier's form, which bounds the value from below everywhere (it is a supremum of such forms);
+        where ``-X`` on ``p`` is not definite, instead ``(h, a)``: a ``u`` with ``h = u' N u <= 0``
+        (``wall``) and the slopes ``a`` of that form, affine in the multipliers, which must be positive
+        wherever the value is finite."""
+
         z = np.asarray(z, dtype=float)
         x = np.exp(z[:nm])
         lam, mu = x[which], (x[nd] if kq else 0.0)
@@ -255,7 +279,7 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
             N -= order * Opp
         c, info = dpotrf(N.T, lower=1, clean=0)        # N is symmetric: its transpose is Fortran-ordered
         if info != 0:
-            return np.inf, False
+            return (np.inf, False, wall(N, c, info)) if slope else (np.inf, False)
         Xpv = Apv.copy()
         Xpv[:kd] += 0.5 * lam[:, None] * V[:kd]
         if order:
@@ -267,12 +291,24 @@ def _test(process: Any, law: Any, tol: float, first: bool = False, r: float = 0.
         Y = solve_triangular(c, Xpv, lower=True, check_finite=False)
         Sv += Y.T @ Y
         Sv = (Sv + Sv.T) / 2
-        top = float(np.linalg.eigvalsh(Sv)[-1])
-        if top >= -tol:
-            return top, False
-        Sv *= -1
-        Sv[diag_v] -= tol
-        return top, dpotrf(Sv.T, lower=1, clean=0)[1] == 0
+        if slope:
+            w, vec = eigh(Sv, subset_by_index=[n - 1, n - 1], check_finite=False)
+            top, v = float(w[0]), vec[:, 0]
+            pv = solve_triangular(c, Y @ v, lower=True, trans="T", check_finite=False)    # N^-1 Xpv v
+            pd = pv[:kd]
+            g = [float(pd @ (V[:kd] @ v + H[:kd] @ pv) - pd @ pd)]
+            if kq:
+                q = Vq @ v + Hq @ pv
+                g.append(float(r2 * (q @ q) - pv[kd:] @ pv[kd:]))
+            g.append(float(pv @ (Opp @ pv) + 2.0 * pv @ (Opv @ v)))
+        else:
+            top = float(np.linalg.eigvalsh(Sv)[-1])
+        ok = False
+        if top < -tol:
+            Sv *= -1
+            Sv[diag_v] -= tol
+            ok = dpotrf(Sv.T, lower=1, clean=0)[1] == 0
+        return (top, ok, np.array(g)) if slope else (top, ok)
 
     z = _search(largest, nm, bool(kq), nd > 1, first)
     top, ok = largest(z)
@@ -296,56 +332,57 @@ def _ordering(H: np.ndarray, V: np.ndarray, which: np.ndarray, nd: int) -> tuple
 
 
 def _search(largest: Any, nm: int, delta: bool, pairs: bool, first: bool) -> np.ndarray:
-    """The log-multipliers and the ordering's multiplier (last) ``largest`` is least at, as far as the search
-    goes. On the case study the best multipliers of the differences are equal to 0.01 in log and each its
-    own moved the value by at most 5e-5 (``benchmarks/RESULTS.md``), so one common value is searched (a
-    grid, then Brent's method on that one variable), then by Nelder-Mead that value with the ordering's
-    (``pairs``: a range of three delays or more) and ``Delta``'s (``delta``: at a radius; far from the
-    differences'). ``first``: stop at the first multipliers that certify (a range search asks only whether
-    the test holds; a gain it rejects is then tried smaller), the simplex search shorter."""
+    """The log-multipliers and the ordering's multiplier (last, over the first difference's) ``largest`` is
+    least at, as far as the search goes. On the case study the best multipliers of the differences are equal
+    to 0.01 in log and each its own moved the value by at most 5e-5 (``benchmarks/RESULTS.md``), so one
+    common value is searched: on a grid of its log first, then with the ordering's (``pairs``: a range of
+    three delays or more) and ``Delta``'s (``delta``: at a radius) by cutting planes (:func:`~ilc_control.analysis.cutting_planes.cutting_planes`):
+    the value is convex in the multipliers, and every evaluation gives a plane below it. ``first``: stop at
+    the first multipliers that certify (a range search asks only whether the test holds; a gain it rejects
+    is then tried smaller), the search shorter."""
     class Found(Exception):
-        """Raised by the objective where ``first`` and the multipliers certify: the search stops there."""
+        """Raised where ``first`` and the multipliers certify: the search stops there."""
 
-    def value(z: Any) -> float:
-        top, ok = largest(z)
+    def z_of(x: np.ndarray) -> np.ndarray:
+        # x: the differences' common multiplier, Delta's, the ordering's
+        z = np.r_[np.full(nm, np.log(x[0])), 0.0]
+        if delta:
+            z[nm - 1] = np.log(x[1])
+        if pairs:
+            z[nm] = x[-1] / x[0]
+        return z
+
+    def value(x: np.ndarray) -> tuple[float, Any]:
+        top, ok, g = largest(z_of(x), slope=True)
         if first and ok:
-            raise Found(z)
-        return min(top, 1e300)                      # finite for the one-variable and simplex searches
+            raise Found(z_of(x))
+        if not np.isfinite(top):                    # the wall: (h, its slopes)
+            return top, (g[0], g[1] if pairs else g[1][:-1])
+        return top, (g if pairs else g[:-1])
 
-    def at(t: float, c: float = 0.0) -> np.ndarray:
-        return np.r_[np.full(nm, t), c]
+    def at(t: float) -> np.ndarray:
+        return np.r_[np.exp(t), [np.exp(t)] if delta else [], [0.0] if pairs else []]
 
     try:
         grid = np.linspace(-8.0, 8.0, 17)
-        values = [value(at(s)) for s in grid]
-        t, top = float(grid[int(np.argmin(values))]), min(values)
-        z = at(t)
-        if top >= 1e300:
+        values = []
+        for t in grid:
+            top, ok = largest(z_of(at(t)))
+            if first and ok:
+                raise Found(z_of(at(t)))
+            values.append(top)
+        t = float(grid[int(np.argmin(values))])
+        if min(values) >= 1e300:
             # no common multiplier makes -X positive definite on the differences: the sector loop alone fails
-            return z
-        line = minimize_scalar(lambda s: value(at(s)), bounds=(t - 1.0, t + 1.0), method="bounded",
-                               options={"xatol": 1e-3})
-        if line.fun < top:
-            z, top = at(float(line.x)), line.fun
-        # the simplex's variables: the differences' common value, Delta's, the ordering's (a step of half
-        # the first's: it is a ratio to the first multiplier)
-        free, steps = [0], [1.0]
-        if delta:
-            free, steps = free + [nm - 1], steps + [1.0]
-        if pairs:
-            free, steps = free + [nm], steps + [0.5]
-        if len(free) > 1:
-            def few(y: Any) -> np.ndarray:
-                w = z.copy()
-                w[:nm - int(delta)] = y[0]
-                w[free[1:]] = y[1:]
-                return w
-            y0 = z[free]
-            found = minimize(lambda y: value(few(y)), y0, method="Nelder-Mead",
-                             options={"maxiter": (10 if first else 15) * len(free), "xatol": 1e-3, "fatol": 1e-7,
-                                      "initial_simplex": np.vstack([y0, y0 + np.diag(steps)])})
-            if found.fun < top:
-                z = few(found.x)
-        return z
+            return z_of(at(t))
+        def reach(x: np.ndarray) -> np.ndarray:
+            # the scale of each variable: its own multiplier, and the differences' for the ordering's
+            return np.r_[x[0], [x[1]] if delta else [], [x[0]] if pairs else []]
+        return z_of(cutting_planes(value, at(t), reach, CUTS_FIRST if first else CUTS))
     except Found as stop:
         return np.asarray(stop.args[0], dtype=float)
+
+
+#: the cutting-plane search's evaluations of the test's value, at most (a range search's ``first`` test, and
+#: the test itself)
+CUTS, CUTS_FIRST = 40, 30
