@@ -6,8 +6,9 @@ Nondifferentiable Optimization, Springer 1985).
 The sector test of :mod:`.moving_delay` needs it: its value, the largest eigenvalue of a Schur complement,
 is a supremum of forms affine in its multipliers, so convex in them but not smooth where that eigenvalue is
 repeated (on the case study the gradient turns sharply there, and a quasi-Newton descent, BFGS with
-backtracking, stalled at 0.0039 on a law a simplex search certified at -0.0115). Each evaluation of such a function gives a plane below it
-everywhere; the planes' maximum is a model the next point minimises, a linear programme of a few variables.
+backtracking, stalled at 0.0039 on a law a simplex search certified at -0.0115). Each evaluation of such a
+function gives a plane below it everywhere; the planes' maximum is a model the next point minimises, a
+linear programme of a few variables.
 """
 
 from __future__ import annotations

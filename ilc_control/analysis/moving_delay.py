@@ -336,7 +336,8 @@ def _search(largest: Any, nm: int, delta: bool, pairs: bool, first: bool) -> np.
     least at, as far as the search goes. On the case study the best multipliers of the differences are equal
     to 0.01 in log and each its own moved the value by at most 5e-5 (``benchmarks/RESULTS.md``), so one
     common value is searched: on a grid of its log first, then with the ordering's (``pairs``: a range of
-    three delays or more) and ``Delta``'s (``delta``: at a radius) by cutting planes (:func:`~ilc_control.analysis.cutting_planes.cutting_planes`):
+    three delays or more) and ``Delta``'s (``delta``: at a radius) by cutting planes
+    (:func:`~ilc_control.analysis.cutting_planes.cutting_planes`):
     the value is convex in the multipliers, and every evaluation gives a plane below it. ``first``: stop at
     the first multipliers that certify (a range search asks only whether the test holds; a gain it rejects
     is then tried smaller), the search shorter."""
