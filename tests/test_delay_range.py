@@ -419,10 +419,10 @@ def test_a_range_no_detuned_loop_is_stable_on_is_refused_naming_the_grid(proc4, 
     # the paper's Case 1 loop undetuned (the grid cut to the scale 1: four loops, one built for each delay of
     # 3..6); one sample off its loop within the trial is unstable, and on the plant of delay 3 the loop built
     # for 4 blows up in its first trial of learning (the guide's RMS 7e17), so no learning can cover the range
-    import ilc_control.design.delay_range as delay_range
+    import ilc_control.design.range_parts as range_parts
 
-    monkeypatch.setattr(delay_range, "SCALES", (1.0,))
-    monkeypatch.setattr(delay_range, "OBSERVER_SCALES", (1.0,))
+    monkeypatch.setattr(range_parts, "SCALES", (1.0,))
+    monkeypatch.setattr(range_parts, "OBSERVER_SCALES", (1.0,))
     case1 = ilc.cases.paper_gains(1, "indirect")
     wide = dataclasses.replace(proc4, tau_range=(3, 6), delay_varies=varies)
     with pytest.warns(ilc.DivergenceWarning):

@@ -10,6 +10,7 @@ import pytest
 import ilc_control as ilc
 import ilc_control.analysis.certificates as certificates
 import ilc_control.design.delay_range as delay_range
+import ilc_control.design.moving_range as moving_range
 from ilc_control.analysis.delay import learning_map
 from ilc_control.analysis.moving_delay import MovingDelayTest, moving_delay_channel, moving_delay_test
 from ilc_control.laws.causal import natural_loop
@@ -139,7 +140,7 @@ def moving_design(moving):
 def test_the_range_design_for_a_moving_delay_is_certified_and_learns(moving, moving_design):
     rd = moving_design
     assert rd.certificate.certified and all(v.trial for v in rd.certificate.delays.values())
-    assert rd.law.filter_pole in delay_range.SAMPLE_POLES and rd.law.tau in moving.delays
+    assert rd.law.filter_pole in moving_range.SAMPLE_POLES and rd.law.tau in moving.delays
     loop = ilc.ILCLoop(moving, rd)
     # a delay drawn anew at every sample of every trial: no trial above trial 0, and the error falls
     for seed in (0, 1):
@@ -151,9 +152,28 @@ def test_the_range_design_for_a_moving_delay_is_certified_and_learns(moving, mov
     assert rms[-1] == pytest.approx(rd.delays[5]["converged_rms"], rel=1e-6)
 
 
+def test_the_moving_design_takes_its_loop_built_for_a_longer_delay_where_the_test_holds(moving, moving_design):
+    # the least sensitive loop of the grid is the one built for the range's shortest delay; the same loop
+    # built for a longer delay tracks better, and the design takes the longest whose sector test holds at the
+    # gain found: the same law built for 3 holds too but leaves more error at every constant delay (the
+    # kernel after 400 trials, against the design's own converged error), and where one built a delay longer
+    # is left, the search's test (stopped at the first multipliers that certify) does not hold for it
+    from ilc_control.analysis.moving_delay import _holds
+
+    law = moving_design.law
+    assert law.tau > moving.delays[0]
+    short = dataclasses.replace(law, tau=moving.delays[0])
+    assert moving_delay_test(moving, short).certified
+    loop = ilc.ILCLoop(moving, short)
+    for d in moving.delays:
+        assert loop.run(400, delay=d, keep="rms").rms[-1] > moving_design.delays[d]["converged_rms"] + 0.5
+    if law.tau < moving.delays[-1]:
+        assert not _holds(moving, dataclasses.replace(law, tau=law.tau + 1)).certified
+
+
 def test_a_moving_delay_no_law_tried_covers_is_infeasible_with_the_tests_value(moving, monkeypatch):
-    monkeypatch.setattr(delay_range, "SAMPLE_GAINS", (0.9,))
-    monkeypatch.setattr(delay_range, "SAMPLE_POLES", (0.9,))
+    monkeypatch.setattr(moving_range, "SAMPLE_GAINS", (0.9,))
+    monkeypatch.setattr(moving_range, "SAMPLE_POLES", (0.9,))
     with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(1 sector tests\); the best test's"):
         ilc.design_over_delays(moving, ilc.cases.paper_gains(1, "indirect"))
 
