@@ -9,7 +9,6 @@ import pytest
 
 import ilc_control as ilc
 import ilc_control.analysis.certificates as certificates
-import ilc_control.design.delay_range as delay_range
 import ilc_control.design.moving_range as moving_range
 from ilc_control.analysis.delay import learning_map
 from ilc_control.analysis.moving_delay import MovingDelayTest, moving_delay_channel, moving_delay_test
