@@ -124,6 +124,15 @@ def test_a_sequence_beyond_the_certified_bound_is_a_contradiction(moving, slow, 
     assert info.value.status == ilc.Status.CONTRADICTION
 
 
+def test_a_bound_by_a_hair_is_printed_below_one(moving, slow, monkeypatch):
+    # a test value of -2e-5 bounds the maps by sqrt(1 - 2e-5) = 0.99999: four digits would print 1.0000, which
+    # reads as no contraction; the certificate prints seven there, four otherwise
+    for largest, printed in ((-2e-5, "0.9999900"), (-0.1, "0.9487")):
+        monkeypatch.setattr(certificates, "moving_delay_test",
+                            lambda proc, law, radius, v=largest: MovingDelayTest(True, v, np.ones(3)))
+        assert f"||M||_2 <= {printed} for every delay sequence" in ilc.certify(moving, slow, radius=0.0).delays[4].how
+
+
 def test_the_test_refuses_what_it_cannot_judge(moving, slow):
     with pytest.raises(TypeError, match="law: expected an IndirectLaw or DirectLaw, got str"):
         moving_delay_test(moving, "Case 1")
