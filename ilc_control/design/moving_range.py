@@ -86,16 +86,37 @@ def design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: fl
                                 f" ({tried} sector tests){failing}", status=Status.INFEASIBLE)
 
 
-def _candidate(process: Any, law: Any, k: float, q: float, r: np.ndarray, trials: int,
-               leads: Any) -> tuple[float, Any]:
+def _maps(process: Any, law: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A loop's set-point maps at the range's delays (stacked) and the inverse of its static gain: what its
+    candidates of :func:`_candidate` share."""
+    return (np.stack([setpoint_map(process, law, d) for d in process.delays]),
+            np.linalg.pinv(_static_gain(process, law)))
+
+
+def _candidate(process: Any, law: Any, maps: tuple[np.ndarray, np.ndarray], k: float, q: float, r: np.ndarray,
+               trials: int, leads: Any) -> tuple[float, Any]:
     """``law`` learning at ``k`` times the inverse of its static gain through the filter pole ``q``, with the
-    lead of the lowest worst-case RMS after ``trials`` trials at the range's constant delays: ``(that RMS,
-    the law)``."""
-    Gs = np.stack([setpoint_map(process, law, d) for d in process.delays])
-    K0 = np.linalg.pinv(_static_gain(process, law))
+    lead of the lowest worst-case RMS after ``trials`` trials at the range's constant delays (``maps``, its
+    :func:`_maps`): ``(that RMS, the law)``."""
+    Gs, K0 = maps
     worst = _worst_rms((q,), K0, Gs, r, trials, [(k, lead) for lead in leads])[0]
     lead = int(np.argmin(worst))
     return float(worst[lead]), _learning(law, k * K0, q, lead)
+
+
+def _bisect(count: int, judge: Any, longest: bool = False) -> list[tuple[int, Any, Any]]:
+    """Bisection over ``count`` candidates whose sector test is taken as monotone along them: for the first that
+    holds (those that hold are the last ones), or with ``longest`` for the last that holds (they are the first
+    ones). Every candidate judged, in the order judged: ``(index, its test, what judge gave with it)``;
+    ``judge(i) = (test, anything)``."""
+    lo, hi, judged = 0, count - 1, []
+    while lo <= hi:
+        i = (lo + hi) // 2
+        test, extra = judge(i)
+        judged.append((i, test, extra))
+        # a test that holds moves the search toward the wanted end, one that fails away from it
+        lo, hi = (i + 1, hi) if bool(test.certified) == longest else (lo, i - 1)
+    return judged
 
 
 def _largest_gain(process: Any, law: Any, r: np.ndarray, trials: int, q: float, leads: Any,
@@ -103,40 +124,37 @@ def _largest_gain(process: Any, law: Any, r: np.ndarray, trials: int, q: float, 
     """On one loop and filter pole, the largest of :data:`SAMPLE_GAINS` whose sector test holds:
     ``((worst RMS, law, gain) or None, tests run, the failing test nearest to holding)``
     (:func:`_candidate`). The test is monotone in the gain on the case study (a slower learning is closer to
-    the filter alone), so the ladder is bisected from its middle."""
-    lo, hi, best, fail, tried = 0, len(SAMPLE_GAINS) - 1, None, None, 0      # SAMPLE_GAINS from the largest down
-    while lo <= hi:
-        i = (lo + hi) // 2
-        worst, cand = _candidate(process, law, SAMPLE_GAINS[i], q, r, trials, leads)
-        tried += 1
-        test = _holds(process, cand)
-        if test.certified:
-            best, hi = (worst, cand, SAMPLE_GAINS[i]), i - 1         # try a larger gain
-        else:
-            lo = i + 1
-            if fail is None or test.largest < fail[0]:
-                fail = (test.largest, cand)
-    return best, tried, fail
+    the filter alone), so the ladder (from the largest gain down) is bisected from its middle."""
+    maps = _maps(process, law)
+
+    def judge(i: int) -> tuple[Any, tuple[float, Any]]:
+        worst, cand = _candidate(process, law, maps, SAMPLE_GAINS[i], q, r, trials, leads)
+        return _holds(process, cand), (worst, cand)
+
+    judged = _bisect(len(SAMPLE_GAINS), judge)
+    held = [(i, extra) for i, test, extra in judged if test.certified]
+    failed = [(test.largest, extra[1]) for _, test, extra in judged if not test.certified]
+    best = None
+    if held:
+        i, (worst, cand) = min(held, key=lambda x: x[0])
+        best = (worst, cand, SAMPLE_GAINS[i])
+    return best, len(judged), min(failed, key=lambda x: x[0]) if failed else None
 
 
 def _longer(process: Any, law: Any, stable: list[Any], k: float, q: float, r: np.ndarray, trials: int,
             leads: Any) -> tuple[list[tuple[float, Any]], int]:
     """The loop ``law`` built for the longer delays of the range (among ``stable``), each learning at gain
     ``k`` and pole ``q`` (:func:`_candidate`): those whose test holds, as ``(worst RMS, law)``, and the tests
-    run. The longest that holds is bisected for, from the delay next to the law's (the module's text)."""
+    run. The longest that holds is bisected for (the module's text)."""
     same = _scaling(law)
     longer = sorted((x for x in stable if x.tau > law.tau and _scaling(x) == same), key=lambda x: x.tau)
-    lo, hi, held, tried = 0, len(longer) - 1, [], 0
-    while lo <= hi:
-        i = (lo + hi) // 2
-        worst, cand = _candidate(process, longer[i], k, q, r, trials, leads)
-        tried += 1
-        if _holds(process, cand).certified:
-            held.append((worst, cand))
-            lo = i + 1
-        else:
-            hi = i - 1
-    return held, tried
+
+    def judge(i: int) -> tuple[Any, tuple[float, Any]]:
+        worst, cand = _candidate(process, longer[i], _maps(process, longer[i]), k, q, r, trials, leads)
+        return _holds(process, cand), (worst, cand)
+
+    judged = _bisect(len(longer), judge, longest=True)
+    return [extra for _, test, extra in judged if test.certified], len(judged)
 
 
 def _scaling(law: Any) -> bytes:
