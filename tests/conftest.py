@@ -87,14 +87,24 @@ LAB_SECONDS = {"01": 8, "02": 17, "03": 11, "04": 15, "05": 60, "06": 34, "07": 
 
 
 class _Labs:
-    """The labs, executed once for the whole suite (each in its own kernel).
+    """The labs, executed once for the whole suite (each in its own kernel), whichever of pytest-xdist's
+    workers runs them.
 
-    :meth:`start` runs them one after the other in the background while the rest of the suite runs
-    (the tests that need them run last, :func:`pytest_collection_modifyitems`); the first call that
-    needs one moves the labs not yet started onto two kernels at a time. The longest start first.
+    Every worker collects every test, so each would start the labs: measured on the 2-core machine, both
+    workers ran all eight (about 190 s of kernel time twice). A lab is therefore claimed by an exclusive
+    file in the folder the workers share (pytest's base folder's parent under xdist) and executed by the
+    worker that claimed it; the other reads the executed copy that worker writes there.
+
+    :meth:`start` claims and runs them one after the other in the background while the rest of the suite
+    runs (the tests that need them run last, :func:`pytest_collection_modifyitems`); a test needing a lab
+    no worker has claimed runs it at once beside the background one (two kernels). The longest start
+    first.
     """
 
-    def __init__(self, tmp_path_factory):
+    #: a lab claimed by a worker that never writes it (killed) fails the tests waiting after this long
+    WAIT = 1200
+
+    def __init__(self, tmp_path_factory, shared):
         # the kernels use their inline backend, as in Jupyter: the suite's MPLBACKEND=Agg is not theirs
         self.env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
         # one BLAS thread in each kernel as in the workers (pytest_configure): read when numpy loads, which
@@ -104,11 +114,24 @@ class _Labs:
         # once: FileExistsError on popen-gw0): made here, in the main thread, and the labs' folders in it
         # by tempfile, which is
         self.base = tmp_path_factory.getbasetemp()
-        self.futures: dict = {}
-        self.pools: list = []
+        self.shared = shared / "labs"
+        self.shared.mkdir(parents=True, exist_ok=True)
+        self.pool = None
+        self.closing = False
+
+    def _file(self, path, kind):
+        return self.shared / f"{path.stem}.{kind}"
+
+    def _claim(self, path):
+        try:
+            os.close(os.open(self._file(path, "claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            return True
+        except FileExistsError:
+            return False
 
     def _execute(self, path):
         import time
+        import traceback
 
         import nbformat
         from nbclient import NotebookClient
@@ -118,34 +141,58 @@ class _Labs:
         work = tempfile.mkdtemp(prefix=f"{path.stem}-", dir=self.base)
         nb = nbformat.read(path, as_version=4)
         t0 = time.perf_counter()
-        NotebookClient(nb, timeout=180, kernel_name="python3", resources={"metadata": {"path": str(work)}},
-                       extra_arguments=["--HistoryManager.enabled=False"]).execute(env=self.env)
-        return nb, time.perf_counter() - t0
+        try:
+            NotebookClient(nb, timeout=180, kernel_name="python3", resources={"metadata": {"path": str(work)}},
+                           extra_arguments=["--HistoryManager.enabled=False"]).execute(env=self.env)
+        except BaseException:
+            # the workers waiting for it fail with this, not a timeout
+            self._file(path, "error").write_text(traceback.format_exc())
+            raise
+        seconds = time.perf_counter() - t0
+        # written whole, then renamed: a reader never sees half a notebook
+        tmp = self._file(path, "part")
+        nbformat.write(nb, tmp)
+        tmp.rename(self._file(path, "ipynb"))
+        self._file(path, "seconds").write_text(repr(seconds))
 
-    def _submit(self, workers, paths):
-        from concurrent.futures import ThreadPoolExecutor
-
-        pool = ThreadPoolExecutor(workers)
-        self.pools.append(pool)
-        for p in sorted(paths, key=lambda q: -LAB_SECONDS.get(q.stem[:2], 60)):
-            self.futures[p] = pool.submit(self._execute, p)
+    def _background(self):
+        for p in sorted(NOTEBOOKS, key=lambda q: -LAB_SECONDS.get(q.stem[:2], 60)):
+            if self.closing:
+                return
+            if self._claim(p):
+                try:
+                    self._execute(p)
+                except BaseException:
+                    pass            # said in the error file, to the test that reads the lab
 
     def start(self):
-        if not self.futures:
-            self._submit(1, NOTEBOOKS)
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self.pool is None:
+            self.pool = ThreadPoolExecutor(1)
+            self.pool.submit(self._background)
 
     def __call__(self, path):
-        if not self.futures:
-            self._submit(2, NOTEBOOKS)
-        elif len(self.pools) == 1:
-            waiting = [p for p, f in self.futures.items() if f.cancel()]
-            if waiting:
-                self._submit(2, waiting)
-        return self.futures[path].result()
+        import time
+
+        import nbformat
+
+        if self._claim(path):
+            self._execute(path)
+        t0 = time.monotonic()
+        while not self._file(path, "seconds").exists():
+            if self._file(path, "error").exists():
+                raise RuntimeError(f"lab {path.name} failed:\n{self._file(path, 'error').read_text()}")
+            if time.monotonic() - t0 > self.WAIT:
+                raise TimeoutError(f"lab {path.name}: claimed, not written in {self.WAIT} s")
+            time.sleep(0.2)
+        return (nbformat.read(self._file(path, "ipynb"), as_version=4),
+                float(self._file(path, "seconds").read_text()))
 
     def close(self):
-        for pool in self.pools:
-            pool.shutdown(cancel_futures=True)
+        if self.pool is not None:
+            self.closing = True     # the lab running is finished (another worker may be waiting for it)
+            self.pool.shutdown()
 
 
 @pytest.fixture(scope="session")
@@ -154,7 +201,9 @@ def executed_notebook(tmp_path_factory):
 
     The lab tests check what it shows; the documentation site renders the same executed copy.
     """
-    labs = _Labs(tmp_path_factory)
+    # one folder for every worker (pytest-xdist's documented recipe for data shared by the workers)
+    base = tmp_path_factory.getbasetemp()
+    labs = _Labs(tmp_path_factory, base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base)
     yield labs
     labs.close()
 

@@ -16,6 +16,9 @@ from conftest import NOTEBOOKS
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# one worker for the module: each worker would build the site (its fixture) for the tests it gets
+pytestmark = pytest.mark.xdist_group("docs_site")
+
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory, executed_notebook):

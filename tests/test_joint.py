@@ -11,6 +11,9 @@ import pytest
 import ilc_control as ilc
 from ilc_control.design.joint import Affine, _groups
 
+# one worker for the module: its joint design (about 30 s) is a module fixture, which each worker would compute
+pytestmark = pytest.mark.xdist_group("joint")
+
 
 @pytest.fixture(scope="module")
 def proc():
