@@ -14,6 +14,9 @@ import pytest
 import ilc_control as ilc
 from ilc_control.analysis.delay import setpoint_map
 
+# one worker for the module: its certificate (a module fixture) would be computed by each
+pytestmark = pytest.mark.xdist_group("per_delay_certificate")
+
 
 @pytest.fixture(scope="module")
 def cert(trial_wide, trial_law):

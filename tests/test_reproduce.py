@@ -10,6 +10,9 @@ import ilc_control as ilc
 from ilc_control.paper import claims
 from ilc_control.__main__ import main
 
+# one worker for the two modules of the quick reproduction: it is a session fixture, which each worker would run
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 SIM_KEYS = {"case", "law", "gains", "tau", "uncertainty", "kappa", "disturbance", "model", "realisations",
             "rms_mean", "rms_min", "rms_max", "trials_to", "final_rms_mean", "final_rms_max", "bounded"}
 

@@ -32,6 +32,9 @@ import pytest
 
 REFERENCE = Path(__file__).parent / "data" / "reproduce_quick_trials10.json"
 
+# one worker for the two modules of the quick reproduction: it is a session fixture, which each worker would run
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 
 #: the designs whose minimum is approached, not attained (their ``warnings`` say so; ERRATA A9)
 APPROACHED = ("case3/direct",)
