@@ -230,6 +230,45 @@ def test_the_searchs_blocks_of_rows_skip_only_the_maps_zeros(designs):
     assert 0.5 < work < (ROW_BLOCKS + 1) / (2 * ROW_BLOCKS) + 0.05
 
 
+@pytest.mark.parametrize("inside", [False, True], ids=["worst_at_an_end", "worst_inside"])
+def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(proc4, monkeypatch, inside):
+    # the search bounds each loop by the range's ends and computes a loop at every delay only when its
+    # bound could put a candidate next: the order it yields must be the whole grid's, every candidate at
+    # every delay, sorted stably (what the search did before). "worst_inside": the middle delays' maps made
+    # ten times quieter (the learning there slow, its error after 30 trials the largest), so that the ends
+    # bound loosely and the loops are read at every delay as the order needs them
+    from ilc_control.analysis import delay as delay_maps
+    from ilc_control.design import delay_range
+    from ilc_control.design.range_parts import _stable_loops, _static_gain
+    from ilc_control.design.range_rank import _worst_rms
+
+    proc = dataclasses.replace(proc4, tau_range=(3, 6))
+    base = ilc.cases.paper_gains(1, "indirect").with_tau(4)
+    if inside:
+        monkeypatch.setattr(delay_range, "setpoint_map", lambda pr, law, d: (1.0 if d in (3, 6) else 0.1)
+                            * delay_maps.setpoint_map(pr, law, d))
+    loops = _stable_loops(proc, base)[:6]
+    cands = [(0.3, 0), (0.9, 2), (0.6, 1), (0.6, 4)]
+    r = np.asarray(proc.reference, dtype=float).ravel()
+    whole = []
+    for i, law in enumerate(loops):
+        Gs = np.stack([delay_range.setpoint_map(proc, law, d) for d in proc.delays])
+        K0 = np.linalg.pinv(_static_gain(proc, law))
+        worst = _worst_rms(delay_range.FILTER_POLES, K0, Gs, r, 30, cands)
+        whole += [(float(w), (i, k * K0[0, 0], q, lead)) for q, w_q in zip(delay_range.FILTER_POLES, worst)
+                  for w, (k, lead) in zip(w_q, cands)]
+    whole.sort(key=lambda x: x[0])
+    stacks = []
+    monkeypatch.setattr(delay_range, "_worst_rms", lambda *a: stacks.append(a[2].shape[0]) or _worst_rms(*a))
+    order = delay_range._in_rank_order(proc, loops, cands, r, 30)
+    first = next(order)
+    # measured on the case study: every candidate's worst delay is an end, so the first candidate is known
+    # once one loop is read at every delay; with the middle delays the worst, every loop must be
+    assert stacks.count(4) == (len(loops) if inside else 1)
+    got = [first] + list(order)
+    assert [(loops.index(law), K[0, 0], q, lead) for law, K, q, lead in got] == [c for _, c in whole]
+
+
 def test_the_searchs_compiled_update_is_the_recursion_in_lifted_matrices_for_two_outputs():
     # two outputs, a full gain K0 that mixes them, three delays' maps: every column's worst RMS against the
     # recursion written with the lifted matrices (the filter as Q = F^T F with F from lfilter's impulse

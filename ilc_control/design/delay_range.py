@@ -29,6 +29,7 @@ it returns with the lifted small-gain test along the trial (:mod:`ilc_control.an
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import itertools
 import time
 from collections.abc import Iterable
@@ -123,17 +124,70 @@ def _design_over_delays(process: Any, inner: Any, trials: int) -> RangeDesign:
     level = 0.01 * float(np.max(np.abs(r)))
     if process.delay_varies == "sample" and len(delays) > 1:
         return design_moving(process, base, trials, r, level, t0)
-    # (worst RMS, the law's parts): a law is built only for the candidates the certification reaches
-    ranked: list[tuple[float, tuple[Any, np.ndarray, float, int]]] = []
-    for trial_law in _stable_loops(process, base):
-        Gs = np.stack([setpoint_map(process, trial_law, d) for d in delays])
-        K0 = np.linalg.pinv(_static_gain(process, trial_law))
-        cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
-        worst = _worst_rms(FILTER_POLES, K0, Gs, r, trials, cands)
-        for q, w_q in zip(FILTER_POLES, worst):
-            ranked += [(float(w), (trial_law, k * K0, q, lead)) for w, (k, lead) in zip(w_q, cands)]
-    ranked.sort(key=lambda x: x[0])          # stable: equal RMS keep the grid's order
-    return _first_certified(process, (_learning(*parts) for _, parts in ranked), len(ranked), r, trials, level, t0)
+    loops = _stable_loops(process, base)
+    cands = list(itertools.product(GAINS, range(delays[-1] - delays[0] + 2)))
+    # a law is built only for the candidates the certification reaches
+    ranked = (_learning(*parts) for parts in _in_rank_order(process, loops, cands, r, trials))
+    return _first_certified(process, ranked, len(loops) * len(FILTER_POLES) * len(cands), r, trials, level, t0)
+
+
+#: a bound from some of the delays is trusted to this fraction: the same RMS computed in another stack of
+#: maps sums its products in another order
+BOUND_ROUNDING = 1e-6
+
+
+def _in_rank_order(process: Any, loops: list[Any], cands: list[tuple[float, int]], r: np.ndarray,
+                   trials: int) -> Iterable[tuple[Any, np.ndarray, float, int]]:
+    """Every candidate ``(loop, K, q, lead)`` of every loop, in the order of its worst RMS over the range after
+    ``trials`` trials (equal RMS in the grid's order), each worst RMS computed at every delay, but only as far
+    as the certification reads the order.
+
+    The worst over the delays is at least the worst over some of them. Every loop is bounded by the
+    range's longest delay first (1 of its 4-5 maps), then by its shortest; a loop is computed at every
+    delay (the value that ranks, as the whole grid was ranked before) only when its bound could still put
+    one of its candidates before the next in line. On the case study the worst RMS of every candidate
+    was at an end, so the two ends' bound is the value, and of 29-49 loops one is computed at every delay
+    (measured: benchmarks/RESULTS.md).
+    """
+    delays = process.delays
+    stages = [[delays[-1]], [delays[0]], list(delays)] if len(delays) > 1 else [list(delays)]
+    per = len(FILTER_POLES) * len(cands)
+    maps: list[dict[int, np.ndarray]] = [{} for _ in loops]
+    gains = [np.linalg.pinv(_static_gain(process, law)) for law in loops]
+
+    def stage(i: int, k: int) -> np.ndarray:
+        for d in stages[k]:
+            if d not in maps[i]:
+                maps[i][d] = setpoint_map(process, loops[i], d)
+        return _worst_rms(FILTER_POLES, gains[i], np.stack([maps[i][d] for d in stages[k]]), r, trials, cands)
+
+    # the loops not yet computed at every delay, by their bound's smallest (then the grid's order), with
+    # their bound and next stage; the candidates computed at every delay in a heap, by (RMS, the grid's
+    # index: ties as the stable sort of the whole grid broke them)
+    waiting: list[tuple[float, int, int]] = []
+    heap: list[tuple[float, int]] = []
+    bounds: list[np.ndarray] = []
+
+    def computed(i: int, k: int, value: np.ndarray) -> None:
+        if k + 1 < len(stages):
+            bounds[i] = value if k == 0 else np.maximum(bounds[i], value)
+            heapq.heappush(waiting, (float(np.min(bounds[i])), i, k + 1))
+        else:
+            for n, w in enumerate(value.ravel()):
+                heapq.heappush(heap, (float(w), i * per + n))
+
+    for i in range(len(loops)):
+        bounds.append(np.empty(0))
+        computed(i, 0, stage(i, 0))
+    while waiting or heap:
+        if waiting and (not heap or not heap[0][0] < waiting[0][0] * (1 - BOUND_ROUNDING)):
+            _, i, k = heapq.heappop(waiting)
+            computed(i, k, stage(i, k))
+            continue
+        _, n = heapq.heappop(heap)
+        i, (a, c) = n // per, divmod(n % per, len(cands))
+        gain, lead = cands[c]
+        yield loops[i], gain * gains[i], FILTER_POLES[a], lead
 
 
 def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.ndarray, trials: int, level: float,
@@ -147,16 +201,16 @@ def _first_certified(process: Any, ranked: Iterable[Any], judged: int, r: np.nda
         searched += 1
         lifted = _lifted(process, law)
         maps, radii = lifted[3], lifted[4]
-        measure, label, judged = radii, "radii", max(radii.values()) >= 1
-        if switching and not judged:
+        measure, label, fails = radii, "radii", max(radii.values()) >= 1
+        if switching and not fails:
             norms = {d: float(np.linalg.norm(M, 2)) for d, M in maps.items()}
             if max(norms.values()) >= 1:
                 # one norm does not contract at every delay, but certify also tries each delay's Lyapunov
                 # function as a common one and a switched one: a few such candidates go to it (each a
                 # certificate that may fail), the rest are judged by the norm
                 measure, label, beyond = norms, "norms", beyond + 1
-                judged = beyond > PAST_ONE_NORM
-        if judged:
+                fails = beyond > PAST_ONE_NORM
+        if fails:
             if best_fail is None or max(measure.values()) < max(best_fail[1].values()):
                 best_fail = (law, measure, label)
             continue
