@@ -8,6 +8,7 @@ run forwards and backwards, the lead by hand; nothing shared with the kernels or
 """
 
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -320,6 +321,25 @@ def test_the_trial_search_keeps_a_law_certify_certifies_past_one_norm(proc4, mon
     seq = np.random.default_rng(3).integers(3, 7, size=60)
     rms = ilc.ILCLoop(wide, rd).run(60, delay=seq, keep="rms").rms
     assert np.all(np.isfinite(rms)) and rms[-1] < 0.1 * rms[0] and 1.0 < max(rms[1:]) / rms[0] < 1.2
+
+
+def test_a_grid_certify_refuses_whole_is_refused_with_the_count_judged(proc4, monkeypatch):
+    # every candidate whose maps contract goes to certify; where certify refuses them all, the refusal says
+    # how many the grid judged: 1 feedback x 1 observer scale x the 4 design delays, 1 pole, 1 gain, 5 leads
+    import ilc_control.design.delay_range as dr
+    from ilc_control.design import range_parts
+
+    monkeypatch.setattr(range_parts, "SCALES", (0.3,))
+    monkeypatch.setattr(range_parts, "OBSERVER_SCALES", (0.5,))
+    monkeypatch.setattr(dr, "GAINS", (0.3,))
+    monkeypatch.setattr(dr, "FILTER_POLES", (0.5,))
+    seen = []
+    # the search reads only the verdict
+    monkeypatch.setattr(dr, "certify", lambda process, law, radius: seen.append(law) or SimpleNamespace(certified=False))
+    wide = dataclasses.replace(proc4, tau_range=(3, 6))
+    with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(20 judged\)"):
+        dr.design_over_delays(wide, ilc.cases.paper_gains(1, "indirect"))
+    assert len(seen) == 20
 
 
 def test_the_paper_law_fails_where_the_range_design_holds(designs):
