@@ -263,8 +263,8 @@ def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(p
     monkeypatch.setattr(delay_range, "_worst_rms", lambda *a: stacks.append(a[2].shape[0]) or _worst_rms(*a))
     order = delay_range._in_rank_order(proc, loops, cands, r, 30)
     first = next(order)
-    # measured on the case study: every candidate's worst delay is an end, so the first candidate is known
-    # once one loop is read at every delay; with the middle delays the worst, every loop must be
+    # measured: on these loops every candidate's worst delay is an end, so the first candidate is known once
+    # one loop is read at every delay; with the middle delays the worst, every loop must be
     assert stacks.count(4) == (len(loops) if inside else 1)
     got = [first] + list(order)
     assert [(loops.index(law), K[0, 0], q, lead) for law, K, q, lead in got] == [c for _, c in whole]

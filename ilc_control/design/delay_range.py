@@ -145,9 +145,9 @@ def _in_rank_order(process: Any, loops: list[Any], cands: list[tuple[float, int]
     The worst over the delays is at least the worst over some of them. Every loop is bounded by the
     range's longest delay first (1 of its 4-5 maps), then by its shortest; a loop is computed at every
     delay (the value that ranks, as the whole grid was ranked before) only when its bound could still put
-    one of its candidates before the next in line. On the case study the worst RMS of every candidate
-    was at an end, so the two ends' bound is the value, and of 29-49 loops one is computed at every delay
-    (measured: benchmarks/RESULTS.md).
+    one of its candidates before the next in line. On the case study the worst RMS of all but at most one
+    candidate of each grid was at an end, so the two ends' bound is the value, and of 29-49 loops one is
+    computed at every delay (measured: benchmarks/RESULTS.md).
     """
     delays = process.delays
     stages = [[delays[-1]], [delays[0]], list(delays)] if len(delays) > 1 else [list(delays)]
