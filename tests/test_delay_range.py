@@ -335,7 +335,8 @@ def test_a_grid_certify_refuses_whole_is_refused_with_the_count_judged(proc4, mo
     monkeypatch.setattr(dr, "FILTER_POLES", (0.5,))
     seen = []
     # the search reads only the verdict
-    monkeypatch.setattr(dr, "certify", lambda process, law, radius: seen.append(law) or SimpleNamespace(certified=False))
+    monkeypatch.setattr(dr, "certify",
+                        lambda process, law, radius: seen.append(law) or SimpleNamespace(certified=False))
     wide = dataclasses.replace(proc4, tau_range=(3, 6))
     with pytest.raises(ilc.InfeasibleDesignError, match=r"3\.\.6 \(20 judged\)"):
         dr.design_over_delays(wide, ilc.cases.paper_gains(1, "indirect"))
