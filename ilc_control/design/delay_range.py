@@ -16,9 +16,10 @@ learning filter ``Q`` and a learning lead. Here:
 * every candidate of a small grid judged by the exact finite-trial map of each delay
   (:func:`~ilc_control.analysis.delay.learning_map`): for a delay constant over the trials
   ``rho < 1``, for one that changes from trial to trial ``||.||_2 < 1``; among those, the one of the
-  lowest worst-case RMS after ``trials`` trials (the lifted recursion from rest), then certified by
-  :func:`~ilc_control.analysis.certificates.certify` (the robust-stability LMI within the trial at
-  every delay, the lifted map along it).
+  lowest worst-case RMS after ``trials`` trials (the lifted recursion from rest; the grid read in that
+  order only as far as needed, each loop first bounded by the range's ends: :func:`_in_rank_order`),
+  then certified by :func:`~ilc_control.analysis.certificates.certify` (the robust-stability LMI within
+  the trial at every delay, the lifted map along it).
 
 This is a search over a few structured parameters, each candidate checked exactly; it is not an
 LMI synthesis over the delay vertices (the output-feedback problem with a common Lyapunov function is
