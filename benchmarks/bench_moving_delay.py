@@ -60,12 +60,11 @@ def main():
                 final.append(100 * rms[30] / rms[0])
                 peak.append(np.max(rms[1:]) / rms[0])
             conv = ", ".join(f"{d}: {row['converged_rms']:.1f}" for d, row in rd.delays.items())
-            bound = f"{test.bound:.4f}" if round(test.bound, 4) < 1 else f"{test.bound:.7f}"   # a bound by a hair
             print(f"  {name:18}: design {t_d:6.2f} s ({t_d / ref:5.1f}x the design at one delay,"
                   f" {t_d / t_ct:7.0f}x python-control), {rd.searched} sector tests; delay {law.tau}, pole"
                   f" {law.filter_pole}, lead {law.error_lead}; certified {cert.certified}")
             print(f"  {'':18}  certify {t_c:5.2f} s ({t_c / t_one:4.1f}x one certify), the test alone {t_t:5.2f} s,"
-                  f" ||M||_2 <= {bound} for every sequence")
+                  f" ||M||_2 <= {test.bound_text} for every sequence")
             print(f"  {'':18}  {args.draws} runs, a new d(t) every trial: RMS after 30 trials"
                   f" {min(final):.1f} / {np.median(final):.1f} / {max(final):.1f} % of trial 0's, largest of"
                   f" trials 1..30 {max(peak):.3f} x trial 0; converged RMS at each constant delay {conv}"

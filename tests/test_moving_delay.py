@@ -131,6 +131,8 @@ def test_a_bound_by_a_hair_is_printed_below_one(moving, slow, monkeypatch):
         monkeypatch.setattr(certificates, "moving_delay_test",
                             lambda proc, law, radius, v=largest: MovingDelayTest(True, v, np.ones(3)))
         assert f"||M||_2 <= {printed} for every delay sequence" in ilc.certify(moving, slow, radius=0.0).delays[4].how
+        assert MovingDelayTest(True, largest, np.ones(3)).bound_text == printed
+    assert MovingDelayTest(False, 0.3, np.ones(3)).bound_text == "none"
 
 
 def test_the_test_refuses_what_it_cannot_judge(moving, slow):

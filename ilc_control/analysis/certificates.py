@@ -340,10 +340,8 @@ def _along_moving(process: Any, law: Any, r: float, seed: int,
                                f" every delay sequence of the range, but a sequence drawn has norm {norm:.6f}:"
                                " the certificate is wrong", status=Status.CONTRADICTION)
     within = f" and every Delta(t) of radius {r:g}" if r > 0 else ""
-    # four digits, more where they would round a bound below 1 up to 1.0000 (a certificate by a hair)
-    bound = f"{test.bound:.4f}" if round(test.bound, 4) < 1 else f"{test.bound:.7f}"
     return True, None, "", (how + f"; along the trial the sector test on the register's consecutive differences:"
-                            f" ||M||_2 <= {bound} for every delay sequence{within}")
+                            f" ||M||_2 <= {test.bound_text} for every delay sequence{within}")
 
 
 #: the per-sample delay sequences drawn to judge the learning under a delay moving within the trial

@@ -75,6 +75,13 @@ class MovingDelayTest:
     def bound(self) -> float | None:
         return float(np.sqrt(1.0 + self.largest)) if self.certified else None
 
+    @property
+    def bound_text(self) -> str:
+        """``bound`` to four digits, or seven where four would round a bound below 1 up to 1.0000 (a
+        certificate by a hair); "none" where the test fails."""
+        b = self.bound
+        return "none" if b is None else f"{b:.4f}" if round(b, 4) < 1 else f"{b:.7f}"
+
 
 def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:

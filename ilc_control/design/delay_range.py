@@ -167,7 +167,7 @@ def _in_rank_order(process: Any, loops: list[Any], cands: list[tuple[float, int]
     # index: ties as the stable sort of the whole grid broke them)
     waiting: list[tuple[float, int, int]] = []
     heap: list[tuple[float, int]] = []
-    bounds: list[np.ndarray] = []
+    bounds: dict[int, np.ndarray] = {}
 
     def computed(i: int, k: int, value: np.ndarray) -> None:
         if k + 1 < len(stages):
@@ -178,7 +178,6 @@ def _in_rank_order(process: Any, loops: list[Any], cands: list[tuple[float, int]
                 heapq.heappush(heap, (float(w), i * per + n))
 
     for i in range(len(loops)):
-        bounds.append(np.empty(0))
         computed(i, 0, stage(i, 0))
     while waiting or heap:
         if waiting and (not heap or not heap[0][0] < waiting[0][0] * (1 - BOUND_ROUNDING)):
