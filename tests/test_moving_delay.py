@@ -243,22 +243,28 @@ def test_the_cutting_planes_find_the_least_of_a_convex_function_with_kinks(wall,
 
 
 def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
-    # the pruned ranking against every loop's norm computed by numpy's SVD and sorted (ties by order)
-    from ilc_control.analysis.moving_delay import _power_bound, least_sensitive
+    # the pruned ranking against every loop's norm computed by numpy's SVD and sorted (ties by order); the
+    # window's bound against the block of the whole channel it claims to be, and below its norm
+    from ilc_control.design.moving_range import SAMPLE_WINDOW, _window_bound, least_sensitive
 
     base = ilc.cases.paper_gains(1, "indirect")
     laws = [dataclasses.replace(base, K1=a * base.K1, K2=a * base.K2, L=b * base.L, tau=t)
             for a in (1.0, 0.3, 0.1) for b in (1.0, 0.5) for t in (3, 4)]
     laws = [law for law in laws if all(np.max(np.abs(np.linalg.eigvals(
         natural_loop(moving, law.controller(moving), delay=d).A))) < 1 for d in moving.delays)]
-    norms = [np.linalg.norm(moving_delay_channel(moving, law)[3], 2) for law in laws]
+    Hs = [moving_delay_channel(moving, law)[3] for law in laws]
+    norms = [np.linalg.norm(H, 2) for H in Hs]
     full = [laws[i] for i in sorted(range(len(laws)), key=lambda i: (norms[i], i))]
     assert len(laws) >= 4
     for count in (1, 3, len(laws)):
         assert [id(x) for x in least_sensitive(moving, laws, count)] == [id(x) for x in full[:count]]
-    for law, n in zip(laws, norms):
-        H = moving_delay_channel(moving, law)[3]
-        assert 0.5 * n < _power_bound(H) <= n * (1 + 1e-12)
+    b = 3 * moving.B.shape[1]                                 # three differences over 3..6
+    for law, H, n in zip(laws, Hs, norms):
+        # a window of samples inside the trial (the first of them after the controller's blind samples)
+        first = law.tau + 20
+        block = H[first * b:(first + SAMPLE_WINDOW) * b, first * b:(first + SAMPLE_WINDOW) * b]
+        assert _window_bound(moving, law) == pytest.approx(np.linalg.norm(block, 2), rel=1e-12)
+        assert 0.5 * n < _window_bound(moving, law) <= n * (1 + 1e-12)
 
 
 def _written_out(moving, law):

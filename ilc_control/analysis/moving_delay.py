@@ -56,7 +56,7 @@ from ..laws.phases import phase_loops
 from .cutting_planes import cutting_planes
 from .delay import CONTRACTION_TOL, filter_matrix, update_matrix
 
-__all__ = ["MovingDelayTest", "moving_delay_test"]     # the range design imports least_sensitive, _holds by name
+__all__ = ["MovingDelayTest", "moving_delay_test"]     # the range design imports moving_delay_channel, _holds by name
 
 
 @dataclass(frozen=True)
@@ -157,36 +157,6 @@ def moving_delay_channel(process: Any, law: Any, uncertain: bool = False,
     G0, Gp, V, H = Y[:, :T * nv], Y[:, T * nv:], Out[:, :T * nv], Out[:, T * nv:]
     Lam, Q = update_matrix(law, T, p), filter_matrix(law, T, p)
     return Q - Q @ Lam @ G0, -Q @ Lam @ Gp, V, H, nd, S * nq
-
-
-def least_sensitive(process: Any, laws: list[Any], count: int) -> list[Any]:
-    """The ``count`` laws of ``laws`` whose channel of the register's differences has the smallest gain
-    ``||H||_2`` (:func:`moving_delay_channel`; learning-free), the smallest first, equal gains in the given
-    order. A law's norm (a singular value decomposition, most of the cost) is computed only while a lower
-    bound of it can still place it among them: ``|H x| / |x|`` after a few power steps, which no rounding
-    beyond the last digit puts above the norm; the result is the full ranking's."""
-    Hs = [moving_delay_channel(process, law)[3] for law in laws]
-    low = [_power_bound(H) for H in Hs]
-    exact: dict[int, float] = {}
-    for i in sorted(range(len(laws)), key=lambda j: low[j]):
-        if len(exact) >= count and low[i] > sorted(exact.values())[count - 1]:
-            break                                # this and every later law exceed the count-th norm
-        exact[i] = float(np.linalg.norm(Hs[i], 2))
-    return [laws[i] for i in sorted(exact, key=lambda j: (exact[j], j))[:count]]
-
-
-def _power_bound(H: np.ndarray, steps: int = 8) -> float:
-    """A lower bound of ``||H||_2``: ``|H x| / |x|`` after ``steps`` power steps on ``H' H`` from the largest
-    column (any ``x`` gives one; the steps make it close)."""
-    x = H[:, int(np.argmax(np.sum(H * H, axis=0)))].copy() if H.size else np.zeros(0)
-    x = H.T @ x
-    for _ in range(steps):
-        nx = np.linalg.norm(x)
-        if nx == 0:
-            return 0.0
-        x = H.T @ (H @ (x / nx))
-    nx = np.linalg.norm(x)
-    return float(np.linalg.norm(H @ x) / nx) if nx else 0.0
 
 
 def moving_delay_test(process: Any, law: Any, radius: float = 0.0, tol: float = CONTRACTION_TOL) -> MovingDelayTest:

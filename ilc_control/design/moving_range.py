@@ -8,7 +8,8 @@ the test is most sensitive to rather than by the RMS alone:
 
 * the detuned loops of :func:`~ilc_control.design.delay_range.design_over_delays`' grid that are stable at
   every delay, the least sensitive to the delay's moves first: by the gain ``||H||_2`` of their channel of the
-  register's consecutive differences (learning-free), at most :data:`SAMPLE_LOOPS` of them;
+  register's consecutive differences (learning-free; :func:`least_sensitive` builds the channel over the whole
+  trial only for the loops a window of it cannot rule out), at most :data:`SAMPLE_LOOPS` of them;
 * on each, the filter poles of :data:`SAMPLE_POLES` from the fastest, and for each the largest of the gains
   :data:`SAMPLE_GAINS` whose test holds (:func:`_largest_gain`), each gain with the lead of the lowest
   worst-case RMS after ``trials`` trials at the range's constant delays (the lifted recursion of
@@ -36,13 +37,14 @@ import numpy as np
 
 from ..analysis.certificates import certify
 from ..analysis.delay import setpoint_map
-from ..analysis.moving_delay import _holds, least_sensitive
+from ..analysis.moving_delay import _holds, moving_delay_channel
 from ..exceptions import InfeasibleDesignError, Status
 from ..laws import DirectLaw
+from ..laws.phases import phase_loops
 from .range_parts import RangeDesign, _learning, _lifted, _result, _stable_loops, _static_gain
 from .range_rank import _worst_rms
 
-__all__ = ["SAMPLE_POLES", "SAMPLE_GAINS", "SAMPLE_LOOPS"]
+__all__ = ["SAMPLE_POLES", "SAMPLE_GAINS", "SAMPLE_LOOPS", "SAMPLE_WINDOW"]
 
 #: the learning filter's poles tried for a moving delay (the test hardly depends on them, the RMS does)
 SAMPLE_POLES = (0.3, 0.5, 0.7, 0.9)
@@ -50,6 +52,12 @@ SAMPLE_POLES = (0.3, 0.5, 0.7, 0.9)
 SAMPLE_GAINS = (0.3, 0.2, 0.15, 0.1, 0.075, 0.05, 0.035, 0.025)
 #: the loops tried, the smallest channel gains first
 SAMPLE_LOOPS = 1
+#: the samples of the window whose channel bounds a loop's channel gain from below (:func:`_window_bound`)
+SAMPLE_WINDOW = 40
+#: a window's bound is read as below a loop's channel gain only after this relative reduction: the two norms
+#: are of different matrices, each computed to a few units of the last digit times their size (the window's
+#: entries are the channel's own, bit for bit, on the case study)
+WINDOW_BOUND_ROUNDING = 1e-9
 
 
 def design_moving(process: Any, base: Any, trials: int, r: np.ndarray, level: float, t0: float) -> RangeDesign:
@@ -161,3 +169,45 @@ def _scaling(law: Any) -> bytes:
     """The gains of the loop within the trial (not its design delay): the grid's scaling of the base loop."""
     parts = (law.Ld, law.Kd1) if isinstance(law, DirectLaw) else (law.L, law.K1, law.K2)
     return b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
+
+
+def least_sensitive(process: Any, laws: list[Any], count: int) -> list[Any]:
+    """The ``count`` laws of ``laws`` whose channel of the register's consecutive differences has the
+    smallest gain ``||H||_2`` (:func:`~ilc_control.analysis.moving_delay.moving_delay_channel`; learning-free),
+    the smallest first, equal gains in the given order. A law's channel over the whole trial (tens of
+    milliseconds) is built only while a lower bound of its gain can still place it among them: the gain over a
+    window of :data:`SAMPLE_WINDOW` samples within the trial (:func:`_window_bound`), a block of ``H``. The
+    result is the full ranking's (on the case study the window rules out 36 of 40 loops at tau 4)."""
+    low = [_window_bound(process, law) * (1 - WINDOW_BOUND_ROUNDING) for law in laws]
+    exact: dict[int, float] = {}
+    for i in sorted(range(len(laws)), key=lambda j: low[j]):
+        if len(exact) >= count and low[i] > sorted(exact.values())[count - 1]:
+            break                                # this and every later law exceed the count-th gain
+        exact[i] = float(np.linalg.norm(moving_delay_channel(process, laws[i])[3], 2))
+    return [laws[i] for i in sorted(exact, key=lambda j: (exact[j], j))[:count]]
+
+
+def _window_bound(process: Any, law: Any) -> float:
+    """A lower bound of the channel gain ``||H||_2``: the norm of ``H``'s block over :data:`SAMPLE_WINDOW`
+    consecutive samples within the trial (a block's norm is at most the whole's). There the loop is the same
+    at every sample, so the block is the block Toeplitz matrix of the channel's Markov parameters
+    ``Cw A^(l-1) Bp``, ``l >= 1`` (the channel is strictly causal: its diagonal blocks are 0), built from a
+    few powers instead of the trial's recursion."""
+    delays = process.delays
+    R = max(delays[-1], law.tau)
+    within = {d: phase_loops(process, law, d, register=R) for d in delays}
+    tau_c = within[delays[0]][3]
+    A = within[delays[0]][0].A
+    n_state, m = process.B.shape
+    nd = len(delays) - 1
+    Bp = np.zeros((A.shape[0], nd * m))
+    for i in range(nd):                          # p(s) = sum_i p_i(s) enters the plant's input
+        Bp[:n_state, i * m:(i + 1) * m] = process.B
+    Cw = np.vstack([within[a][0].Cv - within[b][0].Cv for b, a in zip(delays[:-1], delays[1:])])
+    W, b = min(SAMPLE_WINDOW, process.samples - tau_c), nd * m
+    blocks, X = np.zeros((W, b, b)), Bp
+    for lag in range(1, W):
+        blocks[lag] = Cw @ X
+        X = A @ X
+    lags = np.subtract.outer(np.arange(W), np.arange(W)).clip(min=0)
+    return float(np.linalg.norm(blocks[lags].transpose(0, 2, 1, 3).reshape(W * b, W * b), 2))
