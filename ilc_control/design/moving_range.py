@@ -204,7 +204,8 @@ def _window_bound(process: Any, law: Any) -> float:
     for i in range(nd):                          # p(s) = sum_i p_i(s) enters the plant's input
         Bp[:n_state, i * m:(i + 1) * m] = process.B
     Cw = np.vstack([within[a][0].Cv - within[b][0].Cv for b, a in zip(delays[:-1], delays[1:])])
-    W, b = min(SAMPLE_WINDOW, process.samples - tau_c), nd * m
+    # a trial no longer than the controller's blind samples has no such window: one sample's block (0) bounds it
+    W, b = max(min(SAMPLE_WINDOW, process.samples - tau_c), 1), nd * m
     blocks, X = np.zeros((W, b, b)), Bp
     for lag in range(1, W):
         blocks[lag] = Cw @ X
