@@ -267,6 +267,26 @@ def test_the_least_sensitive_loops_are_those_of_the_full_ranking(moving):
         assert 0.5 * n < _window_bound(moving, law) <= n * (1 + 1e-12)
 
 
+def test_the_window_bound_is_a_block_of_the_channel_on_a_two_input_plant():
+    # two inputs and two differences (delays 1..3): the blocks are 4 x 4, each difference its own columns
+    import control as ct
+    from ilc_control.design.moving_range import SAMPLE_WINDOW, _window_bound
+
+    rng = np.random.default_rng(3)
+    A, B, C = np.diag([0.5, -0.3, 0.2]), rng.normal(size=(3, 2)), rng.normal(size=(2, 3))
+    proc = ilc.BatchProcess(plant=ct.ss(A, B, C, np.zeros((2, 2)), 1), Bd=rng.normal(size=(3, 1)), tau=2, alpha=60,
+                            reference=np.ones((2, 61)), tau_range=(1, 3), delay_varies="sample")
+    law = ilc.IndirectLaw(L=0.05 * rng.normal(size=(3, 2)), K1=0.05 * rng.normal(size=(2, 2)),
+                          K2=0.05 * rng.normal(size=(2, 3)), K3=0.1 * np.eye(2), K4=np.zeros((2, 2)), tau=2,
+                          filter_pole=0.5)
+    H = moving_delay_channel(proc, law)[3]
+    b, first = 4, law.tau + 5
+    assert H.shape == (63 * b, 63 * b)                        # samples -2 .. 60, as the channel lifts them
+    block = H[first * b:(first + SAMPLE_WINDOW) * b, first * b:(first + SAMPLE_WINDOW) * b]
+    assert _window_bound(proc, law) == pytest.approx(np.linalg.norm(block, 2), rel=1e-12)
+    assert _window_bound(proc, law) <= np.linalg.norm(H, 2)
+
+
 def _written_out(moving, law):
     """The test matrix written out whole (not the test's Schur parts): X = [M0 U]'[M0 U] - diag(I, 0) plus the
     sector form sum_i lambda_i <p_i, V v + H p - p> and the order's; the largest eigenvalue of its Schur
