@@ -231,8 +231,9 @@ def test_the_searchs_blocks_of_rows_skip_only_the_maps_zeros(designs):
     assert 0.5 < work < (ROW_BLOCKS + 1) / (2 * ROW_BLOCKS) + 0.05
 
 
-@pytest.mark.parametrize("inside", [False, True], ids=["worst_at_an_end", "worst_inside"])
-def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(proc4, monkeypatch, inside):
+@pytest.mark.parametrize("span, inside", [((3, 6), False), ((3, 6), True), ((4, 5), False)],
+                         ids=["worst_at_an_end", "worst_inside", "two_delays"])
+def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(proc4, monkeypatch, span, inside):
     # the search bounds each loop by the range's ends and computes a loop at every delay only when its
     # bound could put a candidate next: the order it yields must be the whole grid's, every candidate at
     # every delay, sorted stably (what the search did before). "worst_inside": the middle delays' maps made
@@ -243,7 +244,7 @@ def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(p
     from ilc_control.design.range_parts import _stable_loops, _static_gain
     from ilc_control.design.range_rank import _worst_rms
 
-    proc = dataclasses.replace(proc4, tau_range=(3, 6))
+    proc = dataclasses.replace(proc4, tau_range=span)
     base = ilc.cases.paper_gains(1, "indirect").with_tau(4)
     if inside:
         monkeypatch.setattr(delay_range, "setpoint_map", lambda pr, law, d: (1.0 if d in (3, 6) else 0.1)
@@ -265,8 +266,13 @@ def test_the_search_reads_its_candidates_in_the_order_of_the_whole_grid_ranked(p
     first = next(order)
     # measured: on these loops every candidate's worst delay is an end, so the first candidate is known once
     # one loop is read at every delay; with the middle delays the worst, every loop must be
-    assert stacks.count(4) == (len(loops) if inside else 1)
+    if len(proc.delays) == 4:
+        assert stacks.count(4) == (len(loops) if inside else 1)
     got = [first] + list(order)
+    if len(proc.delays) == 2:
+        # the ends are the range: each loop bounded by its longest delay once, never by the shortest alone,
+        # and computed at both at most once
+        assert stacks.count(1) == len(loops) and stacks.count(2) <= len(loops)
     assert [(loops.index(law), K[0, 0], q, lead) for law, K, q, lead in got] == [c for _, c in whole]
 
 

@@ -151,7 +151,9 @@ def _in_rank_order(process: Any, loops: list[Any], cands: list[tuple[float, int]
     computed at every delay (measured: benchmarks/RESULTS.md).
     """
     delays = process.delays
-    stages = [[delays[-1]], [delays[0]], list(delays)] if len(delays) > 1 else [list(delays)]
+    stages = [[delays[-1]], [delays[0]], list(delays)]
+    if len(delays) <= 2:                # the ends are the range: the shortest alone would be computed twice
+        stages = stages[:1] + stages[2:] if len(delays) == 2 else [list(delays)]
     per = len(FILTER_POLES) * len(cands)
     maps: list[dict[int, np.ndarray]] = [{} for _ in loops]
     gains = [np.linalg.pinv(_static_gain(process, law)) for law in loops]

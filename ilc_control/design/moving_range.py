@@ -200,9 +200,9 @@ def _window_bound(process: Any, law: Any) -> float:
     A = within[delays[0]][0].A
     n_state, m = process.B.shape
     nd = len(delays) - 1
-    Bp = np.zeros((A.shape[0], nd * m))
-    for i in range(nd):                          # p(s) = sum_i p_i(s) enters the plant's input
-        Bp[:n_state, i * m:(i + 1) * m] = process.B
+    Bp = np.zeros((A.shape[0], m))
+    Bp[:n_state] = process.B
+    Bp = np.tile(Bp, (1, nd))                    # p(s) = sum_i p_i(s) enters the plant's input
     Cw = np.vstack([within[a][0].Cv - within[b][0].Cv for b, a in zip(delays[:-1], delays[1:])])
     # a trial no longer than the controller's blind samples has no such window: one sample's block (0) bounds it
     W, b = max(min(SAMPLE_WINDOW, process.samples - tau_c), 1), nd * m
